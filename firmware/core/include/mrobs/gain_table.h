@@ -1,0 +1,104 @@
+/*
+ * mrobs — gain table contract between `tools/mrobs synth` (writer) and the
+ * firmware observer core (reader).
+ *
+ * The table is generated offline (gains/<name>/gains.c, never typed by hand)
+ * and validated by mrobs_observer_init() before the observer runs on it.
+ *
+ * Observer form MROBS_FORM_DMVT_BLENDED (schema 1)
+ * -----------------------------------------------
+ * Reduced-order realization of the paper's quarter car (eqs. 1-7) without
+ * absolute velocities (see shared notes, "Observability", gap 1):
+ *   state    x = [x1, v, z, b]     x1 = z_s - z_u [m], v = dz_s/dt - dz_u/dt [m/s],
+ *                                  z = Bouc-Wen hysteretic variable [m] (eq. 2, n = 2),
+ *                                  b = bias of the measured relative accel [m/s^2]
+ *                                  (present only when n_states == 4)
+ *   input    a_rel = accel_sprung - accel_unsprung [m/s^2]   (measured)
+ *   output   y = accel_sprung [m/s^2] = -((k_s + k0) x1 + c0(i) v + alpha(i) z) / m_s   (eq. 6 with eq. 1)
+ *   current  i [A] from the command through the first-order driver lag (eq. 5),
+ *            discretised exactly: i += current_lag * (u - i), current_lag = 1 - exp(-eta Ts).
+ *
+ * One step k (Ts_s), exactly as the core runs it and as synth linearises it:
+ *   1. i_k   = i_{k-1} + current_lag (u_k - i_{k-1})         (u clamped to [0, current_max_A])
+ *   2. a_k   = accel_sprung_k - accel_unsprung_k - b_{k-1}
+ *      v-   = v_{k-1} + Ts (a_{k-1} + a_k) / 2              (trapezoid in the measured input)
+ *      x1-  = x1_{k-1} + Ts (v_{k-1} + v-) / 2
+ *      vm   = (v_{k-1} + v-) / 2
+ *      z-   = z_{k-1} + Ts g(vm, z_{k-1}) / (1 - Ts J2(vm, z_{k-1}))   (linearly implicit Euler:
+ *             stable for the stiff fitted constants), g(v,z) = A v - gamma |v| z|z| - beta v z^2
+ *      b-   = b_{k-1}
+ *   3. premises at the prediction, each clamped to [premise_min, premise_max]:
+ *        p0 = i_k                                   [A]
+ *        p1 = J1 = dg/dv = A - gamma sign(v) z|z| - beta z^2      [-]
+ *        p2 = J2 = dg/dz = -2 gamma |v| |z| - 2 beta v z          [1/s]
+ *      memberships w_lo(p) = (p_max - p) / (p_max - p_min), w_hi = 1 - w_lo;
+ *      vertex j (0..7): bit0 selects p0 hi, bit1 p1 hi, bit2 p2 hi; h_j = product of the three.
+ *   4. innovation r = accel_sprung_k - y(x-, i_k)
+ *      x+ = x- + (sum_j h_j gain[j]) r, then each state clamped to [state_min, state_max].
+ *
+ * Byte layout: every field is 32 bits (uint32_t or IEEE-754 binary32), no padding,
+ * little-endian targets only (x86-64 host, Cortex-M4F). crc32 is CRC-32/ISO-HDLC
+ * (zlib.crc32: reflected poly 0xEDB88320, init and xorout 0xFFFFFFFF) over all
+ * bytes of the struct that precede the crc32 field.
+ */
+#ifndef MROBS_GAIN_TABLE_H
+#define MROBS_GAIN_TABLE_H
+
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define MROBS_GAIN_SCHEMA_VERSION 1u
+#define MROBS_MAX_STATES 4u  /* x1, v, z, b */
+#define MROBS_N_PREMISES 3u  /* current_A, J1, J2 */
+#define MROBS_N_VERTICES 8u  /* 2^MROBS_N_PREMISES */
+
+/* Observer forms. The core refuses a form it does not implement. */
+#define MROBS_FORM_DMVT_BLENDED 1u
+
+/* State indices into state_min/state_max/gain rows and the core's estimate. */
+#define MROBS_X_X1 0u /* z_s - z_u [m] */
+#define MROBS_X_V 1u  /* relative velocity [m/s] */
+#define MROBS_X_Z 2u  /* Bouc-Wen z [m] */
+#define MROBS_X_B 3u  /* relative-accel bias [m/s^2] */
+
+/* Premise indices into premise_min/premise_max. */
+#define MROBS_P_CURRENT 0u /* [A] */
+#define MROBS_P_J1 1u      /* dg/dv [-] */
+#define MROBS_P_J2 2u      /* dg/dz [1/s] */
+
+typedef struct mrobs_gain_table {
+    uint32_t schema_version;        /* == MROBS_GAIN_SCHEMA_VERSION */
+    uint32_t form;                  /* MROBS_FORM_* */
+    uint32_t n_states;              /* 3 (x1, v, z) or 4 (+ b) */
+    uint32_t n_vertices;            /* == MROBS_N_VERTICES */
+    uint32_t invalid_after_samples; /* consecutive rejected samples before status INVALID */
+    float Ts_s;                     /* observer step [s] (0.001) */
+    float m_s_kg;                   /* quarter-car sprung mass [kg] */
+    float k_s_N_per_m;              /* suspension spring [N/m] */
+    float c0a_Ns_per_m;             /* eq. 4 */
+    float c0b_Ns_per_mA;            /* eq. 4, per ampere */
+    float k0_N_per_m;               /* eq. 1 */
+    float alpha_a_N_per_m;          /* eq. 3 */
+    float alpha_b_N_per_mA;         /* eq. 3, per ampere */
+    float A;                        /* eq. 2 [-] */
+    float beta_per_m2;              /* eq. 2, n = 2 [1/m^2] */
+    float gamma_per_m2;             /* eq. 2, n = 2 [1/m^2] */
+    float current_lag;              /* 1 - exp(-eta Ts) [-], eq. 5 discretised */
+    float current_max_A;            /* command/measured current range [0, max] */
+    float accel_limit_mps2;         /* |accel| above this is rejected as out of sensor range */
+    float premise_min[MROBS_N_PREMISES];
+    float premise_max[MROBS_N_PREMISES];
+    float state_min[MROBS_MAX_STATES]; /* physical/sector clamps; unused rows 0 */
+    float state_max[MROBS_MAX_STATES];
+    float gain[MROBS_N_VERTICES][MROBS_MAX_STATES]; /* K_j [state unit per m/s^2]; unused cols 0 */
+    uint32_t crc32;
+} mrobs_gain_table_t;
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* MROBS_GAIN_TABLE_H */
