@@ -15,6 +15,10 @@ set(MROBS_PYTHON "${CMAKE_CURRENT_SOURCE_DIR}/.venv/bin/python" CACHE FILEPATH "
 
 include(MrobsFirmwareFlags)
 include(MrobsTesting)
+include(MrobsLcm OPTIONAL)
+include(MrobsArm OPTIONAL)
+include(MrobsGuards OPTIONAL)
+include(MrobsStaticAnalysis OPTIONAL)
 
 if(CMAKE_CROSSCOMPILING)
   set(MROBS_HOST OFF)

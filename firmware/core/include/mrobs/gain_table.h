@@ -36,6 +36,21 @@
  *   4. innovation r = accel_sprung_k - y(x-, i_k)
  *      x+ = x- + (sum_j h_j gain[j]) r, then each state clamped to [state_min, state_max].
  *
+ * Clarifications (core, 2026-12-14; the core implements exactly these):
+ *   - Step 2's a_{k-1} is the PREVIOUS sample's measured relative acceleration corrected with
+ *     the CURRENT bias estimate: a_{k-1} = accel_sprung_{k-1} - accel_unsprung_{k-1} - b_{k-1}.
+ *     So v- = v_{k-1} + Ts ((am_{k-1} + am_k) / 2 - b_{k-1}) with am = accel_sprung - accel_unsprung:
+ *     the prediction is Markov in x (d v-/d b = -Ts, d x1-/d b = -Ts^2/2 for the linearisation).
+ *     On the first sample after (re)initialisation am_{k-1} = am_k.
+ *   - sign(0) = 0 in J1 (the subgradient midpoint; only reached with v exactly 0).
+ *   - Validation requires gamma >= |beta| (the bounded/passive Bouc-Wen class, Ikhouane &
+ *     Rodellar): then J2 <= 0 everywhere and the implicit-Euler denominator 1 - Ts J2 >= 1.
+ *   - Initial (and re-initialised) state x = 0, i = 0; state_min <= 0 <= state_max is required.
+ *   - A valid measured current, when the caller supplies one, replaces step 1's model value:
+ *     i_k = measured current clamped to [0, current_max_A] (the lag model continues from it).
+ *   - While accel_sprung is rejected, step 4 is skipped (x+ = x-); while either accelerometer
+ *     is rejected, am_k = am_{k-1} (last trusted relative acceleration held).
+ *
  * Byte layout: every field is 32 bits (uint32_t or IEEE-754 binary32), no padding,
  * little-endian targets only (x86-64 host, Cortex-M4F). crc32 is CRC-32/ISO-HDLC
  * (zlib.crc32: reflected poly 0xEDB88320, init and xorout 0xFFFFFFFF) over all

@@ -1,0 +1,425 @@
+/* mrobs ECU application: the 1 kHz observer task. See mrobs/app.h. */
+#include "mrobs/app.h"
+
+#include <stddef.h>
+#include <string.h>
+
+#include "mrobs/can_msgs.h"
+
+#define DEFAULT_SAMPLE_MAX_AGE_US 1500u
+#define DEFAULT_WARMUP_SAMPLES 200u
+#define DEFAULT_MAX_RX_PER_STEP 16u
+#define DEFAULT_DIAG_PERIOD_STEPS (MROBS_CAN_OBSERVER_DIAG_CYCLE_TIME_MS / \
+                                   MROBS_CAN_OBSERVER_OUTPUT_CYCLE_TIME_MS)
+
+/* Physical ranges of the output signals (DBC: raw int16 times the factor). Values are clipped
+ * to these before encoding: a cast of an out-of-range double to int16 would be undefined. */
+#define REL_VELOCITY_MIN_MPS (-3.2768f)
+#define REL_VELOCITY_MAX_MPS (3.2767f)
+#define REL_DISPLACEMENT_MIN_M (-0.32768f)
+#define REL_DISPLACEMENT_MAX_M (0.32767f)
+
+#define SAMPLE_COUNTER_NONE 15u
+
+static const mrobs_e2e_config_t *channel_cfg(uint32_t ch)
+{
+    switch (ch) {
+    case MROBS_APP_CH_SPRUNG:
+        return &mrobs_can_e2e_accel_sprung;
+    case MROBS_APP_CH_UNSPRUNG:
+        return &mrobs_can_e2e_accel_unsprung;
+    default:
+        return &mrobs_can_e2e_damper_current_cmd;
+    }
+}
+
+static uint32_t sat_add_u32(uint32_t a, uint32_t b)
+{
+    return (a > (UINT32_MAX - b)) ? UINT32_MAX : (a + b);
+}
+
+static uint16_t sat_u16(uint32_t v)
+{
+    return (v > 0xFFFFu) ? (uint16_t)0xFFFFu : (uint16_t)v;
+}
+
+static uint8_t sat_u8(uint32_t v)
+{
+    return (v > 0xFFu) ? (uint8_t)0xFFu : (uint8_t)v;
+}
+
+/* Clip to [lo, hi]; NaN (never produced by the core, but cheap to guard) becomes 0. */
+static float clip(float v, float lo, float hi, uint32_t *clipped)
+{
+    uint32_t bits;
+    (void)memcpy(&bits, &v, sizeof(bits));
+    if ((bits & 0x7F800000u) == 0x7F800000u) { /* NaN or Inf */
+        *clipped = 1u;
+        return 0.0f;
+    }
+    if (v < lo) {
+        *clipped = 1u;
+        return lo;
+    }
+    if (v > hi) {
+        *clipped = 1u;
+        return hi;
+    }
+    return v;
+}
+
+void mrobs_app_default_config(mrobs_app_config_t *cfg)
+{
+    if (cfg == NULL) {
+        return;
+    }
+    cfg->sample_max_age_us = DEFAULT_SAMPLE_MAX_AGE_US;
+    cfg->warmup_samples = DEFAULT_WARMUP_SAMPLES;
+    cfg->max_rx_per_step = DEFAULT_MAX_RX_PER_STEP;
+    cfg->diag_period_steps = DEFAULT_DIAG_PERIOD_STEPS;
+}
+
+int32_t mrobs_app_init(mrobs_app_t *app, const mrobs_gain_table_t *table,
+                       const mrobs_app_config_t *cfg, uint32_t now_us)
+{
+    mrobs_app_config_t def;
+    if (app == NULL) {
+        return MROBS_ERR_NULL;
+    }
+    (void)memset(app, 0, sizeof(*app));
+    mrobs_app_default_config(&def);
+    app->cfg = def;
+    if (cfg != NULL) {
+        if ((cfg->sample_max_age_us >= 1u) && (cfg->sample_max_age_us <= 1000000u)) {
+            app->cfg.sample_max_age_us = cfg->sample_max_age_us;
+        }
+        if (cfg->warmup_samples <= 1000000u) {
+            app->cfg.warmup_samples = cfg->warmup_samples;
+        }
+        if ((cfg->max_rx_per_step >= 1u) && (cfg->max_rx_per_step <= 256u)) {
+            app->cfg.max_rx_per_step = cfg->max_rx_per_step;
+        }
+        if ((cfg->diag_period_steps >= 1u) && (cfg->diag_period_steps <= 65535u)) {
+            app->cfg.diag_period_steps = cfg->diag_period_steps;
+        }
+    }
+    for (uint32_t c = 0u; c < MROBS_APP_N_CH; ++c) {
+        mrobs_e2e_rx_init(&app->ch[c].e2e, now_us);
+    }
+    app->start_us = now_us;
+    app->init_error = mrobs_observer_init(&app->obs, table);
+    return app->init_error;
+}
+
+static int32_t channel_of_id(uint32_t id)
+{
+    switch (id) {
+    case MROBS_CAN_ACCEL_SPRUNG_FRAME_ID:
+        return (int32_t)MROBS_APP_CH_SPRUNG;
+    case MROBS_CAN_ACCEL_UNSPRUNG_FRAME_ID:
+        return (int32_t)MROBS_APP_CH_UNSPRUNG;
+    case MROBS_CAN_DAMPER_CURRENT_CMD_FRAME_ID:
+        return (int32_t)MROBS_APP_CH_CURRENT;
+    default:
+        return -1;
+    }
+}
+
+/* Decode an E2E-accepted frame of channel ch into (value, sensor status). 0 on success. */
+static int32_t decode(uint32_t ch, const uint8_t *data, uint32_t len, float *value,
+                      uint8_t *status)
+{
+    if (ch == MROBS_APP_CH_SPRUNG) {
+        struct mrobs_can_accel_sprung_t m;
+        if (mrobs_can_accel_sprung_unpack(&m, data, len) != 0) {
+            return -1;
+        }
+        *value = (float)mrobs_can_accel_sprung_accel_decode(m.accel);
+        /* A raw value at either end of the field is the sensor's saturation code. */
+        *status = ((m.accel == INT16_MIN) || (m.accel == INT16_MAX))
+                      ? (uint8_t)MROBS_CAN_ACCEL_SPRUNG_SENSOR_STATUS_SATURATED_CHOICE
+                      : m.sensor_status;
+        return 0;
+    }
+    if (ch == MROBS_APP_CH_UNSPRUNG) {
+        struct mrobs_can_accel_unsprung_t m;
+        if (mrobs_can_accel_unsprung_unpack(&m, data, len) != 0) {
+            return -1;
+        }
+        *value = (float)mrobs_can_accel_unsprung_accel_decode(m.accel);
+        *status = ((m.accel == INT16_MIN) || (m.accel == INT16_MAX))
+                      ? (uint8_t)MROBS_CAN_ACCEL_UNSPRUNG_SENSOR_STATUS_SATURATED_CHOICE
+                      : m.sensor_status;
+        return 0;
+    }
+    {
+        struct mrobs_can_damper_current_cmd_t m;
+        if (mrobs_can_damper_current_cmd_unpack(&m, data, len) != 0) {
+            return -1;
+        }
+        *value = (float)mrobs_can_damper_current_cmd_current_decode(m.current);
+        *status = 0u;
+        return 0;
+    }
+}
+
+void mrobs_app_rx_frame(mrobs_app_t *app, const mrobs_can_frame_t *frame, uint32_t now_us)
+{
+    int32_t ch;
+    mrobs_app_channel_t *c;
+    mrobs_e2e_status_t st;
+    float value = 0.0f;
+    uint8_t sensor_status = 0u;
+    if ((app == NULL) || (frame == NULL)) {
+        return;
+    }
+    app->stats.rx_frames = sat_add_u32(app->stats.rx_frames, 1u);
+    ch = channel_of_id(frame->id);
+    if (ch < 0) {
+        app->stats.rx_ignored = sat_add_u32(app->stats.rx_ignored, 1u);
+        return;
+    }
+    c = &app->ch[ch];
+    st = mrobs_e2e_check(channel_cfg((uint32_t)ch), &c->e2e, frame->data, frame->len, now_us);
+    if (mrobs_e2e_accepted(st) == 0) {
+        c->e2e_error = 1u;
+        return;
+    }
+    if (decode((uint32_t)ch, frame->data, frame->len, &value, &sensor_status) != 0) {
+        c->e2e_error = 1u; /* cannot happen after a length-checked E2E accept */
+        return;
+    }
+    c->value = value;
+    c->sensor_status = sensor_status;
+    c->counter = (uint8_t)(frame->data[1] & 0x0Fu);
+    c->rx_time_us = now_us;
+    c->fresh = 1u;
+    c->have_value = 1u;
+}
+
+uint32_t mrobs_app_fresh_mask(const mrobs_app_t *app)
+{
+    uint32_t m = 0u;
+    if (app == NULL) {
+        return 0u;
+    }
+    for (uint32_t c = 0u; c < MROBS_APP_N_CH; ++c) {
+        if (app->ch[c].fresh != 0u) {
+            m |= 1u << c;
+        }
+    }
+    return m;
+}
+
+static uint32_t app_status(const mrobs_app_t *app, uint32_t core_status)
+{
+    if (app->init_error != MROBS_OK) {
+        return MROBS_APP_STATUS_CONFIG_FAULT;
+    }
+    if (core_status == MROBS_STATUS_INVALID) {
+        return MROBS_APP_STATUS_INVALID;
+    }
+    if (core_status == MROBS_STATUS_DEGRADED) {
+        return MROBS_APP_STATUS_DEGRADED;
+    }
+    if (app->out.samples_since_init <= app->cfg.warmup_samples) {
+        return MROBS_APP_STATUS_INIT;
+    }
+    return MROBS_APP_STATUS_VALID;
+}
+
+static void build_output(mrobs_app_t *app, uint32_t sample_counter, mrobs_can_frame_t *f)
+{
+    struct mrobs_can_observer_output_t m;
+    const uint32_t in = app->last.input_flags;
+    uint32_t clipped = 0u;
+    const float v = clip(app->out.v_rel_mps, REL_VELOCITY_MIN_MPS, REL_VELOCITY_MAX_MPS, &clipped);
+    const float x1 = clip(app->out.x[MROBS_X_X1], REL_DISPLACEMENT_MIN_M, REL_DISPLACEMENT_MAX_M,
+                          &clipped);
+    if (clipped != 0u) {
+        app->last.input_flags |= MROBS_APP_IN_OUTPUT_CLIPPED;
+    }
+    (void)mrobs_can_observer_output_init(&m);
+    m.status = (uint8_t)app->last.status;
+    m.rel_velocity = mrobs_can_observer_output_rel_velocity_encode((double)v);
+    m.rel_displacement = mrobs_can_observer_output_rel_displacement_encode((double)x1);
+    m.sprung_invalid = (uint8_t)((in & MROBS_APP_IN_SPRUNG_INVALID) != 0u);
+    m.unsprung_invalid = (uint8_t)((in & MROBS_APP_IN_UNSPRUNG_INVALID) != 0u);
+    m.current_invalid = (uint8_t)((in & MROBS_APP_IN_CURRENT_INVALID) != 0u);
+    m.sprung_e2e_error = (uint8_t)((in & MROBS_APP_IN_SPRUNG_E2E_ERROR) != 0u);
+    m.unsprung_e2e_error = (uint8_t)((in & MROBS_APP_IN_UNSPRUNG_E2E_ERROR) != 0u);
+    m.current_e2e_error = (uint8_t)((in & MROBS_APP_IN_CURRENT_E2E_ERROR) != 0u);
+    m.sensor_fault = (uint8_t)((in & MROBS_APP_IN_SENSOR_FAULT) != 0u);
+    m.output_clipped = (uint8_t)(clipped != 0u);
+    m.sample_counter = (uint8_t)sample_counter;
+    (void)memset(f, 0, sizeof(*f));
+    f->id = MROBS_CAN_OBSERVER_OUTPUT_FRAME_ID;
+    f->len = (uint8_t)MROBS_CAN_OBSERVER_OUTPUT_LENGTH;
+    f->flags = (uint8_t)(MROBS_CAN_FLAG_FD |
+                         ((MROBS_CAN_OBSERVER_OUTPUT_BRS != 0u) ? MROBS_CAN_FLAG_BRS : 0u));
+    (void)mrobs_can_observer_output_pack(f->data, &m, sizeof(f->data));
+    (void)mrobs_e2e_protect(&mrobs_can_e2e_observer_output, &app->tx_output, f->data, f->len);
+}
+
+static void build_diag(mrobs_app_t *app, uint32_t now_us, mrobs_can_frame_t *f)
+{
+    struct mrobs_can_observer_diag_t m;
+    const mrobs_e2e_rx_t *s = &app->ch[MROBS_APP_CH_SPRUNG].e2e;
+    const mrobs_e2e_rx_t *u = &app->ch[MROBS_APP_CH_UNSPRUNG].e2e;
+    const mrobs_e2e_rx_t *c = &app->ch[MROBS_APP_CH_CURRENT].e2e;
+    (void)mrobs_can_observer_diag_init(&m);
+    m.status = (uint8_t)app->last.status;
+    m.sprung_crc_errors = sat_u16(sat_add_u32(s->crc_errors, s->length_errors));
+    m.sprung_seq_errors = sat_u16(sat_add_u32(s->repeated, s->wrong_sequence));
+    m.sprung_lost = sat_u16(s->lost);
+    m.sprung_timeouts = sat_u8(s->timeouts);
+    m.unsprung_crc_errors = sat_u16(sat_add_u32(u->crc_errors, u->length_errors));
+    m.unsprung_seq_errors = sat_u16(sat_add_u32(u->repeated, u->wrong_sequence));
+    m.unsprung_lost = sat_u16(u->lost);
+    m.unsprung_timeouts = sat_u8(u->timeouts);
+    m.current_crc_errors = sat_u16(sat_add_u32(c->crc_errors, c->length_errors));
+    m.current_seq_errors = sat_u16(sat_add_u32(c->repeated, c->wrong_sequence));
+    m.current_lost = sat_u16(c->lost);
+    m.current_timeouts = sat_u8(c->timeouts);
+    m.rejected_samples = sat_u16(app->stats.rejected_samples);
+    m.deadline_misses = sat_u16(app->stats.platform_deadline_misses);
+    m.rx_drops = sat_u16(app->stats.platform_rx_drops);
+    m.tx_errors = sat_u8(app->stats.tx_errors);
+    m.bus_off_events = sat_u8(app->stats.platform_bus_off_events);
+    m.uptime_s = (uint8_t)(((now_us - app->start_us) / 1000000u) & 0xFFu);
+    (void)memset(f, 0, sizeof(*f));
+    f->id = MROBS_CAN_OBSERVER_DIAG_FRAME_ID;
+    f->len = (uint8_t)MROBS_CAN_OBSERVER_DIAG_LENGTH;
+    f->flags = (uint8_t)(MROBS_CAN_FLAG_FD |
+                         ((MROBS_CAN_OBSERVER_DIAG_BRS != 0u) ? MROBS_CAN_FLAG_BRS : 0u));
+    (void)mrobs_can_observer_diag_pack(f->data, &m, sizeof(f->data));
+    (void)mrobs_e2e_protect(&mrobs_can_e2e_observer_diag, &app->tx_diag, f->data, f->len);
+}
+
+uint32_t mrobs_app_step(mrobs_app_t *app, uint32_t now_us, mrobs_can_frame_t *out_frame,
+                        mrobs_can_frame_t *diag_frame)
+{
+    mrobs_input_t in;
+    uint32_t flags = 0u;
+    uint32_t valid = 0u;
+    uint32_t fresh = 0u;
+    uint32_t sample_counter = SAMPLE_COUNTER_NONE;
+    uint32_t diag = 0u;
+    if ((app == NULL) || (out_frame == NULL)) {
+        return 0u;
+    }
+    /* 1. timeouts */
+    for (uint32_t c = 0u; c < MROBS_APP_N_CH; ++c) {
+        app->ch[c].timed_out =
+            (uint8_t)mrobs_e2e_update_timeout(channel_cfg(c), &app->ch[c].e2e, now_us);
+        if (app->ch[c].fresh != 0u) {
+            fresh |= 1u << c;
+        }
+    }
+    /* 2. the sample: accelerations must be fresh, on time and sensor-OK */
+    for (uint32_t c = MROBS_APP_CH_SPRUNG; c <= MROBS_APP_CH_UNSPRUNG; ++c) {
+        const mrobs_app_channel_t *ch = &app->ch[c];
+        const uint32_t age_us = now_us - ch->rx_time_us;
+        if ((ch->fresh != 0u) && (ch->sensor_status != 0u)) {
+            flags |= MROBS_APP_IN_SENSOR_FAULT;
+        }
+        if ((ch->fresh != 0u) && (age_us <= app->cfg.sample_max_age_us) &&
+            (ch->sensor_status == 0u) && (ch->timed_out == 0u)) {
+            valid |= (c == MROBS_APP_CH_SPRUNG) ? MROBS_IN_SPRUNG_OK : MROBS_IN_UNSPRUNG_OK;
+        }
+    }
+    if ((app->ch[MROBS_APP_CH_CURRENT].have_value != 0u) &&
+        (app->ch[MROBS_APP_CH_CURRENT].timed_out == 0u)) {
+        valid |= MROBS_IN_CMD_OK;
+    }
+    if (app->ch[MROBS_APP_CH_SPRUNG].fresh != 0u) {
+        sample_counter = app->ch[MROBS_APP_CH_SPRUNG].counter;
+    }
+    in.accel_sprung_mps2 = app->ch[MROBS_APP_CH_SPRUNG].value;
+    in.accel_unsprung_mps2 = app->ch[MROBS_APP_CH_UNSPRUNG].value;
+    in.current_cmd_A = app->ch[MROBS_APP_CH_CURRENT].value;
+    in.current_meas_A = 0.0f;
+    in.valid_flags = valid;
+
+    /* 3. the core: every step runs, whatever the inputs */
+    (void)mrobs_observer_step(&app->obs, &in, &app->out);
+
+    if (((valid & MROBS_IN_SPRUNG_OK) == 0u) || ((app->out.flags & MROBS_F_REJ_SPRUNG) != 0u)) {
+        flags |= MROBS_APP_IN_SPRUNG_INVALID;
+    }
+    if (((valid & MROBS_IN_UNSPRUNG_OK) == 0u) ||
+        ((app->out.flags & MROBS_F_REJ_UNSPRUNG) != 0u)) {
+        flags |= MROBS_APP_IN_UNSPRUNG_INVALID;
+    }
+    if (((valid & MROBS_IN_CMD_OK) == 0u) || ((app->out.flags & MROBS_F_REJ_CMD) != 0u)) {
+        flags |= MROBS_APP_IN_CURRENT_INVALID;
+    }
+    if (app->ch[MROBS_APP_CH_SPRUNG].e2e_error != 0u) {
+        flags |= MROBS_APP_IN_SPRUNG_E2E_ERROR;
+    }
+    if (app->ch[MROBS_APP_CH_UNSPRUNG].e2e_error != 0u) {
+        flags |= MROBS_APP_IN_UNSPRUNG_E2E_ERROR;
+    }
+    if (app->ch[MROBS_APP_CH_CURRENT].e2e_error != 0u) {
+        flags |= MROBS_APP_IN_CURRENT_E2E_ERROR;
+    }
+    if ((flags & (MROBS_APP_IN_SPRUNG_INVALID | MROBS_APP_IN_UNSPRUNG_INVALID |
+                  MROBS_APP_IN_CURRENT_INVALID)) != 0u) {
+        app->stats.rejected_samples = sat_add_u32(app->stats.rejected_samples, 1u);
+    }
+    app->stats.steps = sat_add_u32(app->stats.steps, 1u);
+    app->last.input_flags = flags;
+    app->last.valid_flags = valid;
+    app->last.fresh_mask = fresh;
+    app->last.status = app_status(app, app->out.status);
+
+    /* 4. frames; the consumed samples are no longer fresh */
+    build_output(app, sample_counter, out_frame);
+    for (uint32_t c = 0u; c < MROBS_APP_N_CH; ++c) {
+        app->ch[c].fresh = 0u;
+        app->ch[c].e2e_error = 0u;
+    }
+    if ((diag_frame != NULL) && ((app->stats.steps % app->cfg.diag_period_steps) == 0u)) {
+        build_diag(app, now_us, diag_frame);
+        diag = 1u;
+    }
+    app->last.diag_sent = diag;
+    return diag;
+}
+
+void mrobs_app_task(mrobs_app_t *app, const mrobs_app_port_t *port)
+{
+    mrobs_can_frame_t f;
+    mrobs_can_frame_t diag;
+    if ((app == NULL) || (port == NULL) || (port->rx_poll == NULL) || (port->tx == NULL) ||
+        (port->now_us == NULL)) {
+        return;
+    }
+    for (uint32_t i = 0u; i < app->cfg.max_rx_per_step; ++i) {
+        const int32_t r = port->rx_poll(port->ctx, &f);
+        if (r < 0) {
+            app->stats.rx_driver_errors = sat_add_u32(app->stats.rx_driver_errors, 1u);
+            break;
+        }
+        if (r == 0) {
+            break;
+        }
+        mrobs_app_rx_frame(app, &f, port->now_us(port->ctx));
+    }
+    {
+        const uint32_t now_us = port->now_us(port->ctx);
+        const uint32_t have_diag = mrobs_app_step(app, now_us, &f, &diag);
+        if (port->tx(port->ctx, &f) < 0) {
+            app->stats.tx_errors = sat_add_u32(app->stats.tx_errors, 1u);
+        } else {
+            app->stats.tx_frames = sat_add_u32(app->stats.tx_frames, 1u);
+        }
+        if (have_diag != 0u) {
+            if (port->tx(port->ctx, &diag) < 0) {
+                app->stats.tx_errors = sat_add_u32(app->stats.tx_errors, 1u);
+            } else {
+                app->stats.tx_frames = sat_add_u32(app->stats.tx_frames, 1u);
+            }
+        }
+    }
+}

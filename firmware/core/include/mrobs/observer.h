@@ -1,0 +1,154 @@
+/*
+ * mrobs observer core — public API.
+ *
+ * The Takagi-Sugeno observer with unmeasured premise variables of Jeong et al. (KATECH), in the
+ * form the gain table declares (gain_table.h: MROBS_FORM_DMVT_BLENDED, the per-step algorithm is
+ * written out there). One call of mrobs_observer_step() per sample at the table's fixed step Ts_s.
+ *
+ * Properties every function keeps:
+ *   - caller-owned state (mrobs_observer_t), no heap, no recursion, no file-scope mutable state,
+ *     bounded loops, float arithmetic only, no libm calls (fabsf is written as a sign-bit clear);
+ *   - a gain table is validated before use (schema, form, dimensions, CRC-32, finite entries,
+ *     ranges); an observer whose init failed never runs: its step reports MROBS_STATUS_INVALID
+ *     with zero outputs;
+ *   - no output is ever NaN or Inf, for any input bit pattern (inputs are checked, states and
+ *     premises are clamped, and a non-finite intermediate resets the state and is counted).
+ */
+#ifndef MROBS_OBSERVER_H
+#define MROBS_OBSERVER_H
+
+#include <stdint.h>
+
+#include "mrobs/gain_table.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* ---- error codes of mrobs_table_check() / mrobs_observer_init() ---------------------------- */
+#define MROBS_OK 0
+#define MROBS_ERR_NULL (-1)       /* a pointer argument is NULL */
+#define MROBS_ERR_SCHEMA (-2)     /* schema_version != MROBS_GAIN_SCHEMA_VERSION */
+#define MROBS_ERR_FORM (-3)       /* form not implemented by this core */
+#define MROBS_ERR_DIMENSIONS (-4) /* n_states not 3 or 4, or n_vertices != MROBS_N_VERTICES */
+#define MROBS_ERR_CRC (-5)        /* crc32 does not match the bytes before it */
+#define MROBS_ERR_NONFINITE (-6)  /* a float entry is NaN or Inf */
+#define MROBS_ERR_RANGE (-7)      /* an entry is outside its sane range (see observer.c) */
+
+/* ---- per-sample validity flags (mrobs_input_t.valid_flags), set by the caller -------------- */
+#define MROBS_IN_SPRUNG_OK (1u << 0)   /* accel_sprung_mps2 is a fresh, healthy sensor value */
+#define MROBS_IN_UNSPRUNG_OK (1u << 1) /* accel_unsprung_mps2 likewise */
+#define MROBS_IN_CMD_OK (1u << 2)      /* current_cmd_A likewise */
+#define MROBS_IN_MEAS_OK (1u << 3)     /* current_meas_A is present and healthy (optional) */
+#define MROBS_IN_REQUIRED (MROBS_IN_SPRUNG_OK | MROBS_IN_UNSPRUNG_OK | MROBS_IN_CMD_OK)
+
+/* ---- status ---------------------------------------------------------------------------------- */
+#define MROBS_STATUS_VALID 0u    /* every required input of this sample was accepted */
+#define MROBS_STATUS_DEGRADED 1u /* some input was rejected: prediction with what is trusted */
+#define MROBS_STATUS_INVALID 2u  /* no usable estimate (not initialised, bad table, or
+                                    table.invalid_after_samples consecutive rejected samples) */
+
+/* ---- per-step event flags (mrobs_output_t.flags) --------------------------------------------- */
+#define MROBS_F_REJ_SPRUNG (1u << 0)   /* accel_sprung rejected (flag off, NaN/Inf, |a| > limit) */
+#define MROBS_F_REJ_UNSPRUNG (1u << 1) /* accel_unsprung rejected */
+#define MROBS_F_REJ_CMD (1u << 2)      /* current command rejected (flag off, NaN/Inf): held */
+#define MROBS_F_REJ_MEAS (1u << 3)     /* measured current flagged OK but NaN/Inf/implausible */
+#define MROBS_F_CMD_CLAMPED (1u << 4)  /* finite command outside [0, current_max_A], clamped */
+#define MROBS_F_PREMISE_CLAMPED (1u << 5) /* a premise hit its sector bound */
+#define MROBS_F_STATE_CLAMPED (1u << 6)   /* a state hit its physical bound */
+#define MROBS_F_NUMERIC_FAULT (1u << 7)   /* non-finite intermediate: state reset (never expected) */
+#define MROBS_F_REINIT (1u << 8)          /* state (re)initialised on this sample */
+
+/* One sample of input. Accelerations: vertical, gravity removed, positive up, [m/s^2]; a value is
+ * accepted only with its flag set, finite, and |a| <= table.accel_limit_mps2. current_cmd_A: the
+ * damper driver's command [A]; NaN/Inf or flag off -> rejected and the last accepted command held;
+ * finite values outside [0, current_max_A] are clamped (MROBS_F_CMD_CLAMPED). current_meas_A:
+ * optional measured coil current [A], used only with MROBS_IN_MEAS_OK; accepted when finite and
+ * within [-0.5, 1.5] * current_max_A (beyond that it is a sensor fault, not a driver overshoot),
+ * then clamped to [0, current_max_A]; otherwise rejected and the driver-lag model is used. */
+typedef struct mrobs_input {
+    float accel_sprung_mps2;
+    float accel_unsprung_mps2;
+    float current_cmd_A;
+    float current_meas_A;
+    uint32_t valid_flags; /* MROBS_IN_* */
+} mrobs_input_t;
+
+/* Health counters. Every counter saturates at UINT32_MAX (never wraps). */
+typedef struct mrobs_health {
+    uint32_t samples;              /* steps run since init */
+    uint32_t rejected_sprung;      /* samples with accel_sprung rejected */
+    uint32_t rejected_unsprung;    /* samples with accel_unsprung rejected */
+    uint32_t rejected_cmd;         /* samples with the current command rejected */
+    uint32_t rejected_meas;        /* samples with a flagged measured current rejected */
+    uint32_t cmd_clamped;          /* samples with the command clamped to its range */
+    uint32_t premise_clamped;      /* samples with a premise clamped to its sector */
+    uint32_t state_clamped;        /* samples with a state clamped to its bound */
+    uint32_t numeric_faults;       /* non-finite intermediates (state reset) */
+    uint32_t degraded_samples;     /* samples reported DEGRADED */
+    uint32_t invalid_samples;      /* samples reported INVALID */
+    uint32_t reinits;              /* re-initialisations after INVALID */
+    uint32_t consecutive_rejected; /* current run of samples with a required input rejected */
+} mrobs_health_t;
+
+/* Outputs of one step. All values finite. While INVALID: v_rel_mps and x are 0. */
+typedef struct mrobs_output {
+    float v_rel_mps;                     /* estimated dz_s/dt - dz_u/dt [m/s] (= x[MROBS_X_V]) */
+    float x[MROBS_MAX_STATES];           /* x1 [m], v [m/s], z [m], b [m/s^2] (b = 0 if 3 states) */
+    float current_A;                     /* modelled (or measured) coil current i_k [A] */
+    float premise[MROBS_N_PREMISES];     /* clamped premises: i [A], J1 [-], J2 [1/s] */
+    float h[MROBS_N_VERTICES];           /* rule memberships, each in [0, 1], sum 1 */
+    float innovation_mps2;               /* r = accel_sprung - y(x-) [m/s^2]; 0 if not updated */
+    uint32_t status;                     /* MROBS_STATUS_* */
+    uint32_t flags;                      /* MROBS_F_* events of this step */
+    uint32_t samples_since_init;         /* steps since the last (re)initialisation, saturating;
+                                            lets the application apply its own warm-up */
+} mrobs_output_t;
+
+/* Observer state, owned by the caller (static or stack). Treat as opaque. */
+typedef struct mrobs_observer {
+    const mrobs_gain_table_t *table; /* validated table, NULL if init failed */
+    float x[MROBS_MAX_STATES];       /* state estimate */
+    float i_A;                       /* modelled coil current */
+    float u_hold_A;                  /* last accepted (clamped) current command */
+    float am_prev_mps2;              /* last trusted measured relative acceleration */
+    float half_Ts_s;                 /* Ts/2 */
+    float k_total_N_per_m;           /* k_s + k0 */
+    uint32_t have_prev;              /* am_prev_mps2 holds a sample since (re)init */
+    uint32_t invalid;                /* 1 while in INVALID after consecutive rejections */
+    uint32_t samples_since_init;
+    mrobs_health_t health;
+} mrobs_observer_t;
+
+/* CRC-32/ISO-HDLC (zlib.crc32) of len bytes. data may be NULL only when len == 0. */
+uint32_t mrobs_crc32(const void *data, uint32_t len);
+
+/* Validate a gain table. Returns MROBS_OK or the first failing MROBS_ERR_* in the order
+ * NULL, SCHEMA, FORM, DIMENSIONS, CRC, NONFINITE, RANGE. If bad_offset_bytes is not NULL it
+ * receives the byte offset (offsetof) of the offending field (0 for NULL/OK). */
+int32_t mrobs_table_check(const mrobs_gain_table_t *table, uint32_t *bad_offset_bytes);
+
+/* Initialise obs from table (kept by pointer: the table must outlive obs; tables are const data
+ * in flash). Validates the table first; on error obs is left unusable (its step reports INVALID)
+ * and the error code is returned. obs == NULL -> MROBS_ERR_NULL. */
+int32_t mrobs_observer_init(mrobs_observer_t *obs, const mrobs_gain_table_t *table);
+
+/* Run one sample (call once per table.Ts_s). Writes *out (if out != NULL) and returns its status.
+ * obs == NULL, an uninitialised obs or in == NULL -> MROBS_STATUS_INVALID with zero outputs. */
+uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mrobs_output_t *out);
+
+/* Health counters since init (NULL if obs is NULL). */
+const mrobs_health_t *mrobs_observer_health(const mrobs_observer_t *obs);
+
+/* Re-run the table check on the table obs uses (e.g. a periodic flash-integrity diagnostic); on
+ * failure obs becomes unusable like a failed init. Returns MROBS_OK or the MROBS_ERR_* code. */
+int32_t mrobs_observer_recheck(mrobs_observer_t *obs);
+
+/* Short constant name of an error code ("MROBS_ERR_CRC", ...; "unknown" otherwise). */
+const char *mrobs_error_name(int32_t err);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* MROBS_OBSERVER_H */

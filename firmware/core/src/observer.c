@@ -1,0 +1,580 @@
+/*
+ * mrobs observer core: table validation and the per-sample step of MROBS_FORM_DMVT_BLENDED.
+ * The algorithm is the one written out in gain_table.h (steps 1-4 and the clarifications);
+ * comments here name the step and the paper's equation where a line implements one.
+ *
+ * Float determinism: only +, -, *, / and comparisons on float, in source order, built with
+ * -ffp-contract=off, so x86-64 (SSE) and Cortex-M4F (FPv4-SP) round identically. fabsf is a
+ * compiler builtin (vabs.f32 / andps), not a libm call; `nm` of the ARM build checks that.
+ */
+#include "mrobs/observer.h"
+
+#include <math.h> /* fabsf only: a builtin, inlined */
+#include <stddef.h>
+#include <string.h>
+
+/* ---- sane ranges of table entries --------------------------------------------------------
+ * Chosen wide enough for any real quarter car and damper, and tight enough that no float
+ * operation of a step can overflow once the states are clamped: with |state| <= 1e6,
+ * |parameter| <= 1e9, |gamma|,|beta| <= 1e12, the largest intermediate is
+ * gamma |v| z^2 <= 1e12 * 1e6 * 1e12 = 1e30 < FLT_MAX = 3.4e38. */
+#define MROBS_TS_MIN_S 1.0e-5f
+#define MROBS_TS_MAX_S 0.1f
+#define MROBS_MASS_MIN_KG 1.0f
+#define MROBS_MASS_MAX_KG 1.0e4f
+#define MROBS_PARAM_MAX 1.0e9f       /* stiffness, damping, alpha, A */
+#define MROBS_BW_MAX_PER_M2 1.0e12f  /* gamma, beta */
+#define MROBS_CURRENT_MAX_A 100.0f
+#define MROBS_ACCEL_LIMIT_MAX 1.0e4f /* ~1000 g */
+#define MROBS_STATE_BOUND_MAX 1.0e6f
+#define MROBS_PREMISE_BOUND_MAX 1.0e30f
+#define MROBS_GAIN_MAX 1.0e9f
+#define MROBS_INVALID_AFTER_MAX 1000000u
+
+/* ---- small helpers ---------------------------------------------------------------------- */
+
+static uint32_t f32_bits(float f)
+{
+    uint32_t u;
+    memcpy(&u, &f, sizeof u);
+    return u;
+}
+
+/* Finite (not NaN, not Inf): exponent field not all ones. */
+static int is_finite_f32(float f)
+{
+    return (f32_bits(f) & 0x7F800000u) != 0x7F800000u;
+}
+
+/* +0 or -0 */
+static int is_zero_f32(float f)
+{
+    return (f32_bits(f) & 0x7FFFFFFFu) == 0u;
+}
+
+/* In [lo, hi]; false for NaN. */
+static int in_range(float f, float lo, float hi)
+{
+    return (f >= lo) && (f <= hi);
+}
+
+static float clampf(float f, float lo, float hi, uint32_t *clamped)
+{
+    if (f < lo) {
+        *clamped = 1u;
+        return lo;
+    }
+    if (f > hi) {
+        *clamped = 1u;
+        return hi;
+    }
+    return f;
+}
+
+static void sat_inc(uint32_t *c)
+{
+    if (*c != UINT32_MAX) {
+        *c += 1u;
+    }
+}
+
+static float sign_f(float f)
+{
+    if (f > 0.0f) {
+        return 1.0f;
+    }
+    if (f < 0.0f) {
+        return -1.0f;
+    }
+    return 0.0f;
+}
+
+/* ---- CRC-32/ISO-HDLC, nibble table (64 bytes of flash, 2 lookups per byte) -------------- */
+
+uint32_t mrobs_crc32(const void *data, uint32_t len)
+{
+    static const uint32_t nib[16] = {
+        0x00000000u, 0x1DB71064u, 0x3B6E20C8u, 0x26D930ACu, 0x76DC4190u, 0x6B6B51F4u,
+        0x4DB26158u, 0x5005713Cu, 0xEDB88320u, 0xF00F9344u, 0xD6D6A3E8u, 0xCB61B38Cu,
+        0x9B64C2B0u, 0x86D3D2D4u, 0xA00AE278u, 0xBDBDF21Cu};
+    const uint8_t *p = (const uint8_t *)data;
+    uint32_t crc = 0xFFFFFFFFu;
+    uint32_t n;
+    if (p == NULL) {
+        return 0u; /* only meaningful for len == 0: crc32 of nothing is 0 */
+    }
+    for (n = 0u; n < len; ++n) {
+        crc ^= (uint32_t)p[n];
+        crc = (crc >> 4) ^ nib[crc & 0x0Fu];
+        crc = (crc >> 4) ^ nib[crc & 0x0Fu];
+    }
+    return crc ^ 0xFFFFFFFFu;
+}
+
+/* ---- table validation ------------------------------------------------------------------- */
+
+#define OFF(field) ((uint32_t)offsetof(mrobs_gain_table_t, field))
+
+static int32_t fail(uint32_t *bad, uint32_t off, int32_t err)
+{
+    if (bad != NULL) {
+        *bad = off;
+    }
+    return err;
+}
+
+int32_t mrobs_table_check(const mrobs_gain_table_t *t, uint32_t *bad_offset_bytes)
+{
+    const uint32_t first_float = OFF(Ts_s);
+    const uint32_t crc_off = OFF(crc32);
+    const uint8_t *bytes = (const uint8_t *)t;
+    uint32_t off;
+    uint32_t s;
+    uint32_t j;
+    uint32_t ns;
+
+    if (bad_offset_bytes != NULL) {
+        *bad_offset_bytes = 0u;
+    }
+    if (t == NULL) {
+        return MROBS_ERR_NULL;
+    }
+    if (t->schema_version != MROBS_GAIN_SCHEMA_VERSION) {
+        return fail(bad_offset_bytes, OFF(schema_version), MROBS_ERR_SCHEMA);
+    }
+    if (t->form != MROBS_FORM_DMVT_BLENDED) {
+        return fail(bad_offset_bytes, OFF(form), MROBS_ERR_FORM);
+    }
+    if ((t->n_states != 3u) && (t->n_states != 4u)) {
+        return fail(bad_offset_bytes, OFF(n_states), MROBS_ERR_DIMENSIONS);
+    }
+    if (t->n_vertices != MROBS_N_VERTICES) {
+        return fail(bad_offset_bytes, OFF(n_vertices), MROBS_ERR_DIMENSIONS);
+    }
+    if (mrobs_crc32(t, crc_off) != t->crc32) {
+        return fail(bad_offset_bytes, crc_off, MROBS_ERR_CRC);
+    }
+    /* Every field between invalid_after_samples and crc32 is a binary32 (gain_table.h). */
+    for (off = first_float; off < crc_off; off += 4u) {
+        float f;
+        memcpy(&f, bytes + off, sizeof f);
+        if (!is_finite_f32(f)) {
+            return fail(bad_offset_bytes, off, MROBS_ERR_NONFINITE);
+        }
+    }
+
+    /* Ranges. */
+    if ((t->invalid_after_samples < 1u) || (t->invalid_after_samples > MROBS_INVALID_AFTER_MAX)) {
+        return fail(bad_offset_bytes, OFF(invalid_after_samples), MROBS_ERR_RANGE);
+    }
+    if (!in_range(t->Ts_s, MROBS_TS_MIN_S, MROBS_TS_MAX_S)) {
+        return fail(bad_offset_bytes, OFF(Ts_s), MROBS_ERR_RANGE);
+    }
+    if (!in_range(t->m_s_kg, MROBS_MASS_MIN_KG, MROBS_MASS_MAX_KG)) {
+        return fail(bad_offset_bytes, OFF(m_s_kg), MROBS_ERR_RANGE);
+    }
+    if (!in_range(t->k_s_N_per_m, 0.0f, MROBS_PARAM_MAX)) {
+        return fail(bad_offset_bytes, OFF(k_s_N_per_m), MROBS_ERR_RANGE);
+    }
+    if (!in_range(t->k0_N_per_m, 0.0f, MROBS_PARAM_MAX)) {
+        return fail(bad_offset_bytes, OFF(k0_N_per_m), MROBS_ERR_RANGE);
+    }
+    if (!in_range(t->current_max_A, 1.0e-3f, MROBS_CURRENT_MAX_A)) {
+        return fail(bad_offset_bytes, OFF(current_max_A), MROBS_ERR_RANGE);
+    }
+    /* eq. 4 and eq. 3: c0(i) and alpha(i) non-negative over the whole current range. */
+    if (!in_range(t->c0a_Ns_per_m, 0.0f, MROBS_PARAM_MAX)) {
+        return fail(bad_offset_bytes, OFF(c0a_Ns_per_m), MROBS_ERR_RANGE);
+    }
+    if (!in_range(t->c0b_Ns_per_mA, -MROBS_PARAM_MAX, MROBS_PARAM_MAX) ||
+        !(t->c0a_Ns_per_m + t->c0b_Ns_per_mA * t->current_max_A >= 0.0f)) {
+        return fail(bad_offset_bytes, OFF(c0b_Ns_per_mA), MROBS_ERR_RANGE);
+    }
+    if (!in_range(t->alpha_a_N_per_m, 0.0f, MROBS_PARAM_MAX)) {
+        return fail(bad_offset_bytes, OFF(alpha_a_N_per_m), MROBS_ERR_RANGE);
+    }
+    if (!in_range(t->alpha_b_N_per_mA, -MROBS_PARAM_MAX, MROBS_PARAM_MAX) ||
+        !(t->alpha_a_N_per_m + t->alpha_b_N_per_mA * t->current_max_A >= 0.0f)) {
+        return fail(bad_offset_bytes, OFF(alpha_b_N_per_mA), MROBS_ERR_RANGE);
+    }
+    if (!in_range(t->A, 0.0f, MROBS_PARAM_MAX)) {
+        return fail(bad_offset_bytes, OFF(A), MROBS_ERR_RANGE);
+    }
+    /* eq. 2: gamma >= |beta| keeps z bounded and J2 <= 0 (implicit-Euler denominator >= 1). */
+    if (!in_range(t->gamma_per_m2, 0.0f, MROBS_BW_MAX_PER_M2)) {
+        return fail(bad_offset_bytes, OFF(gamma_per_m2), MROBS_ERR_RANGE);
+    }
+    if (!in_range(t->beta_per_m2, -t->gamma_per_m2, t->gamma_per_m2)) {
+        return fail(bad_offset_bytes, OFF(beta_per_m2), MROBS_ERR_RANGE);
+    }
+    /* eq. 5 discretised: 0 < 1 - exp(-eta Ts) <= 1. */
+    if (!(t->current_lag > 0.0f) || !(t->current_lag <= 1.0f)) {
+        return fail(bad_offset_bytes, OFF(current_lag), MROBS_ERR_RANGE);
+    }
+    if (!(t->accel_limit_mps2 > 0.0f) || !(t->accel_limit_mps2 <= MROBS_ACCEL_LIMIT_MAX)) {
+        return fail(bad_offset_bytes, OFF(accel_limit_mps2), MROBS_ERR_RANGE);
+    }
+    for (j = 0u; j < MROBS_N_PREMISES; ++j) {
+        const float lo = t->premise_min[j];
+        const float hi = t->premise_max[j];
+        if (!in_range(lo, -MROBS_PREMISE_BOUND_MAX, MROBS_PREMISE_BOUND_MAX)) {
+            return fail(bad_offset_bytes, OFF(premise_min) + 4u * j, MROBS_ERR_RANGE);
+        }
+        if (!in_range(hi, -MROBS_PREMISE_BOUND_MAX, MROBS_PREMISE_BOUND_MAX) || !(hi > lo)) {
+            return fail(bad_offset_bytes, OFF(premise_max) + 4u * j, MROBS_ERR_RANGE);
+        }
+    }
+    ns = t->n_states;
+    for (s = 0u; s < MROBS_MAX_STATES; ++s) {
+        const float lo = t->state_min[s];
+        const float hi = t->state_max[s];
+        if (s < ns) {
+            /* the (re)initial state 0 must lie inside the box */
+            if (!in_range(lo, -MROBS_STATE_BOUND_MAX, 0.0f)) {
+                return fail(bad_offset_bytes, OFF(state_min) + 4u * s, MROBS_ERR_RANGE);
+            }
+            if (!in_range(hi, 0.0f, MROBS_STATE_BOUND_MAX) || !(hi > lo)) {
+                return fail(bad_offset_bytes, OFF(state_max) + 4u * s, MROBS_ERR_RANGE);
+            }
+        } else {
+            /* unused rows are 0: catches a table written for another n_states */
+            if (!is_zero_f32(lo)) {
+                return fail(bad_offset_bytes, OFF(state_min) + 4u * s, MROBS_ERR_RANGE);
+            }
+            if (!is_zero_f32(hi)) {
+                return fail(bad_offset_bytes, OFF(state_max) + 4u * s, MROBS_ERR_RANGE);
+            }
+        }
+    }
+    for (j = 0u; j < MROBS_N_VERTICES; ++j) {
+        for (s = 0u; s < MROBS_MAX_STATES; ++s) {
+            const float g = t->gain[j][s];
+            const uint32_t goff = OFF(gain) + 4u * (j * MROBS_MAX_STATES + s);
+            if (s < ns) {
+                if (!in_range(g, -MROBS_GAIN_MAX, MROBS_GAIN_MAX)) {
+                    return fail(bad_offset_bytes, goff, MROBS_ERR_RANGE);
+                }
+            } else if (!is_zero_f32(g)) {
+                return fail(bad_offset_bytes, goff, MROBS_ERR_RANGE);
+            }
+        }
+    }
+    return MROBS_OK;
+}
+
+/* ---- init / state handling ------------------------------------------------------------- */
+
+static void reset_estimate(mrobs_observer_t *obs)
+{
+    uint32_t s;
+    for (s = 0u; s < MROBS_MAX_STATES; ++s) {
+        obs->x[s] = 0.0f;
+    }
+    obs->have_prev = 0u;
+    obs->am_prev_mps2 = 0.0f;
+    obs->samples_since_init = 0u;
+}
+
+int32_t mrobs_observer_init(mrobs_observer_t *obs, const mrobs_gain_table_t *table)
+{
+    int32_t err;
+    if (obs == NULL) {
+        return MROBS_ERR_NULL;
+    }
+    memset(obs, 0, sizeof *obs);
+    obs->table = NULL;
+    err = mrobs_table_check(table, NULL);
+    if (err != MROBS_OK) {
+        return err; /* obs->table stays NULL: step reports INVALID */
+    }
+    obs->table = table;
+    reset_estimate(obs);
+    obs->i_A = 0.0f;
+    obs->u_hold_A = 0.0f;
+    obs->invalid = 0u;
+    obs->half_Ts_s = 0.5f * table->Ts_s;
+    obs->k_total_N_per_m = table->k_s_N_per_m + table->k0_N_per_m;
+    return MROBS_OK;
+}
+
+int32_t mrobs_observer_recheck(mrobs_observer_t *obs)
+{
+    int32_t err;
+    if (obs == NULL) {
+        return MROBS_ERR_NULL;
+    }
+    err = mrobs_table_check(obs->table, NULL);
+    if (err != MROBS_OK) {
+        obs->table = NULL;
+    }
+    return err;
+}
+
+const mrobs_health_t *mrobs_observer_health(const mrobs_observer_t *obs)
+{
+    return (obs == NULL) ? NULL : &obs->health;
+}
+
+const char *mrobs_error_name(int32_t err)
+{
+    switch (err) {
+    case MROBS_OK:
+        return "MROBS_OK";
+    case MROBS_ERR_NULL:
+        return "MROBS_ERR_NULL";
+    case MROBS_ERR_SCHEMA:
+        return "MROBS_ERR_SCHEMA";
+    case MROBS_ERR_FORM:
+        return "MROBS_ERR_FORM";
+    case MROBS_ERR_DIMENSIONS:
+        return "MROBS_ERR_DIMENSIONS";
+    case MROBS_ERR_CRC:
+        return "MROBS_ERR_CRC";
+    case MROBS_ERR_NONFINITE:
+        return "MROBS_ERR_NONFINITE";
+    case MROBS_ERR_RANGE:
+        return "MROBS_ERR_RANGE";
+    default:
+        return "unknown";
+    }
+}
+
+/* ---- the step ------------------------------------------------------------------------- */
+
+/* Output of a step that produced no estimate (INVALID). */
+static uint32_t write_invalid(mrobs_output_t *out, float current_A, uint32_t flags, uint32_t since)
+{
+    if (out != NULL) {
+        memset(out, 0, sizeof *out);
+        out->current_A = current_A;
+        out->status = MROBS_STATUS_INVALID;
+        out->flags = flags;
+        out->samples_since_init = since;
+    }
+    return MROBS_STATUS_INVALID;
+}
+
+uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mrobs_output_t *out)
+{
+    const mrobs_gain_table_t *t;
+    mrobs_health_t *hl;
+    uint32_t flags = 0u;
+    uint32_t clamped;
+    uint32_t required_rejected;
+    uint32_t as_ok, au_ok, cmd_ok, meas_ok;
+    uint32_t status;
+    uint32_t ns, s, j;
+    float as, au, u, i_k, am, b, a_prev, a_k, v, v_p, x1_p, v_m, z, z_p, g, j2_m;
+    float p[MROBS_N_PREMISES], w_lo[MROBS_N_PREMISES], w_hi[MROBS_N_PREMISES];
+    float h[MROBS_N_VERTICES];
+    float xp[MROBS_MAX_STATES];
+    float r = 0.0f;
+
+    if ((obs == NULL) || (obs->table == NULL) || (in == NULL)) {
+        return write_invalid(out, 0.0f, 0u, 0u);
+    }
+    t = obs->table;
+    hl = &obs->health;
+    ns = t->n_states;
+    sat_inc(&hl->samples);
+
+    /* ---- input acceptance ---- */
+    as = in->accel_sprung_mps2;
+    au = in->accel_unsprung_mps2;
+    as_ok = ((in->valid_flags & MROBS_IN_SPRUNG_OK) != 0u) && is_finite_f32(as) &&
+            (fabsf(as) <= t->accel_limit_mps2);
+    au_ok = ((in->valid_flags & MROBS_IN_UNSPRUNG_OK) != 0u) && is_finite_f32(au) &&
+            (fabsf(au) <= t->accel_limit_mps2);
+    cmd_ok = ((in->valid_flags & MROBS_IN_CMD_OK) != 0u) && is_finite_f32(in->current_cmd_A);
+    meas_ok = 0u;
+    if ((in->valid_flags & MROBS_IN_MEAS_OK) != 0u) {
+        meas_ok = (uint32_t)in_range(in->current_meas_A, -0.5f * t->current_max_A,
+                                     1.5f * t->current_max_A);
+        if (!meas_ok) {
+            flags |= MROBS_F_REJ_MEAS;
+            sat_inc(&hl->rejected_meas);
+        }
+    }
+    if (!as_ok) {
+        flags |= MROBS_F_REJ_SPRUNG;
+        sat_inc(&hl->rejected_sprung);
+    }
+    if (!au_ok) {
+        flags |= MROBS_F_REJ_UNSPRUNG;
+        sat_inc(&hl->rejected_unsprung);
+    }
+
+    /* ---- step 1: coil current, eq. 5 discretised exactly ---- */
+    if (cmd_ok) {
+        clamped = 0u;
+        obs->u_hold_A = clampf(in->current_cmd_A, 0.0f, t->current_max_A, &clamped);
+        if (clamped != 0u) {
+            flags |= MROBS_F_CMD_CLAMPED;
+            sat_inc(&hl->cmd_clamped);
+        }
+    } else {
+        flags |= MROBS_F_REJ_CMD;
+        sat_inc(&hl->rejected_cmd);
+    }
+    u = obs->u_hold_A;
+    i_k = obs->i_A + t->current_lag * (u - obs->i_A);
+    if (meas_ok) {
+        clamped = 0u;
+        i_k = clampf(in->current_meas_A, 0.0f, t->current_max_A, &clamped);
+    }
+    obs->i_A = i_k;
+
+    /* ---- consecutive rejections, INVALID and clean re-initialisation ---- */
+    required_rejected = (uint32_t)((!as_ok) || (!au_ok) || (!cmd_ok));
+    if (required_rejected) {
+        sat_inc(&hl->consecutive_rejected);
+    } else {
+        hl->consecutive_rejected = 0u;
+    }
+    if (obs->invalid != 0u) {
+        if (required_rejected) {
+            sat_inc(&hl->invalid_samples);
+            return write_invalid(out, i_k, flags, 0u);
+        }
+        /* data is back: start again from the initial state, as after init */
+        obs->invalid = 0u;
+        reset_estimate(obs);
+        flags |= MROBS_F_REINIT;
+        sat_inc(&hl->reinits);
+    } else if (hl->consecutive_rejected >= t->invalid_after_samples) {
+        obs->invalid = 1u;
+        reset_estimate(obs);
+        sat_inc(&hl->invalid_samples);
+        return write_invalid(out, i_k, flags, 0u);
+    }
+
+    /* ---- step 2: prediction (trapezoid in the measured relative acceleration) ---- */
+    if (as_ok && au_ok) {
+        am = as - au;
+    } else {
+        am = obs->am_prev_mps2; /* last trusted value held */
+    }
+    if (obs->have_prev == 0u) {
+        obs->am_prev_mps2 = am;
+        obs->have_prev = 1u;
+    }
+    b = (ns == 4u) ? obs->x[MROBS_X_B] : 0.0f;
+    a_prev = obs->am_prev_mps2 - b;
+    a_k = am - b;
+    obs->am_prev_mps2 = am;
+
+    v = obs->x[MROBS_X_V];
+    z = obs->x[MROBS_X_Z];
+    v_p = v + obs->half_Ts_s * (a_prev + a_k);
+    x1_p = obs->x[MROBS_X_X1] + obs->half_Ts_s * (v + v_p);
+    v_m = 0.5f * (v + v_p);
+    /* eq. 2 with n = 2: g = A v - gamma |v| z|z| - beta v z^2; J2 = dg/dz */
+    g = t->A * v_m - t->gamma_per_m2 * fabsf(v_m) * z * fabsf(z) - t->beta_per_m2 * v_m * z * z;
+    j2_m = -2.0f * t->gamma_per_m2 * fabsf(v_m) * fabsf(z) - 2.0f * t->beta_per_m2 * v_m * z;
+    /* linearly implicit Euler; denominator >= 1 since gamma >= |beta| (validated) */
+    z_p = z + t->Ts_s * g / (1.0f - t->Ts_s * j2_m);
+    xp[MROBS_X_X1] = x1_p;
+    xp[MROBS_X_V] = v_p;
+    xp[MROBS_X_Z] = z_p;
+    xp[MROBS_X_B] = b;
+
+    /* ---- step 3: premises at the prediction, memberships, vertex weights ---- */
+    p[MROBS_P_CURRENT] = i_k;
+    p[MROBS_P_J1] = t->A - t->gamma_per_m2 * sign_f(v_p) * z_p * fabsf(z_p) -
+                    t->beta_per_m2 * z_p * z_p;
+    p[MROBS_P_J2] = -2.0f * t->gamma_per_m2 * fabsf(v_p) * fabsf(z_p) -
+                    2.0f * t->beta_per_m2 * v_p * z_p;
+    clamped = 0u;
+    for (j = 0u; j < MROBS_N_PREMISES; ++j) {
+        p[j] = clampf(p[j], t->premise_min[j], t->premise_max[j], &clamped);
+        w_lo[j] = (t->premise_max[j] - p[j]) / (t->premise_max[j] - t->premise_min[j]);
+        w_hi[j] = 1.0f - w_lo[j];
+    }
+    if (clamped != 0u) {
+        flags |= MROBS_F_PREMISE_CLAMPED;
+        sat_inc(&hl->premise_clamped);
+    }
+    for (j = 0u; j < MROBS_N_VERTICES; ++j) {
+        const float m0 = ((j & 1u) != 0u) ? w_hi[0] : w_lo[0];
+        const float m1 = ((j & 2u) != 0u) ? w_hi[1] : w_lo[1];
+        const float m2 = ((j & 4u) != 0u) ? w_hi[2] : w_lo[2];
+        h[j] = m0 * m1 * m2;
+    }
+
+    /* ---- step 4: correction with the sprung-mass acceleration, eq. 6 with eq. 1, 3, 4 ---- */
+    if (as_ok) {
+        const float c0 = t->c0a_Ns_per_m + t->c0b_Ns_per_mA * i_k;
+        const float alpha = t->alpha_a_N_per_m + t->alpha_b_N_per_mA * i_k;
+        const float y = -(obs->k_total_N_per_m * x1_p + c0 * v_p + alpha * z_p) / t->m_s_kg;
+        r = as - y;
+        for (s = 0u; s < ns; ++s) {
+            float k_s = h[0] * t->gain[0][s];
+            for (j = 1u; j < MROBS_N_VERTICES; ++j) {
+                k_s = k_s + h[j] * t->gain[j][s];
+            }
+            xp[s] = xp[s] + k_s * r;
+        }
+    }
+
+    /* ---- bounds; a non-finite value cannot arise with a validated table, but if the table
+     *      memory were corrupted after init it must still never reach the outputs ---- */
+    clamped = 0u;
+    for (s = 0u; s < ns; ++s) {
+        if (!is_finite_f32(xp[s])) {
+            flags |= MROBS_F_NUMERIC_FAULT;
+        }
+    }
+    if (!is_finite_f32(r)) {
+        flags |= MROBS_F_NUMERIC_FAULT;
+    }
+    for (j = 0u; j < MROBS_N_VERTICES; ++j) {
+        if (!is_finite_f32(h[j])) {
+            flags |= MROBS_F_NUMERIC_FAULT;
+        }
+    }
+    if ((flags & MROBS_F_NUMERIC_FAULT) != 0u) {
+        sat_inc(&hl->numeric_faults);
+        reset_estimate(obs);
+        r = 0.0f;
+        for (j = 0u; j < MROBS_N_VERTICES; ++j) {
+            h[j] = is_finite_f32(h[j]) ? h[j] : 0.0f;
+        }
+        for (j = 0u; j < MROBS_N_PREMISES; ++j) {
+            p[j] = is_finite_f32(p[j]) ? p[j] : 0.0f;
+        }
+    } else {
+        for (s = 0u; s < ns; ++s) {
+            obs->x[s] = clampf(xp[s], t->state_min[s], t->state_max[s], &clamped);
+        }
+    }
+    if (clamped != 0u) {
+        flags |= MROBS_F_STATE_CLAMPED;
+        sat_inc(&hl->state_clamped);
+    }
+    sat_inc(&obs->samples_since_init);
+
+    status = MROBS_STATUS_VALID;
+    if (required_rejected || ((flags & (MROBS_F_REJ_MEAS | MROBS_F_NUMERIC_FAULT)) != 0u)) {
+        status = MROBS_STATUS_DEGRADED;
+        sat_inc(&hl->degraded_samples);
+    }
+
+    if (out != NULL) {
+        for (s = 0u; s < MROBS_MAX_STATES; ++s) {
+            out->x[s] = obs->x[s];
+        }
+        out->v_rel_mps = obs->x[MROBS_X_V];
+        out->current_A = i_k;
+        for (j = 0u; j < MROBS_N_PREMISES; ++j) {
+            out->premise[j] = p[j];
+        }
+        for (j = 0u; j < MROBS_N_VERTICES; ++j) {
+            out->h[j] = h[j];
+        }
+        out->innovation_mps2 = r;
+        out->status = status;
+        out->flags = flags;
+        out->samples_since_init = obs->samples_since_init;
+    }
+    return status;
+}

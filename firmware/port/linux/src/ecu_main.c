@@ -1,0 +1,455 @@
+/*
+ * mrobs-ecu: the mrobs ECU application as a Linux process on SocketCAN.
+ *
+ *   mrobs-ecu --can vcan0 [--lockstep [--lockstep-wait-ms 20]] [--duration-s S] [--max-steps N]
+ *             [--stats-json FILE] [--quiet]
+ *
+ * Real-time mode (default): a 1 kHz absolute-deadline loop on a timerfd (CLOCK_MONOTONIC,
+ * TFD_TIMER_ABSTIME); expirations > 1 per read are deadline misses. Frames are drained before
+ * each step. Lock-step mode: the ECU steps when both accelerometer frames of a new sample have
+ * arrived (see lockstep.h and README.md), in virtual time (1 ms per step).
+ * SIGINT/SIGTERM end the loop; a stats summary goes to stdout (and --stats-json).
+ * Exit: 0 after a clean stop, 2 usage, 3 CAN interface problem, 4 other runtime failure.
+ */
+#include <errno.h>
+#include <inttypes.h>
+#include <poll.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/timerfd.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "latency.h"
+#include "lockstep.h"
+#include "mrobs/app.h"
+#include "mrobs/can_msgs.h"
+#include "socketcan.h"
+
+#ifdef MROBS_ECU_HAVE_DEFAULT_GAINS
+#include "mrobs_gains_default.h"
+#define ECU_GAINS (&mrobs_gains_default)
+#else
+#define ECU_GAINS ((const mrobs_gain_table_t *)NULL)
+#endif
+
+#define PERIOD_NS 1000000LL
+#define MAX_RX_PER_WAKEUP 64u
+
+static volatile sig_atomic_t g_stop;
+static mrobs_app_t g_app;
+static mrobs_latency_t g_lat;
+
+typedef struct {
+    const char *ifname;
+    int lockstep;
+    uint32_t lockstep_wait_ms;
+    double duration_s;
+    uint64_t max_steps;
+    const char *stats_json;
+    int quiet;
+} options_t;
+
+typedef struct {
+    mrobs_socketcan_t can;
+    struct timespec ts_accel[2]; /* kernel rx stamps of the open sample's accel frames */
+    uint32_t ts_have;            /* bit 0 sprung, bit 1 unsprung */
+    uint64_t deadline_misses;
+    uint64_t status_count[5];
+    uint64_t partial_samples;    /* steps with an accel frame missing (lock-step) */
+    uint64_t start_ns;
+    uint32_t virtual_us;         /* lock-step clock */
+} ecu_t;
+
+static void on_signal(int sig)
+{
+    (void)sig;
+    g_stop = 1;
+}
+
+static uint64_t mono_ns(void)
+{
+    struct timespec t;
+    (void)clock_gettime(CLOCK_MONOTONIC, &t);
+    return (uint64_t)t.tv_sec * 1000000000u + (uint64_t)t.tv_nsec;
+}
+
+static int64_t ts_ns(const struct timespec *t)
+{
+    return (int64_t)t->tv_sec * 1000000000LL + (int64_t)t->tv_nsec;
+}
+
+static void usage(FILE *f)
+{
+    fprintf(f,
+            "usage: mrobs-ecu --can IFACE [--lockstep [--lockstep-wait-ms MS]] [--duration-s S]\n"
+            "                 [--max-steps N] [--stats-json FILE] [--quiet]\n"
+            "  --can IFACE          SocketCAN interface with MTU 72 (CAN FD), e.g. vcan0\n"
+            "  --lockstep           step when both accelerometer frames of a sample arrived\n"
+            "                       (deterministic CI runs; protocol in firmware/port/linux/README.md)\n"
+            "  --lockstep-wait-ms   step a half-complete sample after this wait (default 20)\n"
+            "  --duration-s S       stop after S seconds of wall time (default: run until SIGINT/SIGTERM)\n"
+            "  --max-steps N        stop after N observer steps\n"
+            "  --stats-json FILE    also write the final statistics as JSON\n");
+}
+
+static int parse_u64(const char *s, uint64_t *out)
+{
+    char *end = NULL;
+    unsigned long long v;
+    if ((s == NULL) || (*s == '\0') || (*s == '-')) {
+        return -1;
+    }
+    errno = 0;
+    v = strtoull(s, &end, 10);
+    if ((errno != 0) || (end == NULL) || (*end != '\0')) {
+        return -1;
+    }
+    *out = (uint64_t)v;
+    return 0;
+}
+
+static int parse_args(int argc, char **argv, options_t *o)
+{
+    memset(o, 0, sizeof(*o));
+    o->lockstep_wait_ms = 20u;
+    for (int i = 1; i < argc; ++i) {
+        const char *a = argv[i];
+        const char *v = (i + 1 < argc) ? argv[i + 1] : NULL;
+        uint64_t n = 0u;
+        if (strcmp(a, "--help") == 0 || strcmp(a, "-h") == 0) {
+            usage(stdout);
+            exit(0);
+        } else if (strcmp(a, "--can") == 0 && v != NULL) {
+            o->ifname = v;
+            ++i;
+        } else if (strcmp(a, "--lockstep") == 0) {
+            o->lockstep = 1;
+        } else if (strcmp(a, "--lockstep-wait-ms") == 0 && v != NULL) {
+            if (parse_u64(v, &n) != 0 || n < 1u || n > 10000u) {
+                fprintf(stderr, "mrobs-ecu: error: --lockstep-wait-ms '%s': want 1..10000\n", v);
+                return -1;
+            }
+            o->lockstep_wait_ms = (uint32_t)n;
+            ++i;
+        } else if (strcmp(a, "--duration-s") == 0 && v != NULL) {
+            char *end = NULL;
+            o->duration_s = strtod(v, &end);
+            if (end == NULL || *end != '\0' || !(o->duration_s > 0.0) || o->duration_s > 1e7) {
+                fprintf(stderr, "mrobs-ecu: error: --duration-s '%s': want a positive number\n", v);
+                return -1;
+            }
+            ++i;
+        } else if (strcmp(a, "--max-steps") == 0 && v != NULL) {
+            if (parse_u64(v, &n) != 0 || n == 0u) {
+                fprintf(stderr, "mrobs-ecu: error: --max-steps '%s': want a positive integer\n", v);
+                return -1;
+            }
+            o->max_steps = n;
+            ++i;
+        } else if (strcmp(a, "--stats-json") == 0 && v != NULL) {
+            o->stats_json = v;
+            ++i;
+        } else if (strcmp(a, "--quiet") == 0) {
+            o->quiet = 1;
+        } else {
+            fprintf(stderr, "mrobs-ecu: error: unknown or incomplete option '%s' (see --help)\n", a);
+            return -1;
+        }
+    }
+    if (o->ifname == NULL) {
+        fprintf(stderr, "mrobs-ecu: error: --can IFACE is required (see --help)\n");
+        return -1;
+    }
+    return 0;
+}
+
+static int accel_index(uint32_t id)
+{
+    if (id == MROBS_CAN_ACCEL_SPRUNG_FRAME_ID) {
+        return 0;
+    }
+    if (id == MROBS_CAN_ACCEL_UNSPRUNG_FRAME_ID) {
+        return 1;
+    }
+    return -1;
+}
+
+/* Step the app at now_us, send its frames, book latency and status. */
+static void do_step(ecu_t *e, uint32_t now_us, int lockstep)
+{
+    mrobs_can_frame_t out, diag;
+    struct timespec sent;
+    uint32_t have_diag;
+    g_app.stats.platform_deadline_misses =
+        (e->deadline_misses > UINT32_MAX) ? UINT32_MAX : (uint32_t)e->deadline_misses;
+    g_app.stats.platform_rx_drops = e->can.rxq_ovfl;
+    have_diag = mrobs_app_step(&g_app, now_us, &out, &diag);
+    if (mrobs_socketcan_send(&e->can, &out) == 0) {
+        g_app.stats.tx_frames++;
+    } else {
+        g_app.stats.tx_errors++;
+    }
+    (void)clock_gettime(CLOCK_REALTIME, &sent);
+    if (have_diag != 0u) {
+        if (mrobs_socketcan_send(&e->can, &diag) == 0) {
+            g_app.stats.tx_frames++;
+        } else {
+            g_app.stats.tx_errors++;
+        }
+    }
+    if (g_app.last.status < 5u) {
+        e->status_count[g_app.last.status]++;
+    }
+    /* latency: the later accelerometer frame's kernel receive stamp -> output frame sent */
+    if (((g_app.last.fresh_mask & 3u) == 3u) && (e->ts_have == 3u)) {
+        const int64_t a = ts_ns(&e->ts_accel[0]);
+        const int64_t b = ts_ns(&e->ts_accel[1]);
+        const int64_t lat = ts_ns(&sent) - ((a > b) ? a : b);
+        mrobs_latency_add_ns(&g_lat, lat);
+        if (lockstep && (lat > PERIOD_NS)) {
+            e->deadline_misses++; /* the output came later than one period after its sample */
+        }
+    } else {
+        e->partial_samples++;
+    }
+    e->ts_have = 0u;
+}
+
+static void note_rx(ecu_t *e, const mrobs_can_frame_t *f, const struct timespec *ts)
+{
+    const int k = accel_index(f->id);
+    if (k >= 0) {
+        e->ts_accel[k] = *ts;
+        e->ts_have |= 1u << k;
+    }
+}
+
+static int stop_due(const options_t *o, const ecu_t *e)
+{
+    if (g_stop != 0) {
+        return 1;
+    }
+    if ((o->max_steps != 0u) && (g_app.stats.steps >= o->max_steps)) {
+        return 1;
+    }
+    if ((o->duration_s > 0.0) && ((double)(mono_ns() - e->start_ns) * 1e-9 >= o->duration_s)) {
+        return 1;
+    }
+    return 0;
+}
+
+static int run_realtime(const options_t *o, ecu_t *e)
+{
+    struct itimerspec its;
+    struct pollfd pfd[2];
+    const uint64_t first = (mono_ns() / (uint64_t)PERIOD_NS + 2u) * (uint64_t)PERIOD_NS;
+    const int tfd = timerfd_create(CLOCK_MONOTONIC, TFD_NONBLOCK | TFD_CLOEXEC);
+    if (tfd < 0) {
+        fprintf(stderr, "mrobs-ecu: error: timerfd_create(CLOCK_MONOTONIC) failed: %s\n",
+                strerror(errno));
+        return 4;
+    }
+    memset(&its, 0, sizeof(its));
+    its.it_value.tv_sec = (time_t)(first / 1000000000u);
+    its.it_value.tv_nsec = (long)(first % 1000000000u);
+    its.it_interval.tv_nsec = (long)PERIOD_NS;
+    if (timerfd_settime(tfd, TFD_TIMER_ABSTIME, &its, NULL) < 0) {
+        fprintf(stderr, "mrobs-ecu: error: timerfd_settime failed: %s\n", strerror(errno));
+        (void)close(tfd);
+        return 4;
+    }
+    pfd[0].fd = tfd;
+    pfd[0].events = POLLIN;
+    pfd[1].fd = e->can.fd;
+    pfd[1].events = POLLIN;
+    while (!stop_due(o, e)) {
+        const int r = poll(pfd, 2, 100);
+        if (r < 0) {
+            if (errno == EINTR) {
+                continue;
+            }
+            fprintf(stderr, "mrobs-ecu: error: poll failed: %s\n", strerror(errno));
+            (void)close(tfd);
+            return 4;
+        }
+        if ((pfd[1].revents & POLLIN) != 0) {
+            for (uint32_t i = 0u; i < MAX_RX_PER_WAKEUP; ++i) {
+                mrobs_can_frame_t f;
+                struct timespec ts;
+                const int k = mrobs_socketcan_recv(&e->can, &f, &ts);
+                if (k <= 0) {
+                    if (k < 0) {
+                        g_app.stats.rx_driver_errors++;
+                    }
+                    break;
+                }
+                note_rx(e, &f, &ts);
+                mrobs_app_rx_frame(&g_app, &f, (uint32_t)(mono_ns() / 1000u));
+            }
+        }
+        if ((pfd[0].revents & POLLIN) != 0) {
+            uint64_t expirations = 0u;
+            if (read(tfd, &expirations, sizeof(expirations)) == (ssize_t)sizeof(expirations)) {
+                if (expirations > 1u) {
+                    e->deadline_misses += expirations - 1u;
+                }
+                do_step(e, (uint32_t)(mono_ns() / 1000u), 0);
+            }
+        }
+    }
+    (void)close(tfd);
+    return 0;
+}
+
+static int run_lockstep(const options_t *o, ecu_t *e)
+{
+    mrobs_lockstep_t ls;
+    struct pollfd pfd;
+    mrobs_lockstep_init(&ls, MROBS_CAN_ACCEL_SPRUNG_FRAME_ID, MROBS_CAN_ACCEL_UNSPRUNG_FRAME_ID,
+                        (uint64_t)o->lockstep_wait_ms * 1000000u);
+    pfd.fd = e->can.fd;
+    pfd.events = POLLIN;
+    e->virtual_us = 1000u;
+    while (!stop_due(o, e)) {
+        const uint64_t left = mrobs_lockstep_wait_left(&ls, mono_ns());
+        const int timeout_ms = (left == UINT64_MAX) ? 100 : (int)((left + 999999u) / 1000000u);
+        const int r = poll(&pfd, 1, timeout_ms);
+        if (r < 0) {
+            if (errno == EINTR) {
+                continue;
+            }
+            fprintf(stderr, "mrobs-ecu: error: poll failed: %s\n", strerror(errno));
+            return 4;
+        }
+        if ((pfd.revents & POLLIN) != 0) {
+            for (uint32_t i = 0u; i < MAX_RX_PER_WAKEUP; ++i) {
+                mrobs_can_frame_t f;
+                struct timespec ts;
+                const int k = mrobs_socketcan_recv(&e->can, &f, &ts);
+                if (k <= 0) {
+                    if (k < 0) {
+                        g_app.stats.rx_driver_errors++;
+                    }
+                    break;
+                }
+                if (mrobs_lockstep_before_frame(&ls, f.id, mono_ns()) != 0) {
+                    do_step(e, e->virtual_us, 1);
+                    e->virtual_us += 1000u;
+                    mrobs_lockstep_stepped(&ls);
+                }
+                note_rx(e, &f, &ts);
+                mrobs_app_rx_frame(&g_app, &f, e->virtual_us);
+                if (mrobs_lockstep_after_frame(&ls, f.id, mono_ns()) != 0) {
+                    do_step(e, e->virtual_us, 1);
+                    e->virtual_us += 1000u;
+                    mrobs_lockstep_stepped(&ls);
+                }
+            }
+        } else if (mrobs_lockstep_poll(&ls, mono_ns()) != 0) {
+            do_step(e, e->virtual_us, 1);
+            e->virtual_us += 1000u;
+            mrobs_lockstep_stepped(&ls);
+        }
+    }
+    return 0;
+}
+
+static void report(const options_t *o, const ecu_t *e)
+{
+    uint64_t crc = 0u, seq = 0u, lost = 0u, timeouts = 0u;
+    for (uint32_t c = 0u; c < MROBS_APP_N_CH; ++c) {
+        const mrobs_e2e_rx_t *r = &g_app.ch[c].e2e;
+        crc += (uint64_t)r->crc_errors + r->length_errors;
+        seq += (uint64_t)r->repeated + r->wrong_sequence;
+        lost += r->lost;
+        timeouts += r->timeouts;
+    }
+    printf("mrobs-ecu: mode=%s steps=%" PRIu32 " frames_rx=%" PRIu32 " frames_tx=%" PRIu32
+           " crc_errors=%" PRIu64 " counter_errors=%" PRIu64 " lost=%" PRIu64 " timeouts=%" PRIu64
+           " rx_drops=%" PRIu32 " deadline_misses=%" PRIu64 " tx_errors=%" PRIu32
+           " partial_samples=%" PRIu64 "\n",
+           o->lockstep ? "lockstep" : "realtime", g_app.stats.steps, e->can.rx_frames,
+           e->can.tx_frames, crc, seq, lost, timeouts, e->can.rxq_ovfl, e->deadline_misses,
+           g_app.stats.tx_errors, e->partial_samples);
+    printf("mrobs-ecu: latency_us p50=%.0f p99=%.0f p99.9=%.0f max=%.1f n=%" PRIu64 "\n",
+           mrobs_latency_percentile_us(&g_lat, 0.5), mrobs_latency_percentile_us(&g_lat, 0.99),
+           mrobs_latency_percentile_us(&g_lat, 0.999), mrobs_latency_max_us(&g_lat), g_lat.count);
+    printf("mrobs-ecu: status init=%" PRIu64 " valid=%" PRIu64 " degraded=%" PRIu64
+           " invalid=%" PRIu64 " config_fault=%" PRIu64 "\n",
+           e->status_count[0], e->status_count[1], e->status_count[2], e->status_count[3],
+           e->status_count[4]);
+    fflush(stdout);
+    if (o->stats_json != NULL) {
+        FILE *f = fopen(o->stats_json, "w");
+        if (f == NULL) {
+            fprintf(stderr, "mrobs-ecu: error: cannot write --stats-json %s: %s\n", o->stats_json,
+                    strerror(errno));
+            return;
+        }
+        fprintf(f,
+                "{\"mode\": \"%s\", \"steps\": %" PRIu32 ", \"frames_rx\": %" PRIu32
+                ", \"frames_tx\": %" PRIu32 ", \"crc_errors\": %" PRIu64
+                ", \"counter_errors\": %" PRIu64 ", \"lost\": %" PRIu64 ", \"timeouts\": %" PRIu64
+                ", \"rx_drops\": %" PRIu32 ", \"deadline_misses\": %" PRIu64
+                ", \"tx_errors\": %" PRIu32 ", \"partial_samples\": %" PRIu64
+                ", \"latency_us\": {\"p50\": %.1f, \"p99\": %.1f, \"p999\": %.1f, \"max\": %.1f, "
+                "\"count\": %" PRIu64 "}, \"status\": {\"init\": %" PRIu64 ", \"valid\": %" PRIu64
+                ", \"degraded\": %" PRIu64 ", \"invalid\": %" PRIu64 ", \"config_fault\": %" PRIu64
+                "}}\n",
+                o->lockstep ? "lockstep" : "realtime", g_app.stats.steps, e->can.rx_frames,
+                e->can.tx_frames, crc, seq, lost, timeouts, e->can.rxq_ovfl, e->deadline_misses,
+                g_app.stats.tx_errors, e->partial_samples,
+                mrobs_latency_percentile_us(&g_lat, 0.5), mrobs_latency_percentile_us(&g_lat, 0.99),
+                mrobs_latency_percentile_us(&g_lat, 0.999), mrobs_latency_max_us(&g_lat),
+                g_lat.count, e->status_count[0], e->status_count[1], e->status_count[2],
+                e->status_count[3], e->status_count[4]);
+        (void)fclose(f);
+    }
+}
+
+int main(int argc, char **argv)
+{
+    static ecu_t e;
+    options_t o;
+    char err[256];
+    struct sigaction sa;
+    const uint32_t ids[3] = {MROBS_CAN_ACCEL_SPRUNG_FRAME_ID, MROBS_CAN_ACCEL_UNSPRUNG_FRAME_ID,
+                             MROBS_CAN_DAMPER_CURRENT_CMD_FRAME_ID};
+    int32_t init;
+    int rc;
+    if (parse_args(argc, argv, &o) != 0) {
+        return 2;
+    }
+    if (mrobs_socketcan_open(&e.can, o.ifname, ids, 3u, err, sizeof(err)) != 0) {
+        fprintf(stderr, "mrobs-ecu: error: %s\n", err);
+        return 3;
+    }
+    memset(&sa, 0, sizeof(sa));
+    sa.sa_handler = on_signal;
+    (void)sigemptyset(&sa.sa_mask);
+    (void)sigaction(SIGINT, &sa, NULL);
+    (void)sigaction(SIGTERM, &sa, NULL);
+    mrobs_latency_init(&g_lat);
+    e.start_ns = mono_ns();
+    init = mrobs_app_init(&g_app, ECU_GAINS, NULL,
+                          o.lockstep ? 1000u : (uint32_t)(e.start_ns / 1000u));
+    if (init != MROBS_OK) {
+        fprintf(stderr,
+                "mrobs-ecu: warning: gain table rejected (%s)%s: every output reports "
+                "CONFIG_FAULT\n",
+                mrobs_error_name(init),
+                (ECU_GAINS == NULL) ? ", built without gains/default" : "");
+    }
+    if (!o.quiet) {
+        fprintf(stderr, "mrobs-ecu: %s on %s (CAN FD), %s\n",
+                o.lockstep ? "lock-step" : "real-time 1 kHz", o.ifname,
+                (init == MROBS_OK) ? "gain table OK" : "CONFIG_FAULT");
+    }
+    rc = o.lockstep ? run_lockstep(&o, &e) : run_realtime(&o, &e);
+    report(&o, &e);
+    mrobs_socketcan_close(&e.can);
+    return rc;
+}

@@ -1,0 +1,6 @@
+add_executable(test_host_sim_plant test_plant_api.c)
+target_link_libraries(test_host_sim_plant PRIVATE mrobs_plant)
+set_target_properties(test_host_sim_plant PROPERTIES C_STANDARD 99 C_EXTENSIONS OFF)
+target_compile_definitions(test_host_sim_plant PRIVATE _GNU_SOURCE)
+target_compile_options(test_host_sim_plant PRIVATE -Wall -Wextra -Werror)
+mrobs_add_test(NAME host_sim.plant_api COMMAND test_host_sim_plant LABELS host_sim TIMEOUT 60)

@@ -1,0 +1,112 @@
+/*
+ * mrobs-ecu's OS-independent logic: the lock-step scheduler (when to step) and the latency
+ * percentiles (against a sorted-array reference computed here).
+ */
+#include <stdio.h>
+#include <stdlib.h>
+
+#include "latency.h"
+#include "lockstep.h"
+
+static int g_fail;
+#define CHECK(cond)                                                                                \
+    do {                                                                                           \
+        if (!(cond)) {                                                                             \
+            printf("FAIL %s:%d: %s\n", __FILE__, __LINE__, #cond);                                 \
+            ++g_fail;                                                                              \
+        }                                                                                          \
+    } while (0)
+
+#define A 0x100u
+#define B 0x101u
+#define CUR 0x108u
+#define MS 1000000ull
+
+static void test_lockstep(void)
+{
+    mrobs_lockstep_t ls;
+    mrobs_lockstep_init(&ls, A, B, 20u * MS);
+    /* idle: never step, wait forever */
+    CHECK(mrobs_lockstep_poll(&ls, 1000u * MS) == 0);
+    CHECK(mrobs_lockstep_wait_left(&ls, 0u) == UINT64_MAX);
+    /* normal sample: current, A, B -> step after B (either order of A and B) */
+    CHECK(mrobs_lockstep_before_frame(&ls, CUR, 0u) == 0);
+    CHECK(mrobs_lockstep_after_frame(&ls, CUR, 0u) == 0);
+    CHECK(mrobs_lockstep_before_frame(&ls, A, 1u) == 0);
+    CHECK(mrobs_lockstep_after_frame(&ls, A, 1u) == 0);
+    CHECK(mrobs_lockstep_wait_left(&ls, 1u + 5u * MS) == 15u * MS);
+    CHECK(mrobs_lockstep_before_frame(&ls, B, 2u) == 0);
+    CHECK(mrobs_lockstep_after_frame(&ls, B, 2u) == 1);
+    mrobs_lockstep_stepped(&ls);
+    CHECK(mrobs_lockstep_before_frame(&ls, B, 3u) == 0);
+    CHECK(mrobs_lockstep_after_frame(&ls, B, 3u) == 0);
+    CHECK(mrobs_lockstep_after_frame(&ls, A, 4u) == 1);
+    mrobs_lockstep_stepped(&ls);
+    /* partner lost, next sample already coming: A, A -> step before the second A */
+    CHECK(mrobs_lockstep_after_frame(&ls, A, 10u * MS) == 0);
+    CHECK(mrobs_lockstep_before_frame(&ls, A, 11u * MS) == 1);
+    mrobs_lockstep_stepped(&ls);
+    CHECK(mrobs_lockstep_after_frame(&ls, A, 11u * MS) == 0);
+    CHECK(mrobs_lockstep_after_frame(&ls, B, 11u * MS) == 1);
+    mrobs_lockstep_stepped(&ls);
+    CHECK(ls.partial_steps == 1u);
+    /* partner lost and the simulator waits for us: step when the wait limit is reached */
+    CHECK(mrobs_lockstep_after_frame(&ls, B, 100u * MS) == 0);
+    CHECK(mrobs_lockstep_poll(&ls, 100u * MS + 20u * MS - 1u) == 0);
+    CHECK(mrobs_lockstep_wait_left(&ls, 100u * MS + 20u * MS - 1u) == 1u);
+    CHECK(mrobs_lockstep_poll(&ls, 120u * MS) == 1);
+    CHECK(mrobs_lockstep_wait_left(&ls, 121u * MS) == 0u);
+    mrobs_lockstep_stepped(&ls);
+    CHECK(ls.partial_steps == 2u && ls.timeout_steps == 1u);
+    /* other ids never open or complete a sample */
+    CHECK(mrobs_lockstep_after_frame(&ls, CUR, 200u * MS) == 0);
+    CHECK(mrobs_lockstep_poll(&ls, 900u * MS) == 0);
+}
+
+static int cmp_i64(const void *a, const void *b)
+{
+    const long long x = *(const long long *)a, y = *(const long long *)b;
+    return (x > y) - (x < y);
+}
+
+static void test_latency(void)
+{
+    static mrobs_latency_t h;
+    static long long v[20000];
+    unsigned seed = 12345u;
+    mrobs_latency_init(&h);
+    CHECK(mrobs_latency_percentile_us(&h, 0.5) == 0.0);
+    for (int i = 0; i < 20000; ++i) {
+        seed = seed * 1103515245u + 12345u;
+        v[i] = (long long)((seed >> 8) % 3000000u); /* 0 .. 3 ms in ns */
+        mrobs_latency_add_ns(&h, v[i]);
+    }
+    qsort(v, 20000, sizeof(v[0]), cmp_i64);
+    {
+        const double ps[4] = {0.5, 0.99, 0.999, 1.0};
+        const int rank[4] = {10000, 19800, 19980, 20000}; /* ceil(p n) */
+        for (int k = 0; k < 4; ++k) {
+            const double ref_us = (double)v[rank[k] - 1] / 1000.0;
+            const double got = mrobs_latency_percentile_us(&h, ps[k]);
+            /* the histogram reports the upper edge of the 1 us bin: ref <= got < ref + 1 us */
+            CHECK(got >= ref_us && got < ref_us + 1.0);
+        }
+    }
+    CHECK(mrobs_latency_max_us(&h) == (double)v[19999] / 1000.0);
+    mrobs_latency_add_ns(&h, -5);
+    CHECK(h.negative == 1u);
+    mrobs_latency_add_ns(&h, 10000000000LL); /* 10 s: lands in the last bin, max exact */
+    CHECK(mrobs_latency_max_us(&h) == 1.0e7);
+}
+
+int main(void)
+{
+    test_lockstep();
+    test_latency();
+    if (g_fail != 0) {
+        printf("test_can_ecu_logic: %d check(s) failed\n", g_fail);
+        return 1;
+    }
+    printf("test_can_ecu_logic: all checks passed\n");
+    return 0;
+}

@@ -1,0 +1,246 @@
+#!/usr/bin/env python3
+"""mrobs-ecu on a real vcan0 (run inside tools/vcan/mrobs_vcan.py run --): a small lock-step
+simulator written with python-can, the DBC (cantools) and crccheck only — independent of the C
+code under test. Exit 0 when every check passed, 1 with a one-line reason otherwise.
+
+  vcan_ecu_check.py --ecu build/host-release/firmware/port/linux/mrobs-ecu [--samples 300]
+                    [--out DIR]
+
+Protocol (firmware/port/linux/README.md): per sample k the simulator sends DamperCurrentCmd,
+AccelSprung, AccelUnsprung, then waits for ObserverOutput before sample k+1.
+Faults injected: a lost unsprung frame (k=50), a sprung frame with a bad CRC (k=60), a repeated
+unsprung frame (k=70), a lost sprung frame (k=80). Checked: one ObserverOutput per sample, its
+E2E CRC and counter, SampleCounter echoing the sprung counter, the Invalid/E2eError bits of the
+faulty samples and only those, the diag frame every 100 samples, the stats summary after SIGTERM.
+Also a real-time smoke run (about 1 kHz output without input frames, status bits set).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import can
+import cantools
+from crccheck.crc import Crc8SaeJ1850
+
+SRC = Path(__file__).resolve().parents[2]
+DB = cantools.database.load_file(str(SRC / "firmware" / "can" / "mrobs.dbc"))
+M = {m.name: m for m in DB.messages}
+FAULTS = {50: "drop_unsprung", 60: "bad_crc_sprung", 70: "repeat_unsprung", 80: "drop_sprung"}
+
+
+def fail(msg: str) -> "NoReturn":  # noqa: F821
+    print(f"vcan_ecu_check: FAIL: {msg}", flush=True)
+    sys.exit(1)
+
+
+def did(msg) -> int:
+    return int(msg.dbc.attributes["MrobsE2EDataID"].value)
+
+
+def protect(msg, counter: int, values: dict) -> bytearray:
+    raw = bytearray(DB.encode_message(msg.frame_id, {"CRC": 0, "Counter": counter, **values}))
+    d = did(msg)
+    raw[0] = Crc8SaeJ1850.calc(bytes([d & 0xFF, d >> 8]) + bytes(raw[1:]))
+    return raw
+
+
+def e2e_ok(msg, data: bytes) -> bool:
+    d = did(msg)
+    return data[0] == Crc8SaeJ1850.calc(bytes([d & 0xFF, d >> 8]) + bytes(data[1:]))
+
+
+def send(bus, msg, data) -> None:
+    bus.send(can.Message(arbitration_id=msg.frame_id, data=bytes(data), is_extended_id=False,
+                         is_fd=True, bitrate_switch=True))
+
+
+def start_ecu(ecu: str, args: list[str]) -> subprocess.Popen:
+    p = subprocess.Popen([ecu, "--can", "vcan0", *args], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    # the ECU says so on stderr once its socket is bound: frames sent before would be lost
+    line = ""
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 20:
+        line = p.stderr.readline()
+        if " on vcan0 (CAN FD)" in line or not line:
+            break
+    if " on vcan0 (CAN FD)" not in line:
+        p.kill()
+        fail(f"mrobs-ecu did not start: {line.strip()} {p.stderr.read().strip()}")
+    return p
+
+
+def stop_ecu(p: subprocess.Popen) -> tuple[str, str]:
+    p.send_signal(signal.SIGTERM)
+    try:
+        out, err = p.communicate(timeout=20)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        fail("mrobs-ecu ignored SIGTERM for 20 s")
+    if p.returncode != 0:
+        fail(f"mrobs-ecu exit code {p.returncode} after SIGTERM: {err.strip()}")
+    return out, err
+
+
+def lockstep_run(ecu: str, n: int, outdir: Path) -> dict:
+    stats = outdir / "ecu_lockstep.json"
+    p = start_ecu(ecu, ["--lockstep", "--lockstep-wait-ms", "20", "--stats-json", str(stats)])
+    bus = can.Bus(interface="socketcan", channel="vcan0", fd=True,
+                  can_filters=[{"can_id": M["ObserverOutput"].frame_id, "can_mask": 0x7FF},
+                               {"can_id": M["ObserverDiag"].frame_id, "can_mask": 0x7FF}])
+    ctr = {"s": 0, "u": 0, "i": 0}
+    last_u = None
+    out_counter = None
+    diag_frames = 0
+    sent = 0
+    statuses = []
+    t_start = time.monotonic()
+    for k in range(n):
+        fault = FAULTS.get(k)
+        a_s = 0.5 * ((k % 20) - 10) / 10.0
+        a_u = -3.0 * ((k % 7) - 3) / 3.0
+        send(bus, M["DamperCurrentCmd"], protect(M["DamperCurrentCmd"], ctr["i"], {"Current": 0.5}))
+        ctr["i"] = (ctr["i"] + 1) % 15
+        sent += 1
+        s_frame = protect(M["AccelSprung"], ctr["s"], {"SensorStatus": 0, "Accel": a_s})
+        sprung_counter = ctr["s"]
+        ctr["s"] = (ctr["s"] + 1) % 15
+        if fault == "bad_crc_sprung":
+            s_frame[0] ^= 0x55
+        if fault != "drop_sprung":
+            send(bus, M["AccelSprung"], s_frame)
+            sent += 1
+        u_frame = protect(M["AccelUnsprung"], ctr["u"], {"SensorStatus": 0, "Accel": a_u})
+        ctr["u"] = (ctr["u"] + 1) % 15
+        if fault == "repeat_unsprung":
+            u_frame = last_u
+            ctr["u"] = (ctr["u"] - 1) % 15  # the node repeated its previous frame
+        if fault != "drop_unsprung":
+            send(bus, M["AccelUnsprung"], u_frame)
+            sent += 1
+        last_u = u_frame
+        # wait for this sample's output (diag frames may come in between)
+        deadline = time.monotonic() + 5.0
+        got = None
+        while time.monotonic() < deadline:
+            r = bus.recv(timeout=max(0.0, deadline - time.monotonic()))
+            if r is None:
+                break
+            if r.arbitration_id == M["ObserverDiag"].frame_id:
+                diag_frames += 1
+                if not e2e_ok(M["ObserverDiag"], r.data):
+                    fail(f"sample {k}: ObserverDiag E2E CRC wrong")
+                continue
+            got = r
+            break
+        if got is None:
+            fail(f"sample {k}: no ObserverOutput within 5 s (the ECU stalled?)")
+        if not got.is_fd or len(got.data) != M["ObserverOutput"].length:
+            fail(f"sample {k}: ObserverOutput not an FD frame of {M['ObserverOutput'].length} bytes")
+        if not e2e_ok(M["ObserverOutput"], got.data):
+            fail(f"sample {k}: ObserverOutput E2E CRC wrong: {bytes(got.data).hex()}")
+        c = got.data[1] & 0x0F
+        if out_counter is not None and c != (out_counter + 1) % 15:
+            fail(f"sample {k}: ObserverOutput counter {c} after {out_counter}")
+        out_counter = c
+        v = DB.decode_message(M["ObserverOutput"].frame_id, got.data, decode_choices=False)
+        statuses.append(int(v["Status"]))
+        want_counter = 15 if fault in ("drop_sprung", "bad_crc_sprung") else sprung_counter
+        if v["SampleCounter"] != want_counter:
+            fail(f"sample {k}: SampleCounter {v['SampleCounter']} != {want_counter}")
+        bits = {name: int(v[name]) for name in ("SprungInvalid", "UnsprungInvalid",
+                                                 "CurrentInvalid", "SprungE2eError",
+                                                 "UnsprungE2eError", "CurrentE2eError",
+                                                 "SensorFault")}
+        want = {name: 0 for name in bits}
+        if fault == "drop_unsprung":
+            want["UnsprungInvalid"] = 1
+        elif fault == "bad_crc_sprung":
+            want.update(SprungInvalid=1, SprungE2eError=1)
+        elif fault == "repeat_unsprung":
+            want.update(UnsprungInvalid=1, UnsprungE2eError=1)
+        elif fault == "drop_sprung":
+            want["SprungInvalid"] = 1
+        if bits != want:
+            fail(f"sample {k} ({fault or 'no fault'}): flags {bits}, want {want}")
+    wall = time.monotonic() - t_start
+    # the diag frame of the last step follows its output frame
+    t_end = time.monotonic() + 0.5
+    while time.monotonic() < t_end:
+        r = bus.recv(timeout=0.1)
+        if r is not None and r.arbitration_id == M["ObserverDiag"].frame_id:
+            diag_frames += 1
+    bus.shutdown()
+    out, err = stop_ecu(p)
+    print(out.strip())
+    st = json.loads(stats.read_text())
+    if st["steps"] != n:
+        fail(f"ECU stepped {st['steps']} times for {n} samples")
+    if st["frames_rx"] != sent:
+        fail(f"ECU received {st['frames_rx']} frames, simulator sent {sent}")
+    if st["crc_errors"] != 1 or st["counter_errors"] != 1:
+        fail(f"ECU counted crc_errors {st['crc_errors']} counter_errors {st['counter_errors']}, want 1/1")
+    if st["rx_drops"] != 0:
+        fail(f"ECU dropped {st['rx_drops']} frames in its socket queue")
+    if diag_frames != n // 100:
+        fail(f"{diag_frames} ObserverDiag frames for {n} samples, want {n // 100}")
+    if "mrobs-ecu: mode=lockstep" not in out or "latency_us p50=" not in out:
+        fail("stats summary missing from stdout")
+    return {"samples": n, "wall_s": round(wall, 2), "statuses": sorted(set(statuses)),
+            "ecu": st}
+
+
+def realtime_run(ecu: str, outdir: Path) -> dict:
+    stats = outdir / "ecu_realtime.json"
+    p = start_ecu(ecu, ["--stats-json", str(stats)])
+    bus = can.Bus(interface="socketcan", channel="vcan0", fd=True,
+                  can_filters=[{"can_id": M["ObserverOutput"].frame_id, "can_mask": 0x7FF}])
+    t0 = time.monotonic()
+    n = 0
+    last = None
+    while time.monotonic() - t0 < 1.0:
+        r = bus.recv(timeout=0.2)
+        if r is not None:
+            n += 1
+            last = r
+    bus.shutdown()
+    out, _ = stop_ecu(p)
+    print(out.strip())
+    if last is None:
+        fail("real-time mode sent no ObserverOutput in 1 s")
+    v = DB.decode_message(M["ObserverOutput"].frame_id, last.data, decode_choices=False)
+    # no inputs at all: both accelerometers and the current flagged invalid, never VALID
+    if not (v["SprungInvalid"] and v["UnsprungInvalid"] and v["CurrentInvalid"]):
+        fail(f"real-time mode without inputs: flags not set: {v}")
+    if v["Status"] == 1:
+        fail("real-time mode without inputs reported VALID")
+    st = json.loads(stats.read_text())
+    # 1 kHz under TCG emulation: allow wide jitter, but not a stalled or runaway loop
+    if not 500 <= n <= 1200:
+        fail(f"real-time mode sent {n} ObserverOutput frames in 1 s (want about 1000)")
+    return {"outputs_in_1s": n, "ecu": st}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--ecu", required=True)
+    ap.add_argument("--samples", type=int, default=300)
+    ap.add_argument("--out", type=Path, default=Path(os.environ.get("TMPDIR", "/tmp")))
+    a = ap.parse_args()
+    a.out.mkdir(parents=True, exist_ok=True)
+    res = {"lockstep": lockstep_run(a.ecu, a.samples, a.out), "realtime": realtime_run(a.ecu, a.out)}
+    (a.out / "vcan_ecu_check.json").write_text(json.dumps(res, indent=2) + "\n")
+    print("vcan_ecu_check: " + json.dumps(res))
+    print("vcan_ecu_check: PASS")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

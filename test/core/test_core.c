@@ -1,0 +1,772 @@
+/* Unit tests of the observer core: API contract, bad tables, bad samples, status transitions,
+ * bounds, random bit patterns, and the prediction against closed-form solutions.
+ * Usage: mrobs_test_core <group>   (groups: api tables samples status bounds fuzz prediction bias)
+ */
+#include <math.h>
+#include <stdio.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "check.h"
+#include "mrobs/observer.h"
+#include "test_table.h"
+
+int g_failures = 0;
+int g_checks = 0;
+
+#define WORDS ((uint32_t)(sizeof(mrobs_gain_table_t) / 4u))
+#define CRC_OFF ((uint32_t)offsetof(mrobs_gain_table_t, crc32))
+
+static int finite_f(float f)
+{
+    uint32_t u;
+    memcpy(&u, &f, 4);
+    return (u & 0x7F800000u) != 0x7F800000u;
+}
+
+static uint32_t bits_of(float f)
+{
+    uint32_t u;
+    memcpy(&u, &f, 4);
+    return u;
+}
+
+static float float_of(uint32_t u)
+{
+    float f;
+    memcpy(&f, &u, 4);
+    return f;
+}
+
+static mrobs_input_t clean(float as, float au, float u)
+{
+    mrobs_input_t in;
+    memset(&in, 0, sizeof in);
+    in.accel_sprung_mps2 = as;
+    in.accel_unsprung_mps2 = au;
+    in.current_cmd_A = u;
+    in.current_meas_A = 0.0f;
+    in.valid_flags = MROBS_IN_REQUIRED;
+    return in;
+}
+
+/* A smooth, plausible drive: sprung/unsprung accelerations of a few m/s^2. */
+static mrobs_input_t drive(uint32_t k)
+{
+    const double t = 1e-3 * (double)k;
+    const float as = (float)(1.5 * sin(2.0 * 3.14159265358979 * 2.0 * t));
+    const float au = (float)(6.0 * sin(2.0 * 3.14159265358979 * 2.0 * t + 0.7) +
+                             2.0 * sin(2.0 * 3.14159265358979 * 11.0 * t));
+    return clean(as, au, (k > 3000u) ? 0.5f : 0.0f);
+}
+
+static void set_word(mrobs_gain_table_t *t, uint32_t off, uint32_t w)
+{
+    memcpy((uint8_t *)t + off, &w, 4);
+}
+
+static uint32_t get_word(const mrobs_gain_table_t *t, uint32_t off)
+{
+    uint32_t w;
+    memcpy(&w, (const uint8_t *)t + off, 4);
+    return w;
+}
+
+static void set_float(mrobs_gain_table_t *t, uint32_t off, float f)
+{
+    memcpy((uint8_t *)t + off, &f, 4);
+}
+
+static void check_out_sane(const mrobs_gain_table_t *t, const mrobs_output_t *o, const char *ctx)
+{
+    uint32_t s, j;
+    float hsum = 0.0f;
+    CHECK(finite_f(o->v_rel_mps), "%s: v not finite", ctx);
+    CHECK(o->status <= MROBS_STATUS_INVALID, "%s: status %u", ctx, (unsigned)o->status);
+    for (s = 0; s < MROBS_MAX_STATES; ++s) {
+        CHECK(finite_f(o->x[s]), "%s: x[%u] not finite", ctx, (unsigned)s);
+        CHECK(o->x[s] >= t->state_min[s] && o->x[s] <= t->state_max[s], "%s: x[%u]=%g outside",
+              ctx, (unsigned)s, (double)o->x[s]);
+    }
+    CHECK(finite_f(o->current_A) && o->current_A >= 0.0f && o->current_A <= t->current_max_A,
+          "%s: current %g", ctx, (double)o->current_A);
+    CHECK(finite_f(o->innovation_mps2), "%s: innovation", ctx);
+    if (o->status != MROBS_STATUS_INVALID) {
+        for (j = 0; j < MROBS_N_PREMISES; ++j) {
+            CHECK(o->premise[j] >= t->premise_min[j] && o->premise[j] <= t->premise_max[j],
+                  "%s: premise %u = %g outside", ctx, (unsigned)j, (double)o->premise[j]);
+        }
+        for (j = 0; j < MROBS_N_VERTICES; ++j) {
+            CHECK(o->h[j] >= 0.0f && o->h[j] <= 1.0f, "%s: h[%u]=%g", ctx, (unsigned)j,
+                  (double)o->h[j]);
+            hsum += o->h[j];
+        }
+        CHECK(fabsf(hsum - 1.0f) <= 1e-5f, "%s: sum h = %.9g", ctx, (double)hsum);
+        CHECK(bits_of(o->v_rel_mps) == bits_of(o->x[MROBS_X_V]), "%s: v != x[V]", ctx);
+    } else {
+        CHECK(bits_of(o->v_rel_mps) == 0u, "%s: INVALID with v != 0", ctx);
+    }
+}
+
+/* ---------------------------------------------------------------------------------- api */
+static void test_api(void)
+{
+    static const char check_str[] = "123456789";
+    mrobs_gain_table_t t;
+    mrobs_observer_t obs;
+    mrobs_output_t out;
+    mrobs_input_t in = clean(0.1f, 0.2f, 0.0f);
+    uint32_t off = 99u;
+
+    /* CRC-32/ISO-HDLC published check value */
+    CHECK(mrobs_crc32(check_str, 9u) == 0xCBF43926u, "crc %08x", (unsigned)mrobs_crc32(check_str, 9u));
+    CHECK(mrobs_crc32(NULL, 0u) == 0u, "crc of nothing");
+    CHECK(mrobs_crc32(check_str, 0u) == 0u, "crc of nothing");
+
+    /* layout: 66 32-bit words, no padding, crc last */
+    CHECK(sizeof(mrobs_gain_table_t) == 66u * 4u, "table size %u", (unsigned)sizeof(mrobs_gain_table_t));
+    CHECK(CRC_OFF == sizeof(mrobs_gain_table_t) - 4u, "crc offset");
+    CHECK(sizeof(mrobs_observer_t) <= 1024u, "state %u B > 1 KiB", (unsigned)sizeof(mrobs_observer_t));
+    test_printf("sizeof(mrobs_observer_t) = %u B, sizeof(mrobs_gain_table_t) = %u B\n",
+           (unsigned)sizeof(mrobs_observer_t), (unsigned)sizeof(mrobs_gain_table_t));
+
+    test_table_make(&t, 3u);
+    CHECK(mrobs_table_check(&t, &off) == MROBS_OK && off == 0u, "valid 3-state table refused");
+    CHECK(mrobs_table_check(NULL, &off) == MROBS_ERR_NULL, "NULL table");
+    CHECK(mrobs_observer_init(NULL, &t) == MROBS_ERR_NULL, "NULL obs");
+    CHECK(mrobs_observer_init(&obs, NULL) == MROBS_ERR_NULL, "NULL table init");
+    memset(&out, 0x7F, sizeof out);
+    CHECK(mrobs_observer_step(&obs, &in, &out) == MROBS_STATUS_INVALID, "step after failed init");
+    CHECK(out.status == MROBS_STATUS_INVALID && bits_of(out.v_rel_mps) == 0u && out.x[0] == 0.0f,
+          "INVALID outputs zeroed");
+    CHECK(mrobs_observer_step(NULL, &in, &out) == MROBS_STATUS_INVALID, "NULL obs step");
+    CHECK(mrobs_observer_step(NULL, NULL, NULL) == MROBS_STATUS_INVALID, "all NULL step");
+    CHECK(mrobs_observer_health(NULL) == NULL, "health NULL");
+
+    CHECK(mrobs_observer_init(&obs, &t) == MROBS_OK, "init");
+    CHECK(mrobs_observer_step(&obs, NULL, &out) == MROBS_STATUS_INVALID, "NULL input");
+    CHECK(mrobs_observer_step(&obs, &in, NULL) == MROBS_STATUS_VALID, "out may be NULL");
+    CHECK(mrobs_observer_step(&obs, &in, &out) == MROBS_STATUS_VALID && out.status == 0u, "valid step");
+    CHECK(out.flags == 0u, "flags %x", (unsigned)out.flags);
+    CHECK(mrobs_observer_health(&obs)->samples == 2u, "samples counted (NULL input not a sample)");
+    CHECK(out.samples_since_init == 2u, "since init");
+    CHECK(mrobs_observer_recheck(&obs) == MROBS_OK, "recheck ok");
+    CHECK(mrobs_observer_recheck(NULL) == MROBS_ERR_NULL, "recheck NULL");
+
+    test_table_make(&t, 4u);
+    CHECK(mrobs_observer_init(&obs, &t) == MROBS_OK, "init 4-state");
+    CHECK(strcmp(mrobs_error_name(MROBS_ERR_CRC), "MROBS_ERR_CRC") == 0, "names");
+    CHECK(strcmp(mrobs_error_name(12345), "unknown") == 0, "unknown name");
+
+    /* same inputs, same bits: two observers and a re-init */
+    {
+        mrobs_observer_t a, b;
+        mrobs_output_t oa, ob;
+        uint32_t k, same = 1u;
+        (void)mrobs_observer_init(&a, &t);
+        (void)mrobs_observer_init(&b, &t);
+        for (k = 0; k < 5000u; ++k) {
+            mrobs_input_t d = drive(k);
+            (void)mrobs_observer_step(&a, &d, &oa);
+            (void)mrobs_observer_step(&b, &d, &ob);
+            same &= (uint32_t)(memcmp(&oa, &ob, sizeof oa) == 0);
+        }
+        (void)mrobs_observer_init(&a, &t);
+        (void)mrobs_observer_init(&b, &t);
+        for (k = 0; k < 100u; ++k) {
+            mrobs_input_t d = drive(k);
+            (void)mrobs_observer_step(&a, &d, &oa);
+        }
+        (void)mrobs_observer_init(&a, &t); /* init discards all history */
+        for (k = 0; k < 100u; ++k) {
+            mrobs_input_t d = drive(k);
+            (void)mrobs_observer_step(&a, &d, &oa);
+            (void)mrobs_observer_step(&b, &d, &ob);
+            same &= (uint32_t)(memcmp(&oa, &ob, sizeof oa) == 0);
+        }
+        CHECK(same == 1u, "determinism / re-init");
+    }
+}
+
+/* ------------------------------------------------------------------------------- tables */
+static void expect(const mrobs_gain_table_t *t, int32_t err, uint32_t off, const char *what)
+{
+    uint32_t got_off = 12345u;
+    const int32_t got = mrobs_table_check(t, &got_off);
+    mrobs_observer_t obs;
+    mrobs_output_t out;
+    mrobs_input_t in = clean(0.0f, 0.0f, 0.0f);
+    CHECK(got == err && got_off == off, "%s: got %s @%u, want %s @%u", what, mrobs_error_name(got),
+          (unsigned)got_off, mrobs_error_name(err), (unsigned)off);
+    if (err != MROBS_OK) {
+        CHECK(mrobs_observer_init(&obs, t) == err, "%s: init accepted a bad table", what);
+        CHECK(mrobs_observer_step(&obs, &in, &out) == MROBS_STATUS_INVALID, "%s: observer ran", what);
+    }
+}
+
+#define FOFF(f) ((uint32_t)offsetof(mrobs_gain_table_t, f))
+
+static void range_case(const mrobs_gain_table_t *good, uint32_t off, float value, const char *what)
+{
+    mrobs_gain_table_t t = *good;
+    set_float(&t, off, value);
+    test_table_seal(&t);
+    expect(&t, MROBS_ERR_RANGE, off, what);
+}
+
+static void test_tables(void)
+{
+    static const uint32_t flip_bits[] = {0u, 1u, 7u, 15u, 22u, 23u, 30u, 31u};
+    mrobs_gain_table_t good, t;
+    uint32_t w, b, ns;
+
+    for (ns = 3u; ns <= 4u; ++ns) {
+        test_table_make(&good, ns);
+        expect(&good, MROBS_OK, 0u, "good");
+
+        /* any single bit flip is refused; the header words with their own code first */
+        for (w = 0; w < WORDS; ++w) {
+            for (b = 0; b < sizeof flip_bits / sizeof flip_bits[0]; ++b) {
+                int32_t want = MROBS_ERR_CRC;
+                uint32_t want_off = CRC_OFF;
+                t = good;
+                set_word(&t, 4u * w, get_word(&t, 4u * w) ^ (1u << flip_bits[b]));
+                if (w == 0u) {
+                    want = MROBS_ERR_SCHEMA;
+                    want_off = 0u;
+                } else if (w == 1u) {
+                    want = MROBS_ERR_FORM;
+                    want_off = 4u;
+                } else if (w == 2u && t.n_states != 3u && t.n_states != 4u) {
+                    want = MROBS_ERR_DIMENSIONS;
+                    want_off = 8u;
+                } else if (w == 3u) {
+                    want = MROBS_ERR_DIMENSIONS;
+                    want_off = 12u;
+                }
+                expect(&t, want, want_off, "bit flip");
+            }
+        }
+        /* a legitimately edited and resealed table is accepted (the reseal path works) */
+        t = good;
+        t.gain[5][1] *= 1.01f;
+        test_table_seal(&t);
+        expect(&t, MROBS_OK, 0u, "resealed edit");
+
+        /* NaN / Inf in every float field, resealed so that only the finiteness check sees it */
+        for (w = FOFF(Ts_s) / 4u; w < WORDS - 1u; ++w) {
+            static const uint32_t bad[] = {0x7FC00000u, 0x7F800001u, 0x7F800000u, 0xFF800000u};
+            for (b = 0; b < 4u; ++b) {
+                t = good;
+                set_word(&t, 4u * w, bad[b]);
+                test_table_seal(&t);
+                expect(&t, MROBS_ERR_NONFINITE, 4u * w, "non-finite entry");
+            }
+        }
+
+        /* dimensions and versions (resealed: the code, not the CRC, must refuse them) */
+        t = good;
+        t.n_states = 2u;
+        test_table_seal(&t);
+        expect(&t, MROBS_ERR_DIMENSIONS, FOFF(n_states), "n_states 2");
+        t = good;
+        t.n_vertices = 4u;
+        test_table_seal(&t);
+        expect(&t, MROBS_ERR_DIMENSIONS, FOFF(n_vertices), "n_vertices 4");
+        t = good;
+        t.schema_version = 2u;
+        test_table_seal(&t);
+        expect(&t, MROBS_ERR_SCHEMA, FOFF(schema_version), "schema 2");
+        t = good;
+        t.form = 2u;
+        test_table_seal(&t);
+        expect(&t, MROBS_ERR_FORM, FOFF(form), "form 2");
+        t = good;
+        t.invalid_after_samples = 0u;
+        test_table_seal(&t);
+        expect(&t, MROBS_ERR_RANGE, FOFF(invalid_after_samples), "invalid_after 0");
+
+        /* sane ranges */
+        range_case(&good, FOFF(Ts_s), 0.0f, "Ts 0");
+        range_case(&good, FOFF(Ts_s), -1e-3f, "Ts < 0");
+        range_case(&good, FOFF(Ts_s), 1.0f, "Ts 1 s");
+        range_case(&good, FOFF(m_s_kg), 0.0f, "m_s 0");
+        range_case(&good, FOFF(k_s_N_per_m), -1.0f, "k_s < 0");
+        range_case(&good, FOFF(k0_N_per_m), -1.0f, "k0 < 0");
+        range_case(&good, FOFF(c0a_Ns_per_m), -1.0f, "c0a < 0");
+        range_case(&good, FOFF(c0b_Ns_per_mA), -2000.0f, "c0(i_max) < 0");
+        range_case(&good, FOFF(alpha_a_N_per_m), -1.0f, "alpha_a < 0");
+        range_case(&good, FOFF(alpha_b_N_per_mA), -300.0f, "alpha(i_max) < 0");
+        range_case(&good, FOFF(A), -1.0f, "A < 0");
+        range_case(&good, FOFF(A), 1e10f, "A huge");
+        range_case(&good, FOFF(gamma_per_m2), 1e13f, "gamma huge");
+        range_case(&good, FOFF(beta_per_m2), 80.0f, "beta > gamma");
+        range_case(&good, FOFF(beta_per_m2), -80.0f, "beta < -gamma");
+        range_case(&good, FOFF(current_lag), 0.0f, "lag 0");
+        range_case(&good, FOFF(current_lag), 1.5f, "lag > 1");
+        range_case(&good, FOFF(current_max_A), 0.0f, "current max 0");
+        range_case(&good, FOFF(accel_limit_mps2), 0.0f, "accel limit 0");
+        range_case(&good, FOFF(premise_max) + 4u, good.premise_min[1], "premise range empty");
+        range_case(&good, FOFF(premise_max) + 8u, -1e31f, "premise huge");
+        range_case(&good, FOFF(state_min) + 4u, 0.5f, "state_min > 0");
+        range_case(&good, FOFF(state_max) + 8u, -0.1f, "state_max < 0");
+        range_case(&good, FOFF(state_max), 1e7f, "state bound huge");
+        range_case(&good, FOFF(gain) + 4u * (3u * 4u + 1u), 2e9f, "gain huge");
+        if (ns == 3u) {
+            range_case(&good, FOFF(state_max) + 12u, 1.0f, "unused state row");
+            range_case(&good, FOFF(gain) + 4u * (6u * 4u + 3u), 0.5f, "unused gain column");
+        }
+        /* boundary values that are legal */
+        t = good;
+        t.beta_per_m2 = -t.gamma_per_m2;
+        t.current_lag = 1.0f;
+        test_table_seal(&t);
+        expect(&t, MROBS_OK, 0u, "legal boundary values");
+    }
+
+    /* the observer keeps the table by pointer: a later corruption is found by recheck */
+    {
+        mrobs_observer_t obs;
+        mrobs_output_t out;
+        mrobs_input_t in = clean(0.1f, 0.0f, 0.0f);
+        test_table_make(&t, 3u);
+        CHECK(mrobs_observer_init(&obs, &t) == MROBS_OK, "init");
+        t.gain[2][1] = 5.0f; /* flash corruption: CRC no longer matches */
+        CHECK(mrobs_observer_recheck(&obs) == MROBS_ERR_CRC, "recheck finds corruption");
+        CHECK(mrobs_observer_step(&obs, &in, &out) == MROBS_STATUS_INVALID, "stops running");
+    }
+}
+
+/* ------------------------------------------------------------------------------ samples */
+static void warm(mrobs_observer_t *obs, uint32_t n)
+{
+    uint32_t k;
+    mrobs_output_t out;
+    for (k = 0; k < n; ++k) {
+        mrobs_input_t d = drive(k);
+        (void)mrobs_observer_step(obs, &d, &out);
+    }
+}
+
+static void test_samples(void)
+{
+    mrobs_gain_table_t t;
+    mrobs_observer_t obs;
+    mrobs_output_t out, prev;
+    mrobs_input_t in;
+    uint32_t ch, kind, k;
+    const float bad_values[] = {float_of(0x7FC00000u), float_of(0x7F800000u),
+                                float_of(0xFF800000u), 100.5f, -1e30f, 0.0f /* flag off */};
+    test_table_make(&t, 3u);
+
+    for (ch = 0; ch < 3u; ++ch) {
+        for (kind = 0; kind < sizeof bad_values / sizeof bad_values[0]; ++kind) {
+            const mrobs_health_t *hl;
+            uint32_t before[3];
+            char ctx[64];
+            if (ch == 2u && (kind == 3u || kind == 4u)) {
+                continue; /* a finite command is clamped, not rejected: tested below */
+            }
+            (void)mrobs_observer_init(&obs, &t);
+            warm(&obs, 2000u);
+            hl = mrobs_observer_health(&obs);
+            before[0] = hl->rejected_sprung;
+            before[1] = hl->rejected_unsprung;
+            before[2] = hl->rejected_cmd;
+            in = drive(2000u);
+            if (kind == 5u) {
+                in.valid_flags &= ~(1u << ch);
+            } else if (ch == 0u) {
+                in.accel_sprung_mps2 = bad_values[kind];
+            } else if (ch == 1u) {
+                in.accel_unsprung_mps2 = bad_values[kind];
+            } else {
+                in.current_cmd_A = bad_values[kind];
+            }
+            snprintf(ctx, sizeof ctx, "channel %u kind %u", (unsigned)ch, (unsigned)kind);
+            CHECK(mrobs_observer_step(&obs, &in, &out) == MROBS_STATUS_DEGRADED, "%s: not DEGRADED", ctx);
+            CHECK((out.flags & (1u << ch)) != 0u, "%s: flag %x", ctx, (unsigned)out.flags);
+            CHECK(hl->rejected_sprung == before[0] + (ch == 0u), "%s: sprung counter", ctx);
+            CHECK(hl->rejected_unsprung == before[1] + (ch == 1u), "%s: unsprung counter", ctx);
+            CHECK(hl->rejected_cmd == before[2] + (ch == 2u), "%s: cmd counter", ctx);
+            CHECK(hl->consecutive_rejected == 1u, "%s: consecutive", ctx);
+            check_out_sane(&t, &out, ctx);
+            in = drive(2001u);
+            CHECK(mrobs_observer_step(&obs, &in, &out) == MROBS_STATUS_VALID, "%s: no recovery", ctx);
+            CHECK(hl->consecutive_rejected == 0u && hl->degraded_samples == 1u, "%s: counters", ctx);
+        }
+    }
+
+    /* accel_sprung rejected: no correction, prediction with the held relative acceleration */
+    (void)mrobs_observer_init(&obs, &t);
+    warm(&obs, 1500u);
+    in = drive(1499u);
+    (void)mrobs_observer_step(&obs, &in, &prev); /* last trusted am = as - au of this input */
+    {
+        const float am = in.accel_sprung_mps2 - in.accel_unsprung_mps2;
+        const float half = 0.5f * t.Ts_s;
+        const float v_exp = prev.x[MROBS_X_V] + half * (am + am);
+        const float x1_exp = prev.x[MROBS_X_X1] + half * (prev.x[MROBS_X_V] + v_exp);
+        in = drive(1500u);
+        in.accel_sprung_mps2 = float_of(0x7FC00000u);
+        (void)mrobs_observer_step(&obs, &in, &out);
+        CHECK(bits_of(out.x[MROBS_X_V]) == bits_of(v_exp), "held prediction v %.9g vs %.9g",
+              (double)out.x[MROBS_X_V], (double)v_exp);
+        CHECK(bits_of(out.x[MROBS_X_X1]) == bits_of(x1_exp), "held prediction x1");
+        CHECK(bits_of(out.innovation_mps2) == 0u, "no innovation without accel_sprung");
+    }
+
+    /* measured current */
+    (void)mrobs_observer_init(&obs, &t);
+    in = clean(0.0f, 0.0f, 0.0f);
+    in.valid_flags |= MROBS_IN_MEAS_OK;
+    in.current_meas_A = 0.7f;
+    CHECK(mrobs_observer_step(&obs, &in, &out) == MROBS_STATUS_VALID && out.current_A == 0.7f,
+          "measured current used: %g", (double)out.current_A);
+    in.current_meas_A = 1.2f; /* plausible overshoot: clamped */
+    CHECK(mrobs_observer_step(&obs, &in, &out) == MROBS_STATUS_VALID && out.current_A == 1.0f,
+          "measured current clamped");
+    in.current_meas_A = 1.6f; /* implausible: rejected, model continues from the last value */
+    CHECK(mrobs_observer_step(&obs, &in, &out) == MROBS_STATUS_DEGRADED &&
+              (out.flags & MROBS_F_REJ_MEAS) != 0u,
+          "implausible measured current rejected");
+    CHECK(fabsf(out.current_A - (1.0f + t.current_lag * (0.0f - 1.0f))) < 1e-7f,
+          "lag model continues from the last accepted measurement: %g", (double)out.current_A);
+    in.current_meas_A = float_of(0x7FC00000u);
+    CHECK(mrobs_observer_step(&obs, &in, &out) == MROBS_STATUS_DEGRADED, "NaN measured current");
+    CHECK(mrobs_observer_health(&obs)->rejected_meas == 2u, "meas counter");
+
+    /* command: clamped, NaN held, lag exact against the closed form i_k = u (1 - (1-lag)^k) */
+    (void)mrobs_observer_init(&obs, &t);
+    in = clean(0.0f, 0.0f, 3.0f);
+    CHECK(mrobs_observer_step(&obs, &in, &out) == MROBS_STATUS_VALID &&
+              (out.flags & MROBS_F_CMD_CLAMPED) != 0u,
+          "command clamped, still VALID");
+    (void)mrobs_observer_init(&obs, &t);
+    {
+        double maxerr = 0.0;
+        for (k = 1; k <= 300u; ++k) {
+            in = clean(0.0f, 0.0f, 1.0f);
+            if (k > 100u && k <= 110u) {
+                in.current_cmd_A = float_of(0x7FC00000u); /* held at 1 A */
+            }
+            (void)mrobs_observer_step(&obs, &in, &out);
+            {
+                const double exact = 1.0 - pow(1.0 - (double)t.current_lag, (double)k);
+                const double e = fabs((double)out.current_A - exact);
+                maxerr = e > maxerr ? e : maxerr;
+            }
+        }
+        CHECK(maxerr < 2e-6, "current lag vs closed form: max err %.3g", maxerr);
+        CHECK(mrobs_observer_health(&obs)->rejected_cmd == 10u, "cmd rejections counted");
+    }
+    in = clean(0.0f, 0.0f, -0.2f);
+    (void)mrobs_observer_step(&obs, &in, &out);
+    CHECK((out.flags & MROBS_F_CMD_CLAMPED) != 0u, "negative command clamped");
+}
+
+/* ------------------------------------------------------------------------------- status */
+static void test_status(void)
+{
+    mrobs_gain_table_t t;
+    mrobs_observer_t obs, fresh;
+    mrobs_output_t out, fo;
+    mrobs_input_t in;
+    uint32_t k, n, bad_ch;
+    test_table_make(&t, 3u);
+    n = t.invalid_after_samples;
+
+    for (bad_ch = 0; bad_ch < 3u; ++bad_ch) {
+        uint32_t same = 1u;
+        (void)mrobs_observer_init(&obs, &t);
+        for (k = 0; k < 3000u; ++k) {
+            in = drive(k);
+            in.current_cmd_A = 0.0f;
+            (void)mrobs_observer_step(&obs, &in, &out);
+        }
+        CHECK(out.status == MROBS_STATUS_VALID && fabsf(out.v_rel_mps) > 0.0f, "running");
+        for (k = 1; k <= n + 20u; ++k) {
+            in = drive(3000u + k);
+            in.current_cmd_A = 0.0f;
+            in.valid_flags &= ~(1u << bad_ch);
+            (void)mrobs_observer_step(&obs, &in, &out);
+            if (k < n) {
+                CHECK(out.status == MROBS_STATUS_DEGRADED, "ch %u k %u: want DEGRADED", (unsigned)bad_ch, (unsigned)k);
+            } else {
+                CHECK(out.status == MROBS_STATUS_INVALID, "ch %u k %u: want INVALID", (unsigned)bad_ch, (unsigned)k);
+            }
+            check_out_sane(&t, &out, "outage");
+        }
+        CHECK(mrobs_observer_health(&obs)->invalid_samples == 21u, "invalid count %u",
+              (unsigned)mrobs_observer_health(&obs)->invalid_samples);
+        CHECK(mrobs_observer_health(&obs)->degraded_samples == n - 1u, "degraded count");
+        /* data returns: clean re-initialisation, identical to a fresh observer from here on
+         * (the command was 0 A throughout, so the current model agrees too) */
+        (void)mrobs_observer_init(&fresh, &t);
+        for (k = 0; k < 2000u; ++k) {
+            in = drive(4000u + k);
+            in.current_cmd_A = 0.0f;
+            (void)mrobs_observer_step(&obs, &in, &out);
+            (void)mrobs_observer_step(&fresh, &in, &fo);
+            if (k == 0u) {
+                CHECK(out.status == MROBS_STATUS_VALID && (out.flags & MROBS_F_REINIT) != 0u &&
+                          out.samples_since_init == 1u,
+                      "re-init on return: status %u flags %x", (unsigned)out.status, (unsigned)out.flags);
+            }
+            same &= (uint32_t)(memcmp(out.x, fo.x, sizeof out.x) == 0);
+        }
+        CHECK(same == 1u, "re-initialised observer == fresh observer");
+        CHECK(mrobs_observer_health(&obs)->reinits == 1u, "reinit counted");
+    }
+
+    /* rejections that are not consecutive never make it INVALID */
+    (void)mrobs_observer_init(&obs, &t);
+    for (k = 0; k < 20000u; ++k) {
+        in = drive(k);
+        if ((k % 2u) == 0u || (k % 97u) < 40u) {
+            in.accel_unsprung_mps2 = float_of(0x7FC00000u);
+        }
+        (void)mrobs_observer_step(&obs, &in, &out);
+        CHECK(out.status != MROBS_STATUS_INVALID, "k %u INVALID", (unsigned)k);
+        if (out.status == MROBS_STATUS_INVALID) {
+            break;
+        }
+    }
+
+    /* exactly n consecutive rejections right after init */
+    (void)mrobs_observer_init(&obs, &t);
+    in = clean(float_of(0x7F800000u), 0.0f, 0.0f);
+    for (k = 1; k <= n; ++k) {
+        (void)mrobs_observer_step(&obs, &in, &out);
+    }
+    CHECK(out.status == MROBS_STATUS_INVALID, "INVALID after exactly invalid_after_samples");
+}
+
+/* ------------------------------------------------------------------------------- bounds */
+static uint32_t xs32(uint32_t *s)
+{
+    uint32_t x = *s;
+    x ^= x << 13;
+    x ^= x >> 17;
+    x ^= x << 5;
+    *s = x;
+    return x;
+}
+
+static void test_bounds(void)
+{
+    mrobs_gain_table_t t;
+    mrobs_observer_t obs;
+    mrobs_output_t out;
+    uint32_t ns, k, seed = 12345u;
+    for (ns = 3u; ns <= 4u; ++ns) {
+        test_table_make(&t, ns);
+        (void)mrobs_observer_init(&obs, &t);
+        for (k = 0; k < 200000u; ++k) {
+            /* extreme but accepted inputs: full-scale square waves of random period */
+            const float sgn = ((k / (50u + (k / 1000u) % 300u)) % 2u) ? 1.0f : -1.0f;
+            const float lim = t.accel_limit_mps2;
+            mrobs_input_t in = clean(sgn * lim, -sgn * lim * ((float)(xs32(&seed) % 1000u) / 1000.0f),
+                                     (float)(xs32(&seed) % 1200u) / 1000.0f);
+            (void)mrobs_observer_step(&obs, &in, &out);
+            check_out_sane(&t, &out, "bounds");
+            if (g_failures > 20) {
+                return;
+            }
+        }
+        CHECK(mrobs_observer_health(&obs)->state_clamped > 0u, "state clamps never engaged");
+        CHECK(mrobs_observer_health(&obs)->premise_clamped > 0u, "premise clamps never engaged");
+        CHECK(mrobs_observer_health(&obs)->numeric_faults == 0u, "numeric faults");
+        test_printf("bounds n_states=%u: state clamped %u, premise clamped %u of %u steps\n",
+               (unsigned)ns, (unsigned)mrobs_observer_health(&obs)->state_clamped,
+               (unsigned)mrobs_observer_health(&obs)->premise_clamped, (unsigned)k);
+    }
+
+    /* a table corrupted after init (no recheck) must still never produce non-finite output */
+    test_table_make(&t, 3u);
+    (void)mrobs_observer_init(&obs, &t);
+    t.gain[0][1] = 3e38f;
+    t.gain[7][1] = 3e38f;
+    for (k = 0; k < 1000u; ++k) {
+        mrobs_input_t in = drive(k);
+        (void)mrobs_observer_step(&obs, &in, &out);
+        check_out_sane(&t, &out, "corrupted after init");
+    }
+    CHECK(mrobs_observer_health(&obs)->numeric_faults > 0u, "numeric fault path not reached");
+}
+
+/* --------------------------------------------------------------------------------- fuzz */
+static void test_fuzz(uint32_t steps)
+{
+    mrobs_gain_table_t t;
+    mrobs_observer_t obs;
+    mrobs_output_t out;
+    uint32_t ns, k, seed = 0x9E3779B9u;
+    uint32_t counts[3] = {0u, 0u, 0u};
+    for (ns = 3u; ns <= 4u; ++ns) {
+        test_table_make(&t, ns);
+        (void)mrobs_observer_init(&obs, &t);
+        for (k = 0; k < steps; ++k) {
+            mrobs_input_t in;
+            /* bursts of garbage long enough to reach INVALID, then random traffic again */
+            const uint32_t burst = (uint32_t)((k % 50000u) < 2u * t.invalid_after_samples);
+            const uint32_t mode = burst ? 0u : xs32(&seed) % 4u;
+            if (mode == 0u) {
+                /* raw random bit patterns in every field */
+                in.accel_sprung_mps2 = float_of(xs32(&seed));
+                in.accel_unsprung_mps2 = float_of(xs32(&seed));
+                in.current_cmd_A = float_of(xs32(&seed));
+                in.current_meas_A = float_of(xs32(&seed));
+                in.valid_flags = xs32(&seed) & (burst ? ~MROBS_IN_SPRUNG_OK : 0xFFFFFFFFu);
+            } else {
+                /* random values in range, occasionally a random bit pattern, so the VALID and
+                 * DEGRADED paths run with states that have been driven hard */
+                in.accel_sprung_mps2 = ((float)(xs32(&seed) % 20001u) - 10000.0f) * 0.01f;
+                in.accel_unsprung_mps2 = ((float)(xs32(&seed) % 20001u) - 10000.0f) * 0.01f;
+                in.current_cmd_A = (float)(xs32(&seed) % 1500u) * 0.001f;
+                in.current_meas_A = (float)(xs32(&seed) % 3000u) * 0.001f - 1.0f;
+                in.valid_flags = MROBS_IN_REQUIRED | (xs32(&seed) & MROBS_IN_MEAS_OK);
+                if ((xs32(&seed) % 16u) == 0u) {
+                    in.accel_unsprung_mps2 = float_of(xs32(&seed));
+                }
+            }
+            (void)mrobs_observer_step(&obs, &in, &out);
+            counts[out.status < 3u ? out.status : 0u]++;
+            /* cheap checks on every step; the full check every 64th */
+            if (!finite_f(out.v_rel_mps) || !finite_f(out.x[0]) || !finite_f(out.x[2]) ||
+                !finite_f(out.x[3]) || !finite_f(out.innovation_mps2) || out.status > 2u ||
+                (k % 64u) == 0u) {
+                check_out_sane(&t, &out, "fuzz");
+                if (g_failures > 20) {
+                    return;
+                }
+            }
+        }
+        CHECK(mrobs_observer_health(&obs)->numeric_faults == 0u, "numeric faults in fuzz");
+    }
+    test_printf("fuzz: %u steps, status VALID %u DEGRADED %u INVALID %u\n", (unsigned)(2u * steps),
+           (unsigned)counts[0], (unsigned)counts[1], (unsigned)counts[2]);
+    CHECK(counts[0] > 0u && counts[1] > 0u && counts[2] > 0u, "every status reached");
+}
+
+/* --------------------------------------------------------------------------- prediction */
+static void test_prediction(void)
+{
+    mrobs_gain_table_t t;
+    mrobs_observer_t obs;
+    mrobs_output_t out;
+    uint32_t k, j, s;
+    double maxerr_v = 0.0, maxerr_x1 = 0.0, maxerr_z = 0.0;
+    test_table_make(&t, 3u);
+    for (j = 0; j < MROBS_N_VERTICES; ++j) {
+        for (s = 0; s < MROBS_MAX_STATES; ++s) {
+            t.gain[j][s] = 0.0f; /* open loop: the pure prediction of step 2 */
+        }
+    }
+    test_table_seal(&t);
+    CHECK(mrobs_observer_init(&obs, &t) == MROBS_OK, "zero-gain table");
+
+    /* constant relative acceleration a0: v = a0 t, x1 = a0 t^2 / 2 (trapezoid is exact here) */
+    for (k = 1; k <= 200u; ++k) {
+        mrobs_input_t in = clean(0.25f, -0.75f, 0.0f); /* a0 = 1 m/s^2 */
+        const double tk = 1e-3 * (double)k;
+        (void)mrobs_observer_step(&obs, &in, &out);
+        maxerr_v = fmax(maxerr_v, fabs((double)out.x[MROBS_X_V] - tk));
+        maxerr_x1 = fmax(maxerr_x1, fabs((double)out.x[MROBS_X_X1] - 0.5 * tk * tk));
+    }
+    /* float accumulation of 200 increments of 1e-3: a few ulps of 0.2 per step */
+    CHECK(maxerr_v < 2e-6, "v vs a0 t: %.3g", maxerr_v);
+    CHECK(maxerr_x1 < 2e-7, "x1 vs a0 t^2/2: %.3g", maxerr_x1);
+
+    /* Bouc-Wen eq. 2 at constant v = V from z(t0) = z0, n = 2, gamma = beta, z > 0:
+     * dz/dt = A V (1 - z^2/zu^2), zu^2 = A / (2 gamma)  ->  z = zu tanh(A V (t - t0)/zu + atanh(z0/zu)).
+     * Linearly implicit Euler is first order: global error <= ~Ts A V / 2 relative; tolerance 1 %. */
+    (void)mrobs_observer_init(&obs, &t);
+    {
+        mrobs_input_t in = clean(0.0f, 0.0f, 0.0f);
+        const double A = t.A, zu = sqrt(t.A / (2.0 * t.gamma_per_m2));
+        double z0, V;
+        (void)mrobs_observer_step(&obs, &in, &out); /* am_prev = 0 */
+        in = clean(50.0f, -50.0f, 0.0f);            /* am = 100 for one sample */
+        (void)mrobs_observer_step(&obs, &in, &out);
+        in = clean(0.0f, 0.0f, 0.0f);
+        (void)mrobs_observer_step(&obs, &in, &out); /* v = 0.1 from here on */
+        V = out.x[MROBS_X_V];
+        z0 = out.x[MROBS_X_Z];
+        CHECK(fabs(V - 0.1) < 1e-6, "V = %.9g", V);
+        for (k = 1; k <= 600u; ++k) {
+            const double tk = 1e-3 * (double)k;
+            const double zx = zu * tanh(A * V * tk / zu + atanh(z0 / zu));
+            (void)mrobs_observer_step(&obs, &in, &out);
+            maxerr_z = fmax(maxerr_z, fabs((double)out.x[MROBS_X_Z] - zx));
+        }
+        CHECK(maxerr_z < 0.01 * zu, "z vs tanh solution: max err %.3g (zu %.3g)", maxerr_z, zu);
+        CHECK(fabs((double)out.x[MROBS_X_Z] - zu) < 1e-4, "z -> zu: %.6g", (double)out.x[MROBS_X_Z]);
+        test_printf("prediction: |v err| %.2g, |x1 err| %.2g, |z err| %.2g (zu %.3g)\n", maxerr_v, maxerr_x1,
+               maxerr_z, zu);
+    }
+}
+
+/* --------------------------------------------------------------------------------- bias */
+static void test_bias(void)
+{
+    /* At rest with a relative-accel offset of 0.1 m/s^2 (accel_unsprung reads -0.1): the
+     * 4-state observer must attribute it to b and keep v near 0; the 3-state one cannot. */
+    mrobs_gain_table_t t;
+    mrobs_observer_t obs;
+    mrobs_output_t out;
+    uint32_t k;
+    test_table_make(&t, 4u);
+    (void)mrobs_observer_init(&obs, &t);
+    for (k = 0; k < 60000u; ++k) {
+        mrobs_input_t in = clean(0.0f, -0.1f, 0.0f);
+        (void)mrobs_observer_step(&obs, &in, &out);
+    }
+    test_printf("bias: b %.5f m/s^2, v %.3g m/s after 60 s\n", (double)out.x[MROBS_X_B], (double)out.v_rel_mps);
+    CHECK(fabsf(out.x[MROBS_X_B] - 0.1f) < 0.005f, "b = %g", (double)out.x[MROBS_X_B]);
+    CHECK(fabsf(out.v_rel_mps) < 1e-3f, "v = %g", (double)out.v_rel_mps);
+}
+
+static int run(int argc, const char **argv)
+{
+    const char *g = (argc > 1) ? argv[1] : "all";
+    int all = strcmp(g, "all") == 0;
+    int ran = 0;
+    if (all || strcmp(g, "api") == 0) { test_api(); ran = 1; }
+    if (all || strcmp(g, "tables") == 0) { test_tables(); ran = 1; }
+    if (all || strcmp(g, "samples") == 0) { test_samples(); ran = 1; }
+    if (all || strcmp(g, "status") == 0) { test_status(); ran = 1; }
+    if (all || strcmp(g, "bounds") == 0) { test_bounds(); ran = 1; }
+    if (all || strcmp(g, "fuzz") == 0) {
+        test_fuzz((argc > 2) ? (uint32_t)strtoul(argv[2], NULL, 10) : 2000000u);
+        ran = 1;
+    }
+    if (all || strcmp(g, "prediction") == 0) { test_prediction(); ran = 1; }
+    if (all || strcmp(g, "bias") == 0) { test_bias(); ran = 1; }
+    if (!ran) {
+        test_printf("unknown group '%s'\n", g);
+        return 2;
+    }
+    test_printf("%s: %d checks, %d failures\n", g, g_checks, g_failures);
+    return g_failures == 0 ? 0 : 1;
+}
+
+#ifdef __arm__
+#include "mrobs/qemu_mps2.h"
+int main(void)
+{
+    const char *argv[3];
+    int argc = (int)mrobs_qemu_argc();
+    argv[0] = "mrobs_test_core";
+    argv[1] = (argc > 1) ? mrobs_qemu_argv(1u) : "all";
+    argv[2] = (argc > 2) ? mrobs_qemu_argv(2u) : NULL;
+    return run(argc > 3 ? 3 : (argc < 2 ? 2 : argc), argv);
+}
+#else
+int main(int argc, char **argv)
+{
+    return run(argc, (const char **)argv);
+}
+#endif

@@ -1,0 +1,80 @@
+#include "reference_observer.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace mrobs_ref {
+
+Observer::Observer(const mrobs_gain_table_t &t)
+    : n_(static_cast<int>(t.n_states)), Ts_(t.Ts_s), m_s_(t.m_s_kg), k_s_(t.k_s_N_per_m), k0_(t.k0_N_per_m),
+      c0a_(t.c0a_Ns_per_m), c0b_(t.c0b_Ns_per_mA), aa_(t.alpha_a_N_per_m), ab_(t.alpha_b_N_per_mA),
+      lag_(t.current_lag), i_max_(t.current_max_A), bw_{t.A, t.beta_per_m2, t.gamma_per_m2}
+{
+    for (int p = 0; p < 3; ++p) {
+        pmin_(p) = t.premise_min[p];
+        pmax_(p) = t.premise_max[p];
+    }
+    for (int s = 0; s < 4; ++s) {
+        smin_(s) = t.state_min[s];
+        smax_(s) = t.state_max[s];
+        for (int j = 0; j < 8; ++j) {
+            K_(s, j) = (s < n_) ? double(t.gain[j][s]) : 0.0;
+        }
+    }
+}
+
+Vec8 Observer::memberships(const Vec3 &theta) const
+{
+    const Vec3 lo = (pmax_ - theta).cwiseQuotient(pmax_ - pmin_);
+    Eigen::Vector2d m0(lo(0), 1.0 - lo(0)), m1(lo(1), 1.0 - lo(1)), m2(lo(2), 1.0 - lo(2));
+    Eigen::Vector4d m10;
+    for (int a = 0; a < 2; ++a) {
+        m10.segment<2>(2 * a) = m1(a) * m0;
+    }
+    Vec8 h;
+    for (int a = 0; a < 2; ++a) {
+        h.segment<4>(4 * a) = m2(a) * m10;
+    }
+    return h;
+}
+
+Output Observer::step(double as, double au, double u)
+{
+    // eq. 5, first-order driver lag, exact discretisation
+    u = std::clamp(u, 0.0, i_max_);
+    i_ += lag_ * (u - i_);
+
+    // the measured relative acceleration is the model input (v' = zs'' - zu''), bias-corrected
+    const double am = as - au;
+    if (!have_prev_) {
+        am_prev_ = am;
+        have_prev_ = true;
+    }
+    const double b = (n_ == 4) ? x_(3) : 0.0;
+    const double a_mean = 0.5 * ((am_prev_ - b) + (am - b));
+    am_prev_ = am;
+
+    // prediction: trapezoidal integration of v and x1; Bouc-Wen z by linearly implicit Euler
+    Vec4 xp = x_;
+    xp(1) = x_(1) + Ts_ * a_mean;
+    xp(0) = x_(0) + Ts_ * 0.5 * (x_(1) + xp(1));
+    const double vm = 0.5 * (x_(1) + xp(1));
+    xp(2) = x_(2) + Ts_ * bw_.g(vm, x_(2)) / (1.0 - Ts_ * bw_.dg_dz(vm, x_(2)));
+
+    // unmeasured premises from the predicted states, clamped to the sectors
+    Vec3 theta(i_, bw_.dg_dv(xp(1), xp(2)), bw_.dg_dz(xp(1), xp(2)));
+    theta = theta.cwiseMax(pmin_).cwiseMin(pmax_);
+    const Vec8 h = memberships(theta);
+
+    // measurement: sprung-mass acceleration, eq. 6 with F of eq. 1 and eqs. 3-4
+    Eigen::RowVector4d C;
+    C << -(k_s_ + k0_), -(c0a_ + c0b_ * i_), -(aa_ + ab_ * i_), 0.0;
+    C /= m_s_;
+    const double r = as - C * xp;
+
+    // blended gain K(h) = sum_j h_j K_j
+    x_ = (xp + (K_ * h) * r).cwiseMax(smin_).cwiseMin(smax_);
+    return Output{x_, i_, theta, h, r};
+}
+
+} // namespace mrobs_ref

@@ -1,0 +1,60 @@
+// Independent double-precision reference of the mrobs observer (MROBS_FORM_DMVT_BLENDED), written
+// from the equations of gain_table.h and the paper (eqs. 1-7), with Eigen: the state is a vector,
+// the vertex gains a 4x8 matrix, the memberships a Kronecker product, the output a row vector.
+// It shares no code with firmware/core; only the table's numbers are read from the C struct.
+#pragma once
+
+#include <Eigen/Dense>
+
+#include "mrobs/gain_table.h"
+
+namespace mrobs_ref {
+
+using Vec4 = Eigen::Vector4d;
+using Vec3 = Eigen::Vector3d;
+using Vec8 = Eigen::Matrix<double, 8, 1>;
+
+// Bouc-Wen law, eq. 2 with n = 2: dz/dt = g(v, z) = A v - gamma |v| z |z| - beta v z^2.
+struct BoucWen {
+    double A, beta, gamma;
+    double g(double v, double z) const { return A * v - gamma * std::abs(v) * z * std::abs(z) - beta * v * z * z; }
+    // Jacobian entries (the DMVT premises): dg/dv and dg/dz
+    double dg_dv(double v, double z) const { return A - gamma * sgn(v) * z * std::abs(z) - beta * z * z; }
+    double dg_dz(double v, double z) const { return -2.0 * gamma * std::abs(v) * std::abs(z) - 2.0 * beta * v * z; }
+    static double sgn(double x) { return (x > 0.0) - (x < 0.0); }
+};
+
+struct Output {
+    Vec4 x;
+    double current_A;
+    Vec3 premise;
+    Vec8 h;
+    double innovation;
+};
+
+class Observer {
+public:
+    explicit Observer(const mrobs_gain_table_t &t);
+    // One sample, all inputs valid (the reference covers the nominal path the goldens exercise).
+    Output step(double accel_sprung, double accel_unsprung, double current_cmd);
+
+    // Memberships of a premise vector: h = [lo2 hi2] (x) [lo1 hi1] (x) [lo0 hi0], so that vertex j
+    // has bit0 -> premise 0 hi, bit1 -> premise 1 hi, bit2 -> premise 2 hi.
+    Vec8 memberships(const Vec3 &theta_clamped) const;
+
+    const BoucWen &bw() const { return bw_; }
+
+private:
+    int n_;
+    double Ts_, m_s_, k_s_, k0_, c0a_, c0b_, aa_, ab_, lag_, i_max_;
+    BoucWen bw_;
+    Vec3 pmin_, pmax_;
+    Vec4 smin_, smax_;
+    Eigen::Matrix<double, 4, 8> K_; // column j = gain of vertex j
+    Vec4 x_ = Vec4::Zero();
+    double i_ = 0.0;
+    double am_prev_ = 0.0;
+    bool have_prev_ = false;
+};
+
+} // namespace mrobs_ref

@@ -1,0 +1,23 @@
+# vcan0 harness smoke tests (tools/vcan/mrobs_vcan.py): can-utils round trip, a 1 kHz burst of
+# 10,000 frames from a C sender, and the harness's own exit-code/failure behaviour.
+# Timing-sensitive (one emulated CPU each), so they run serially.
+if(NOT (MROBS_HOST AND MROBS_SYSTEM_TESTS))
+  return()
+endif()
+
+foreach(tool can_burst_tx can_burst_rx)
+  add_executable(${tool} ${tool}.c)
+  set_target_properties(${tool} PROPERTIES C_STANDARD 11 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+  target_compile_options(${tool} PRIVATE -Wall -Wextra -Wpedantic -Wconversion -Wshadow -Werror)
+  target_link_libraries(${tool} PRIVATE m)
+endforeach()
+
+set(_vcan_tests
+  candump_roundtrip test_vcan_candump.py 180
+  burst_1khz_10000 test_vcan_burst.py 240
+  harness_exit_codes test_vcan_harness.py 420)
+while(_vcan_tests)
+  list(POP_FRONT _vcan_tests name file timeout)
+  mrobs_add_pytest(NAME vcan.${name} PATH ${CMAKE_CURRENT_SOURCE_DIR}/${file} LABELS vcan TIMEOUT ${timeout} ARGS -s)
+  set_tests_properties(${MROBS_TEST_PREFIX}.vcan.${name} PROPERTIES RUN_SERIAL TRUE)
+endwhile()

@@ -1,0 +1,15 @@
+# tools/mrobs bench: host throughput binary (the rest of the figures come from the ARM tree and
+# the golden/reference checks, gathered by mrobs_bench.py).
+if(NOT MROBS_HOST)
+  return()
+endif()
+add_executable(mrobs-bench-core bench_core.c)
+target_link_libraries(mrobs-bench-core PRIVATE mrobs_core)
+target_compile_options(mrobs-bench-core PRIVATE ${MROBS_HOST_WARNINGS})
+if(TARGET mrobs_gains_default)
+  target_link_libraries(mrobs-bench-core PRIVATE mrobs_gains_default)
+  target_compile_definitions(mrobs-bench-core PRIVATE MROBS_HAVE_DEFAULT_GAINS)
+endif()
+if(MROBS_SYSTEM_TESTS)
+  mrobs_add_pytest(NAME bench.report PATH tools/bench/tests LABELS bench TIMEOUT 240)
+endif()

@@ -1,0 +1,194 @@
+#!/usr/bin/env python3
+"""tools/mrobs bench: the observer core's MCU figures and accuracy, measured, with their budgets.
+
+    tools/mrobs bench [--json FILE] [--table FILE.bin]
+
+Prints, from the built trees (host: MROBS_BUILD_DIR, default build/host-release; ARM:
+MROBS_ARM_BUILD_DIR, default build/cortex-m4f; both must be built, `tools/mrobs build --all`):
+  - accuracy: NRMSE on the six golden paper sine tests (host core, default gains; budget <= 2 %)
+  - reference agreement: max |v_core - v_ref| against the C++/Eigen double reference (<= 1e-4 m/s)
+  - Cortex-M4F: golden traces bit-identical to the host under QEMU; instructions per
+    mrobs_observer_step over a golden trace (QEMU TCG plugin; median <= 1000, max <= 1500);
+    flash of core + default gains (arm-none-eabi-size of the archives, <= 8 KiB); observer state
+    RAM (sizeof on the target, <= 1 KiB); stack of one step (-fstack-usage and measured by stack
+    painting under QEMU); external symbols of the core (no libm)
+  - host throughput, steps per second on one core.
+Writes the figures as JSON (default out/bench/mrobs_bench.json). Exit 0 when every budget holds,
+1 when one fails, 2 when something needed is missing (one-line reason).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(os.environ.get("MROBS_SOURCE_DIR", Path(__file__).resolve().parents[2]))
+HOST = Path(os.environ.get("MROBS_BUILD_DIR", ROOT / "build" / "host-release"))
+ARM = Path(os.environ.get("MROBS_ARM_BUILD_DIR", ROOT / "build" / "cortex-m4f"))
+TRACES = ["paper-2hz-low", "paper-2hz-high", "paper-3hz-low", "paper-3hz-high", "paper-4hz-low", "paper-4hz-high"]
+INSN_TRACE = "paper-2hz-high"
+BUDGET = {"nrmse_percent": 2.0, "ref_max_dv_mps": 1e-4, "insn_median": 1000, "insn_max": 1500,
+          "flash_bytes": 8192, "state_bytes": 1024}
+
+
+def die(msg: str) -> "NoReturn":  # noqa: F821
+    print(f"mrobs bench: error: {msg}", file=sys.stderr, flush=True)
+    sys.exit(2)
+
+
+def need(p: Path, what: str) -> Path:
+    if not p.exists():
+        die(f"{p}: missing ({what})")
+    return p
+
+
+def run(cmd: list[str], cwd: Path | None = None, ok=(0, 1)) -> subprocess.CompletedProcess:
+    res = subprocess.run([str(c) for c in cmd], capture_output=True, text=True, cwd=cwd)
+    if res.returncode not in ok:
+        tail = (res.stderr.strip() or res.stdout.strip()).splitlines()[-1:] or [""]
+        die(f"{' '.join(str(c) for c in cmd)}: exit {res.returncode}: {tail[0]}")
+    return res
+
+
+def archive_size(size_tool: str, lib: Path) -> dict:
+    out = run([size_tool, "-t", str(lib)], ok=(0,)).stdout.splitlines()
+    total = out[-1].split()  # text data bss dec hex (TOTALS)
+    return {"text": int(total[0]), "data": int(total[1]), "bss": int(total[2]),
+            "flash": int(total[0]) + int(total[1])}
+
+
+def main(argv: list[str]) -> int:
+    ap = argparse.ArgumentParser(prog="tools/mrobs bench", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--json", type=Path, default=ROOT / "out" / "bench" / "mrobs_bench.json")
+    ap.add_argument("--table", type=Path, help="raw gain table instead of the linked gains/default (development)")
+    ns = ap.parse_args(argv)
+    tab = ["--table", str(ns.table.resolve())] if ns.table else []
+    fig: dict = {"budgets": BUDGET}
+    fails: list[str] = []
+
+    host_traces = [need(HOST / "test" / "golden" / "traces" / f"{t}.mrgt", "golden traces: configure the host tree")
+                   for t in TRACES]
+    # ---- accuracy (host core) and reference agreement
+    res = run([need(HOST / "test" / "golden" / "mrobs_golden_check", "build target mrobs_golden_check"), *tab,
+               *host_traces])
+    nrmse = {m.group(1): float(m.group(2)) for m in re.finditer(r"golden (\S+)\.mrgt: \w+ .*?NRMSE ([0-9.]+) %",
+                                                                res.stdout)}
+    host_bits = {m.group(1): m.group(2) == "yes" for m in re.finditer(r"golden (\S+)\.mrgt: \w+ \d+ samples, "
+                                                                      r"bit-identical (\w+)", res.stdout)}
+    if len(nrmse) != 6:
+        die(f"mrobs_golden_check printed {len(nrmse)} NRMSE figures: {res.stdout.strip()[:300]}")
+    fig["nrmse_percent"] = nrmse
+    fig["host_golden_bit_identical"] = host_bits
+    res = run([need(HOST / "test" / "reference" / "mrobs_reference_check", "build target mrobs_reference_check"),
+               *tab, *host_traces])
+    ref = {m.group(1): float(m.group(2)) for m in re.finditer(r"reference (\S+)\.mrgt: \w+ max \|v_core - v_ref\| "
+                                                              r"(\S+) m/s", res.stdout)}
+    if len(ref) != 6:
+        die(f"mrobs_reference_check printed {len(ref)} figures: {res.stdout.strip()[:300]}")
+    fig["ref_max_dv_mps"] = ref
+
+    # ---- Cortex-M4F
+    arm_golden = ARM / "test" / "golden"
+    elf = need(arm_golden / "mrobs_golden_check_arm.elf", "build the cortex-m4f tree (tools/mrobs build --all)")
+    runner = ROOT / "tools" / "qemu" / "run_arm_image.py"
+    tab_arm = []
+    if ns.table:
+        (arm_golden / "bench_table.bin").write_bytes(ns.table.read_bytes())
+        tab_arm = ["--table", "bench_table.bin"]
+    res = run([sys.executable, runner, elf, "--", *tab_arm, *[f"traces/{t}.mrgt" for t in TRACES]], cwd=arm_golden)
+    text = res.stdout + res.stderr
+    arm_bits = {m.group(1): m.group(2) == "yes" for m in re.finditer(r"golden (\S+)\.mrgt: \w+ \d+ samples, "
+                                                                     r"bit-identical (\w+)", text)}
+    arm_dv = {m.group(1): float(m.group(2)) for m in re.finditer(r"golden (\S+)\.mrgt: .*?max \|dv\| (\S+) m/s", text)}
+    m = re.search(r"sizeof\(mrobs_observer_t\) = (\d+) B, sizeof\(mrobs_gain_table_t\) = (\d+) B, measured stack "
+                  r"of one mrobs_observer_step = (\d+) B", text)
+    if len(arm_bits) != 6 or m is None:
+        die(f"ARM golden image output not understood: {text.strip()[-300:]}")
+    fig["arm_golden_bit_identical"] = arm_bits
+    fig["arm_max_dv_mps"] = arm_dv
+    fig["state_bytes"] = int(m.group(1))
+    fig["table_bytes"] = int(m.group(2))
+    fig["stack_measured_bytes"] = int(m.group(3))
+
+    insn_json = arm_golden / "bench_insns.json"
+    res = run([sys.executable, ROOT / "test" / "golden" / "check_insns.py",
+               "--count-script", ROOT / "tools" / "qemu" / "count_insns.py",
+               "--plugin", need(ARM / "tools" / "qemu" / "libmrobs_insn_count.so", "build target mrobs_insn_count_plugin"),
+               "--elf", elf, "--json", insn_json, "--median-max", BUDGET["insn_median"],
+               "--max-max", BUDGET["insn_max"], "--", *tab_arm, f"traces/{INSN_TRACE}.mrgt"], cwd=arm_golden)
+    ins = json.loads(insn_json.read_text())
+    fig["insns_per_step"] = {k: ins[k] for k in ("calls", "median", "max", "min", "mean")}
+    fig["insns_per_step"]["trace"] = INSN_TRACE
+
+    core_lib = need(ARM / "firmware" / "core" / "libmrobs_core.a", "cortex-m4f mrobs_core")
+    gains_libs = sorted(ARM.glob("gains/**/libmrobs_gains_default.a"))
+    if not gains_libs and not ns.table:
+        die(f"{ARM}/gains/default/libmrobs_gains_default.a: missing (tools/mrobs synth, then build cortex-m4f)")
+    core_sz = archive_size("arm-none-eabi-size", core_lib)
+    gains_sz = archive_size("arm-none-eabi-size", gains_libs[0]) if gains_libs else {"flash": fig["table_bytes"]}
+    fig["flash_bytes"] = {"core": core_sz["flash"], "default_gains": gains_sz["flash"],
+                          "total": core_sz["flash"] + gains_sz["flash"], "core_bss": core_sz["bss"]}
+    su = need(ARM / "firmware" / "core" / "CMakeFiles" / "mrobs_core.dir" / "src" / "observer.c.su",
+              "-fstack-usage output of mrobs_core")
+    m = re.search(r":mrobs_observer_step\s+(\d+)\s+(\w+)", su.read_text())
+    fig["stack_su_bytes"] = {"mrobs_observer_step": int(m.group(1)), "qualifier": m.group(2)} if m else None
+    undef = [ln.split()[-1] for ln in run(["arm-none-eabi-nm", "-u", core_lib], ok=(0,)).stdout.splitlines()
+             if ln.strip().startswith("U ")]
+    fig["core_external_symbols"] = undef
+
+    # ---- host throughput
+    res = run([need(HOST / "tools" / "bench" / "mrobs-bench-core", "build target mrobs-bench-core"), *tab,
+               "--repeat", "40", host_traces[1]], ok=(0,))
+    m = re.search(r"= (\S+) steps/s.*?\((\S+) ns/step\); one hour .*? in (\S+) ms", res.stdout)
+    fig["host_steps_per_s"] = float(m.group(1))
+    fig["host_ns_per_step"] = float(m.group(2))
+    fig["host_ms_per_hour_of_data"] = float(m.group(3))
+
+    # ---- report
+    def check(ok: bool, what: str) -> str:
+        if not ok:
+            fails.append(what)
+        return "PASS" if ok else "FAIL"
+
+    print("mrobs bench — observer core (MROBS_FORM_DMVT_BLENDED), default gains" + (" [--table]" if ns.table else ""))
+    print("accuracy, NRMSE on the paper sine tests (0.02 m/s^2 RMS noise, perfect plant, t >= 1 s):")
+    for t in TRACES:
+        print(f"  {t:<16s} {nrmse[t]:6.3f} %   {check(nrmse[t] <= BUDGET['nrmse_percent'], f'NRMSE {t}')}"
+              f" (<= {BUDGET['nrmse_percent']:g} %)")
+    worst_ref = max(ref.values())
+    print(f"reference agreement (C++/Eigen double): max |v_core - v_ref| {worst_ref:.3g} m/s over the six traces   "
+          f"{check(worst_ref <= BUDGET['ref_max_dv_mps'], 'reference agreement')} (<= 1e-4)")
+    print(f"host golden outputs bit-identical to the stored expected: {sum(host_bits.values())}/6   "
+          f"{check(all(host_bits.values()), 'host golden')}")
+    print(f"Cortex-M4F (QEMU mps2-an386) outputs bit-identical to the host: {sum(arm_bits.values())}/6 traces, "
+          f"max |dv| {max(arm_dv.values()):.3g} m/s   {check(all(arm_bits.values()), 'ARM bit-identity')}")
+    i = fig["insns_per_step"]
+    print(f"instructions per step (Cortex-M4F, {i['calls']} steps of {INSN_TRACE}): median {i['median']}, "
+          f"max {i['max']}, min {i['min']}   "
+          f"{check(i['median'] <= BUDGET['insn_median'] and i['max'] <= BUDGET['insn_max'], 'instructions')}"
+          f" (median <= 1000, max <= 1500)")
+    fb = fig["flash_bytes"]
+    print(f"flash: core {fb['core']} B + default gains {fb['default_gains']} B = {fb['total']} B   "
+          f"{check(fb['total'] <= BUDGET['flash_bytes'], 'flash')} (<= 8192 B; archive text+data, an upper bound)")
+    print(f"RAM: observer state sizeof(mrobs_observer_t) = {fig['state_bytes']} B on the target, core .bss/.data "
+          f"{core_sz['bss']}/{core_sz['data']} B   {check(fig['state_bytes'] <= BUDGET['state_bytes'], 'RAM')} (<= 1024 B)")
+    s = fig["stack_su_bytes"]
+    print(f"stack of one step: -fstack-usage {s['mrobs_observer_step'] if s else '?'} B ({s['qualifier'] if s else '?'}), "
+          f"measured {fig['stack_measured_bytes']} B (stack painting under QEMU); callees: {', '.join(undef) or 'none'}")
+    libm = [u for u in undef if u not in ("memcpy", "memset")]
+    print(f"external symbols of the core: {', '.join(undef) or 'none'}   {check(not libm, 'no libm')} (no libm)")
+    print(f"host throughput: {fig['host_steps_per_s']:.3g} steps/s on one core ({fig['host_ns_per_step']:.1f} ns/step); "
+          f"one hour of 1 kHz data in {fig['host_ms_per_hour_of_data']:.0f} ms")
+    fig["failed"] = fails
+    ns.json.parent.mkdir(parents=True, exist_ok=True)
+    ns.json.write_text(json.dumps(fig, indent=2) + "\n")
+    print(f"figures: {ns.json}" + (f"; FAILED: {', '.join(fails)}" if fails else "; all budgets hold"))
+    return 1 if fails else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

@@ -1,0 +1,994 @@
+// mrobs-fit: fit Bouc-Wen (paper eqs. 1-5) and Spencer's phenomenological model (Spencer, Dyke,
+// Sain & Carlson 1997) to the dyno measurements in shared/data by simulation-error least
+// squares (ceres-solver, autodiff through the stiff integration), cross-validate on held-out
+// sine tests, compare with Spencer's published table on the NEES white-noise test, and write
+// the machine-readable result (gains/fit/damper_fit.json) plus traces and a report under out/.
+//
+//   mrobs-fit [--data DIR] [--json FILE] [--out DIR] [--train LIST] [--heldout LIST]
+//             [--nees FILE|none] [--models bw,bwx,spencer] [--starts N] [--threads N]
+//   mrobs-fit synth --out DIR [--model bouc_wen] [--set name=value,...] [--noise-rel r]
+//             [--seed s] [--tests LIST] [--currents LIST]
+//
+// Exit status: 0 success, 2 bad input (one line on stderr naming file and line or option),
+// 3 a fit failed.
+#include <ceres/jet.h>
+#include <dirent.h>
+#include <sys/stat.h>
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <map>
+#include <random>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "dataio.hpp"
+#include "fitter.hpp"
+#include "models.hpp"
+
+using namespace mrobs_fit;
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+Clock::time_point g_t0;
+double elapsed() { return std::chrono::duration<double>(Clock::now() - g_t0).count(); }
+
+struct UsageError : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+std::vector<std::string> split(const std::string& s, char sep) {
+  std::vector<std::string> out;
+  std::string cur;
+  for (char c : s) {
+    if (c == sep) {
+      if (!cur.empty()) out.push_back(cur);
+      cur.clear();
+    } else {
+      cur.push_back(c);
+    }
+  }
+  if (!cur.empty()) out.push_back(cur);
+  return out;
+}
+
+std::string stem_of(const std::string& name) {
+  return name.size() > 4 && name.substr(name.size() - 4) == ".txt" ? name.substr(0, name.size() - 4) : name;
+}
+// "25mm0x5Hz1A" -> "25mm0x5Hz"
+std::string family_of(const std::string& name) {
+  const std::string s = stem_of(name);
+  const auto k = s.find("Hz");
+  return k == std::string::npos ? s : s.substr(0, k + 2);
+}
+bool matches(const std::string& name, const std::vector<std::string>& tokens) {
+  for (const auto& t : tokens)
+    if (t == name || t == stem_of(name) || t == family_of(name)) return true;
+  return false;
+}
+
+void mkdirs(const std::string& path) {
+  std::string cur;
+  for (const auto& part : split(path, '/')) {
+    cur += (cur.empty() && path[0] != '/') ? part : "/" + part;
+    if (cur.empty() || cur == "/") continue;
+    ::mkdir(cur.c_str(), 0775);
+  }
+}
+
+std::vector<std::string> list_txt(const std::string& dir) {
+  std::vector<std::string> out;
+  DIR* d = ::opendir(dir.c_str());
+  if (!d) throw DataError(dir + ":0: cannot open directory");
+  while (dirent* e = ::readdir(d)) {
+    const std::string n = e->d_name;
+    if (n.size() > 4 && n.substr(n.size() - 4) == ".txt") out.push_back(n);
+  }
+  ::closedir(d);
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+// ------------------------------------------------------------------ physical parameter lists
+
+struct Named {
+  std::string name;
+  double value;
+  double stderr_;
+  bool fixed;
+};
+
+enum class Variant { BWLinear, BWCubic, Spencer };
+
+// Physical parameters with delta-method standard errors: the map internal -> physical is
+// differentiated exactly with Jets (to_phys is templated).
+std::vector<Named> physical(Variant var, const Params& p, const std::vector<double>& cov,
+                            const std::vector<int>& fixed, const char* cur_unit) {
+  using J = ceres::Jet<double, kNumParams>;
+  const ModelKind kind = var == Variant::Spencer ? ModelKind::Spencer : ModelKind::BoucWen;
+  J pj[kNumParams];
+  for (int k = 0; k < kNumParams; ++k) pj[k] = J(p[static_cast<size_t>(k)], k);
+  const Phys<J> q = to_phys(kind, pj);
+  std::vector<std::pair<std::string, J>> list;
+  const std::string u = cur_unit;  // "A" or "V"
+  const std::string u2 = u + "2", u3 = u + "3";
+  if (kind == ModelKind::BoucWen) {
+    list = {{"c0a_Ns_per_m", q.c0a},        {"c0b_Ns_per_m" + u, q.c0b}, {"k0_N_per_m", q.k0},
+            {"alpha_a_N_per_m", q.aa},      {"alpha_b_N_per_m" + u, q.ab}, {"A", q.A},
+            {"beta_per_m_n", q.beta},       {"gamma_per_m_n", q.gamma},  {"n", q.n},
+            {"eta_per_s", q.eta},           {"f0_N", q.f0},              {"x0_m", q.x0}};
+    if (var == Variant::BWCubic) {
+      list.push_back({"alpha_c_N_per_m" + u2, q.ac});
+      list.push_back({"alpha_d_N_per_m" + u3, q.ad});
+      list.push_back({"c0c_Ns_per_m" + u2, q.c0c});
+      list.push_back({"c0d_Ns_per_m" + u3, q.c0d});
+    }
+  } else {
+    const J x0 = -q.f0 / q.k1;  // F = c1*yd + k1*(x - x0)
+    list = {{"c0a_Ns_per_m", q.c0a},   {"c0b_Ns_per_m" + u, q.c0b}, {"k0_N_per_m", q.k0},
+            {"c1a_Ns_per_m", q.c1a},   {"c1b_Ns_per_m" + u, q.c1b}, {"k1_N_per_m", q.k1},
+            {"x0_m", x0},              {"f0_N", q.f0},              {"alpha_a_N_per_m", q.aa},
+            {"alpha_b_N_per_m" + u, q.ab}, {"gamma_per_m_n", q.gamma}, {"beta_per_m_n", q.beta},
+            {"A", q.A},                {"n", q.n},                  {"eta_per_s", q.eta}};
+  }
+  std::vector<Named> out;
+  for (auto& [name, j] : list) {
+    double var_ = 0.0;
+    bool depends_on_free = false;
+    for (int a = 0; a < kNumParams; ++a) {
+      if (j.v[a] != 0.0 && std::find(fixed.begin(), fixed.end(), a) == fixed.end()) depends_on_free = true;
+      if (cov.empty()) continue;
+      for (int b = 0; b < kNumParams; ++b)
+        var_ += j.v[a] * cov[static_cast<size_t>(a * kNumParams + b)] * j.v[b];
+    }
+    out.push_back({name, j.a, cov.empty() ? std::nan("") : std::sqrt(std::max(var_, 0.0)), !depends_on_free});
+  }
+  return out;
+}
+
+// --------------------------------------------------------------------------------- JSON
+
+std::string jnum(double v) {
+  if (!std::isfinite(v)) return "null";
+  char b[40];
+  std::snprintf(b, sizeof b, "%.10g", v);
+  return b;
+}
+std::string jstr(const std::string& s) {
+  std::string o = "\"";
+  for (char c : s) {
+    if (c == '"' || c == '\\') o.push_back('\\');
+    o.push_back(c);
+  }
+  return o + "\"";
+}
+
+struct FileScore {
+  std::string file;
+  double current_A;
+  double nrmse;
+  double rms_err_N;
+  double rms_meas_N;
+  std::string role;
+  std::vector<double> F;  // simulated force over the scored samples
+};
+
+struct ModelReport {
+  bool done = false;
+  Variant var = Variant::BWLinear;
+  std::string law;
+  Params p{};
+  FitResult fr;
+  std::vector<int> fixed;
+  std::vector<Named> params;
+  std::vector<FileScore> files;
+  double train_mean = 0, train_pooled = 0, held_mean = 0, held_pooled = 0, held_max = 0;
+  std::vector<double> start_costs;
+  double integ_check = 0;  // max |NRMSE(fine) - NRMSE| over all files
+  double fit_time_s = 0;
+  std::string eta_source;
+  double bar = 0;
+};
+
+std::string params_json(const std::vector<Named>& ps, bool err, const std::string& ind) {
+  std::ostringstream o;
+  o << "{";
+  for (size_t k = 0; k < ps.size(); ++k)
+    o << (k ? ", " : "") << "\n" << ind << "  " << jstr(ps[k].name) << ": "
+      << jnum(err ? (ps[k].fixed ? 0.0 : ps[k].stderr_) : ps[k].value);
+  o << "\n" << ind << "}";
+  return o.str();
+}
+
+std::string model_json(const ModelReport& m) {
+  std::ostringstream o;
+  const std::string ind = "    ";
+  o << "{\n";
+  o << ind << "\"law\": " << jstr(m.law) << ",\n";
+  o << ind << "\"params\": " << params_json(m.params, false, ind) << ",\n";
+  o << ind << "\"stderr\": " << params_json(m.params, true, ind) << ",\n";
+  o << ind << "\"fixed\": [";
+  bool first = true;
+  for (const auto& p : m.params)
+    if (p.fixed) {
+      o << (first ? "" : ", ") << jstr(p.name);
+      first = false;
+    }
+  o << "],\n";
+  if (!m.eta_source.empty()) o << ind << "\"eta_source\": " << jstr(m.eta_source) << ",\n";
+  o << ind << "\"train_force_nrmse\": " << jnum(m.train_mean) << ",\n";
+  o << ind << "\"heldout_force_nrmse\": " << jnum(m.held_mean) << ",\n";
+  o << ind << "\"train_force_nrmse_pooled\": " << jnum(m.train_pooled) << ",\n";
+  o << ind << "\"heldout_force_nrmse_pooled\": " << jnum(m.held_pooled) << ",\n";
+  o << ind << "\"heldout_force_nrmse_max\": " << jnum(m.held_max) << ",\n";
+  o << ind << "\"heldout_bar\": " << jnum(m.bar) << ",\n";
+  o << ind << "\"meets_bar\": " << (m.held_mean <= m.bar ? "true" : "false") << ",\n";
+  o << ind << "\"fit\": {\"cost\": " << jnum(m.fr.cost) << ", \"iterations\": " << m.fr.iterations
+    << ", \"residuals\": " << m.fr.num_residuals << ", \"start_costs\": [";
+  for (size_t k = 0; k < m.start_costs.size(); ++k) o << (k ? ", " : "") << jnum(m.start_costs[k]);
+  o << "], \"covariance_ok\": " << (m.fr.cov_ok ? "true" : "false")
+    << ", \"residual_autocorrelation_inflation\": " << jnum(m.fr.tau)
+    << ", \"integrator_check_max_abs_dnrmse\": " << jnum(m.integ_check)
+    << ", \"time_s\": " << jnum(m.fit_time_s) << "},\n";
+  o << ind << "\"per_file\": [";
+  for (size_t k = 0; k < m.files.size(); ++k) {
+    const auto& f = m.files[k];
+    o << (k ? "," : "") << "\n" << ind << "  {\"file\": " << jstr(f.file) << ", \"current_A\": " << jnum(f.current_A)
+      << ", \"force_nrmse\": " << jnum(f.nrmse) << ", \"rms_error_N\": " << jnum(f.rms_err_N)
+      << ", \"role\": " << jstr(f.role) << "}";
+  }
+  o << "\n" << ind << "]\n  }";
+  return o.str();
+}
+
+// ------------------------------------------------------------------------------ options
+
+struct Options {
+  std::string data = "../shared/data";
+  std::string json;
+  std::string out = "out/fit";
+  std::vector<std::string> train = {"25mm0x1Hz", "25mm0x5Hz", "5mm3Hz", "2mm5Hz"};
+  std::vector<std::string> heldout = {"25mm0x25Hz", "10mm1Hz"};
+  std::string nees = "mr-dyno-whitenoise/ranran_50_converted.csv";
+  std::vector<std::string> models = {"bw", "bwx", "spencer"};
+  int starts = 6;
+  int threads = 2;
+  double train_cycles = 2.0;
+};
+
+struct NeesReport {
+  bool done = false;
+  std::string file;
+  double pub_all = 0, pub_train = 0, pub_test = 0, fit_all = 0, fit_train = 0, fit_test = 0;
+  double t_split = 0, t_skip = 0;
+  std::vector<Named> params, pub_params;
+  FitResult fr;
+  std::vector<double> F_pub, F_fit;  // over the evaluation plan
+  double time_s = 0;
+};
+
+Params bw_internal(double c0a, double c0b, double k0, double aa, double ab, double gamma,
+                   double b, double n, double A, double f0, double eta) {
+  Params p{};
+  const ParamInfo* pi = param_table(ModelKind::BoucWen);
+  auto set = [&](int k, double v) { p[static_cast<size_t>(k)] = v / pi[k].scale; };
+  set(bw::c0a, c0a); set(bw::c0b, c0b); set(bw::k0, k0); set(bw::aa, aa); set(bw::ab, ab);
+  p[bw::lg] = std::log(gamma);
+  p[bw::b] = b;
+  set(bw::n, n); set(bw::A, A); set(bw::f0, f0); set(bw::x0, 0.0); set(bw::eta, eta);
+  return p;
+}
+
+Params sp_internal(double c0a, double c0b, double k0, double c1a, double c1b, double k1,
+                   double aa, double ab, double gamma, double b, double n, double A, double f0,
+                   double eta) {
+  Params p{};
+  const ParamInfo* pi = param_table(ModelKind::Spencer);
+  auto set = [&](int k, double v) { p[static_cast<size_t>(k)] = v / pi[k].scale; };
+  set(sp::c0a, c0a); set(sp::c0b, c0b); set(sp::k0, k0); set(sp::c1a, c1a); set(sp::c1b, c1b);
+  set(sp::k1, k1); set(sp::aa, aa); set(sp::ab, ab);
+  p[sp::lg] = std::log(gamma);
+  p[sp::b] = b;
+  set(sp::n, n); set(sp::A, A); set(sp::f0, f0); set(sp::eta, eta);
+  return p;
+}
+
+// Spencer et al. (1997) published table for the NEES prototype damper, converted to SI with
+// z in metres (cm -> m: N s/cm x100, N/cm x100, cm^-2 x1e4, x0 cm x0.01), per volt.
+Params spencer_published() {
+  const double k1 = 500.0, x0 = 0.143;
+  return sp_internal(2100.0, 350.0, 4690.0, 28300.0, 295.0, k1, 14000.0, 69500.0, 3.63e6, 1.0,
+                     2.0, 301.0, -k1 * x0, 190.0);
+}
+
+// ------------------------------------------------------------------------------- the fit
+
+struct SineSet {
+  std::vector<Trace> full;   // as measured
+  std::vector<Trace> dec;    // decimated for training (about 2 ms)
+  std::vector<std::string> role;
+};
+
+double period_of(const Trace& t) { return 1.0 / t.freq_Hz; }
+
+std::vector<Plan> train_plans(const SineSet& S, double cycles, double dx, double hmax,
+                              int warm_passes, double huber) {
+  std::vector<Plan> v;
+  for (size_t k = 0; k < S.dec.size(); ++k) {
+    if (S.role[k] != "train") continue;
+    const Trace& t = S.dec[k];
+    const double T = period_of(t);
+    v.push_back(make_plan(t, hmax, dx, warm_passes, T, 0.0, cycles * T, huber));
+  }
+  return v;
+}
+
+// check = true: the integrator check, ROS2 everywhere (also where the exact n = 2 solution is
+// used) with lambda*h <= 0.1/4.
+std::vector<Plan> eval_plans(const SineSet& S, double dx, double hmax, int warm_passes, bool check = false) {
+  std::vector<Plan> v;
+  for (const Trace& t : S.full) {
+    Plan p = make_plan(t, hmax, dx, warm_passes, period_of(t), 0.0, 1e9, 1e9);
+    if (check) {
+      p.exact = false;
+      p.lam_h = 0.1;
+      p.refine = 4;
+    }
+    v.push_back(std::move(p));
+  }
+  return v;
+}
+
+void score(ModelReport& m, ModelKind kind, bool n2, const SineSet& S, const std::vector<Plan>& ev,
+           const std::vector<Plan>& ev_fine) {
+  m.files.clear();
+  double tr_se = 0, tr_sm = 0, he_se = 0, he_sm = 0, tr_sum = 0, he_sum = 0;
+  int ntr = 0, nhe = 0;
+  m.held_max = 0;
+  m.integ_check = 0;
+  for (size_t k = 0; k < S.full.size(); ++k) {
+    FileScore f;
+    f.file = S.full[k].name;
+    f.current_A = S.full[k].current_A;
+    f.role = S.role[k];
+    f.F = predict(kind, n2, m.p, ev[k]);
+    f.nrmse = nrmse(ev[k], f.F, &f.rms_err_N, &f.rms_meas_N);
+    if (!ev_fine.empty()) {
+      const double fine = nrmse(ev_fine[k], predict(kind, n2, m.p, ev_fine[k]));
+      m.integ_check = std::max(m.integ_check, std::fabs(fine - f.nrmse));
+    }
+    const double n = ev[k].score_end - ev[k].score_begin;
+    if (f.role == "train") {
+      tr_se += f.rms_err_N * f.rms_err_N * n;
+      tr_sm += f.rms_meas_N * f.rms_meas_N * n;
+      tr_sum += f.nrmse;
+      ++ntr;
+    } else if (f.role == "heldout") {
+      he_se += f.rms_err_N * f.rms_err_N * n;
+      he_sm += f.rms_meas_N * f.rms_meas_N * n;
+      he_sum += f.nrmse;
+      m.held_max = std::max(m.held_max, f.nrmse);
+      ++nhe;
+    }
+    m.files.push_back(std::move(f));
+  }
+  m.train_mean = ntr ? tr_sum / ntr : std::nan("");
+  m.held_mean = nhe ? he_sum / nhe : std::nan("");
+  m.train_pooled = ntr ? std::sqrt(tr_se / tr_sm) : std::nan("");
+  m.held_pooled = nhe ? std::sqrt(he_se / he_sm) : std::nan("");
+}
+
+// Justified initialisation of Bouc-Wen: above the yield (|v| > 0.4 max|v|) z is saturated at
+// z_max = sqrt(A/(gamma+beta)), so F = c0(i) v + k0 x + alpha(i) z_max sign(v) + f0 is linear in
+// the unknowns; a least-squares regression per current and a line through the currents give
+// c0a, c0b, k0, alpha*z_max (a, b), f0. The multi-start then varies the unknown yield scale
+// z_max (0.5, 2, 8 mm) and the loop shape beta/gamma (0, 0.7).
+struct BWInit {
+  double c0a, c0b, k0, Fya, Fyb, f0;
+};
+BWInit regress_init(const SineSet& S) {
+  std::map<double, std::vector<const Trace*>> bycur;
+  for (size_t k = 0; k < S.dec.size(); ++k)
+    if (S.role[k] == "train") bycur[S.dec[k].current_A].push_back(&S.dec[k]);
+  std::vector<double> I, C0, FY, K0, F0;
+  for (auto& [i, ts] : bycur) {
+    std::vector<std::array<double, 5>> rows;
+    for (const Trace* t : ts) {
+      double vmax = 0;
+      for (double v : t->v_mps) vmax = std::max(vmax, std::fabs(v));
+      for (size_t j = 0; j < t->t_s.size(); ++j)
+        if (std::fabs(t->v_mps[j]) > 0.4 * vmax)
+          rows.push_back({t->v_mps[j], t->x_m[j], t->v_mps[j] > 0 ? 1.0 : -1.0, 1.0, t->F_N[j]});
+    }
+    if (rows.size() < 8) continue;
+    Eigen::MatrixXd M(static_cast<Eigen::Index>(rows.size()), 4);
+    Eigen::VectorXd y(static_cast<Eigen::Index>(rows.size()));
+    for (size_t r = 0; r < rows.size(); ++r) {
+      for (int c = 0; c < 4; ++c) M(static_cast<Eigen::Index>(r), c) = rows[r][static_cast<size_t>(c)];
+      y(static_cast<Eigen::Index>(r)) = rows[r][4];
+    }
+    const Eigen::VectorXd s = M.colPivHouseholderQr().solve(y);
+    I.push_back(i);
+    C0.push_back(s(0));
+    K0.push_back(s(1));
+    FY.push_back(s(2));
+    F0.push_back(s(3));
+  }
+  auto line = [&](const std::vector<double>& Y, double* a, double* b) {
+    const size_t n = I.size();
+    double mi = 0, my = 0;
+    for (size_t k = 0; k < n; ++k) {
+      mi += I[k] / n;
+      my += Y[k] / n;
+    }
+    double sxy = 0, sxx = 0;
+    for (size_t k = 0; k < n; ++k) {
+      sxy += (I[k] - mi) * (Y[k] - my);
+      sxx += (I[k] - mi) * (I[k] - mi);
+    }
+    *b = sxx > 0 ? sxy / sxx : 0.0;
+    *a = my - *b * mi;
+  };
+  BWInit r{};
+  if (I.empty()) return {1000, 3000, 0, 100, 1000, 0};
+  line(C0, &r.c0a, &r.c0b);
+  line(FY, &r.Fya, &r.Fyb);
+  r.k0 = 0;
+  r.f0 = 0;
+  for (size_t k = 0; k < I.size(); ++k) {
+    r.k0 += K0[k] / I.size();
+    r.f0 += F0[k] / I.size();
+  }
+  r.c0a = std::max(r.c0a, 10.0);
+  r.Fya = std::max(r.Fya, 1.0);
+  return r;
+}
+
+void print_model(const ModelReport& m, const char* title) {
+  std::printf("\n== %s (law %s) ==\n", title, m.law.c_str());
+  for (const auto& p : m.params)
+    std::printf("  %-22s %14.6g  +- %-12.4g%s\n", p.name.c_str(), p.value, p.fixed ? 0.0 : p.stderr_,
+                p.fixed ? " (fixed)" : "");
+  std::printf("  %-22s %-10s %8s %10s\n", "file", "role", "NRMSE", "RMS err N");
+  for (const auto& f : m.files)
+    std::printf("  %-22s %-10s %7.2f%% %10.1f\n", f.file.c_str(), f.role.c_str(), 100 * f.nrmse, f.rms_err_N);
+  std::printf("  train NRMSE: mean %.2f%%  pooled %.2f%%\n", 100 * m.train_mean, 100 * m.train_pooled);
+  std::printf("  held-out NRMSE: mean %.2f%%  pooled %.2f%%  worst %.2f%%   (bar %.0f%%: %s)\n",
+              100 * m.held_mean, 100 * m.held_pooled, 100 * m.held_max, 100 * m.bar,
+              m.held_mean <= m.bar ? "met" : "NOT met");
+  std::printf("  covariance %s, residual autocorrelation inflation tau %.1f; integrator check "
+              "(ROS2, lambda*h <= 0.025) max |dNRMSE| %.2e; fit time %.1f s\n",
+              m.fr.cov_ok ? "ok" : "FAILED", m.fr.tau, m.integ_check, m.fit_time_s);
+  std::fflush(stdout);
+}
+
+struct Run {
+  Options o;
+  SineSet S;
+  Trace nees_full, nees_dec;
+  ModelReport bw, bwx, spn;
+  NeesReport nees;
+  double runtime = 0;
+  std::string sine_dir;
+};
+
+void write_json(const Run& R, const std::string& path) {
+  if (path.empty()) return;
+  std::ostringstream o;
+  o << "{\n  \"schema\": \"mrobs.damperfit/1\",\n  \"generated_by\": \"tools/mrobs fit\",\n";
+  o << "  \"data\": {\"train\": [";
+  bool first = true;
+  for (size_t k = 0; k < R.S.full.size(); ++k)
+    if (R.S.role[k] == "train") {
+      o << (first ? "" : ", ") << jstr("mr-dyno-sine/" + R.S.full[k].name);
+      first = false;
+    }
+  o << "],\n           \"heldout\": [";
+  first = true;
+  for (size_t k = 0; k < R.S.full.size(); ++k)
+    if (R.S.role[k] == "heldout") {
+      o << (first ? "" : ", ") << jstr("mr-dyno-sine/" + R.S.full[k].name);
+      first = false;
+    }
+  o << "],\n           \"nees\": " << (R.nees.done || !R.nees.file.empty() ? jstr(R.nees.file) : "null") << "},\n";
+  o << "  \"conventions\": {\"units\": \"SI, z in metres, current in A (NEES: command voltage in V)\", "
+       "\"bouc_wen\": \"F = c0(i) xd + k0 (x - x0) + alpha(i) z + f0; zd = -gamma |xd| z |z|^(n-1) - beta xd |z|^n + A xd; "
+       "alpha = alpha_a + alpha_b i; c0 = c0a + c0b i; di/dt = -eta (i - u)\", "
+       "\"spencer\": \"F = c1(u) yd + k1 (x - x0); yd = (alpha(u) z + c0(u) xd + k0 (x - y))/(c0 + c1); "
+       "zd = -gamma |xd - yd| z |z|^(n-1) - beta (xd - yd) |z|^n + A (xd - yd); alpha, c0, c1 linear in u\", "
+       "\"force_nrmse\": \"RMS(F_model - F_meas)/RMS(F_meas) over the whole record after a one-period warm-up; "
+       "train/heldout_force_nrmse = mean over files, *_pooled = over all samples\"},\n";
+  if (R.bw.done) o << "  \"bouc_wen\": " << model_json(R.bw) << ",\n";
+  if (R.bwx.done) o << "  \"bouc_wen_extended\": " << model_json(R.bwx) << ",\n";
+  if (R.spn.done) o << "  \"spencer\": " << model_json(R.spn) << ",\n";
+  if (R.nees.done) {
+    const auto& n = R.nees;
+    o << "  \"nees\": {\n    \"file\": " << jstr(n.file) << ",\n"
+      << "    \"score_from_s\": " << jnum(n.t_skip) << ", \"train_until_s\": " << jnum(n.t_split) << ",\n"
+      << "    \"spencer_published_force_nrmse\": " << jnum(n.pub_all) << ",\n"
+      << "    \"spencer_fit_force_nrmse\": " << jnum(n.fit_all) << ",\n"
+      << "    \"spencer_published_force_nrmse_test\": " << jnum(n.pub_test) << ",\n"
+      << "    \"spencer_fit_force_nrmse_test\": " << jnum(n.fit_test) << ",\n"
+      << "    \"spencer_published_force_nrmse_train\": " << jnum(n.pub_train) << ",\n"
+      << "    \"spencer_fit_force_nrmse_train\": " << jnum(n.fit_train) << ",\n"
+      << "    \"fit_beats_published\": " << (n.fit_test < n.pub_test && n.fit_all < n.pub_all ? "true" : "false") << ",\n"
+      << "    \"params\": " << params_json(n.params, false, "    ") << ",\n"
+      << "    \"stderr\": " << params_json(n.params, true, "    ") << ",\n"
+      << "    \"published_params\": " << params_json(n.pub_params, false, "    ") << "\n  },\n";
+  }
+  o << "  \"observer_model\": \"bouc_wen\",\n";
+  o << "  \"observer_model_note\": \"the observer core implements the linear laws (3)-(4) with n = 2: it uses the "
+       "bouc_wen block (law linear, n = 2), whose held-out NRMSE is reported above as is\",\n";
+  o << "  \"runtime_s\": " << jnum(R.runtime) << "\n}\n";
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream f(tmp);
+    if (!f) throw DataError(path + ":0: cannot write");
+    f << o.str();
+  }
+  std::rename(tmp.c_str(), path.c_str());
+  std::printf("  wrote %s (%.1f s)\n", path.c_str(), elapsed());
+  std::fflush(stdout);
+}
+
+void write_traces(const Run& R) {
+  const std::string dir = R.o.out + "/traces";
+  mkdirs(dir);
+  for (size_t k = 0; k < R.S.full.size(); ++k) {
+    const Trace& t = R.S.full[k];
+    std::ofstream f(dir + "/" + stem_of(t.name) + ".csv");
+    f << "# role " << R.S.role[k] << " current_A " << t.current_A << " freq_Hz " << t.freq_Hz << "\n";
+    f << "t_s,x_m,v_mps,F_meas_N";
+    if (R.bw.done) f << ",F_bouc_wen_N";
+    if (R.bwx.done) f << ",F_bouc_wen_extended_N";
+    if (R.spn.done) f << ",F_spencer_N";
+    f << "\n";
+    for (size_t j = 0; j < t.t_s.size(); ++j) {
+      f << jnum(t.t_s[j]) << "," << jnum(t.x_m[j]) << "," << jnum(t.v_mps[j]) << "," << jnum(t.F_N[j]);
+      if (R.bw.done) f << "," << jnum(R.bw.files[k].F[j]);
+      if (R.bwx.done) f << "," << jnum(R.bwx.files[k].F[j]);
+      if (R.spn.done) f << "," << jnum(R.spn.files[k].F[j]);
+      f << "\n";
+    }
+  }
+  if (R.nees.done) {
+    const Trace& t = R.nees_full;
+    std::ofstream f(dir + "/nees.csv");
+    f << "t_s,x_m,v_mps,u_V,F_meas_N,F_spencer_published_N,F_spencer_fit_N\n";
+    const size_t b = static_cast<size_t>(t.t_s.size() - R.nees.F_pub.size());
+    for (size_t j = b; j < t.t_s.size(); ++j)
+      f << jnum(t.t_s[j]) << "," << jnum(t.x_m[j]) << "," << jnum(t.v_mps[j]) << "," << jnum(t.cmd[j]) << ","
+        << jnum(t.F_N[j]) << "," << jnum(R.nees.F_pub[j - b]) << "," << jnum(R.nees.F_fit[j - b]) << "\n";
+  }
+}
+
+// Sub-step bounds: travel <= 0.05 mm per sub-step (the Bouc-Wen z-law is rate independent:
+// its stiffness is set by travel, 2*gamma*|z|*|dx|); time <= 5 ms for Bouc-Wen and 1 ms for
+// Spencer, whose series stage adds a rate-dependent time constant. The integrator check
+// re-simulates every file with ROS2 at lambda*h <= 0.025 (exact solution replaced too).
+constexpr double kDx = 0.05e-3;
+constexpr double kHmaxBW = 5e-3;
+constexpr double kHmaxSP = 1e-3;
+constexpr double kHuber = 0.25;  // Huber threshold on the error normalised by the file's RMS force
+
+void fit_bw_linear(Run& R) {
+  const double t0 = elapsed();
+  ModelReport& m = R.bw;
+  m.var = Variant::BWLinear;
+  m.law = "linear";
+  m.bar = 0.10;
+  m.fixed = {bw::n, bw::A, bw::x0, bw::eta, bw::ac, bw::ad, bw::c0c, bw::c0d};
+  const BWInit in = regress_init(R.S);
+  std::printf("\n[bouc-wen linear] regression init: c0a %.0f c0b %.0f k0 %.0f alpha*zmax a %.1f b %.1f f0 %.1f\n",
+              in.c0a, in.c0b, in.k0, in.Fya, in.Fyb, in.f0);
+  const std::vector<Plan> coarse = train_plans(R.S, 1.0, 2 * kDx, kHmaxBW, 1, kHuber);
+  const std::vector<Plan> fine = train_plans(R.S, R.o.train_cycles, kDx, kHmaxBW, 1, kHuber);
+  struct Start { Params p; double cost; };
+  std::vector<Start> st;
+  const double zm[3] = {0.5e-3, 2e-3, 8e-3};
+  const double bb[2] = {0.0, 0.7};
+  int idx = 0;
+  for (double z : zm)
+    for (double b : bb) {
+      if (idx >= R.o.starts) break;
+      ++idx;
+      const double A = 1.0, gamma = A / (z * z * (1 + b));
+      Params p = bw_internal(in.c0a, in.c0b, in.k0, in.Fya / z, in.Fyb / z, gamma, b, 2.0, A, in.f0, 190.0);
+      FitSpec fs;
+      char lab[64];
+      std::snprintf(lab, sizeof lab, "bw start %d (zmax %.1f mm, b %.1f)", idx, z * 1e3, b);
+      fs.label = lab;
+      fs.kind = ModelKind::BoucWen;
+      fs.fixed = m.fixed;
+      fs.max_iterations = 40;
+      fs.threads = R.o.threads;
+      FitResult r = fit(fs, p, coarse, false);
+      st.push_back({r.p, r.usable ? r.cost : 1e300});
+      m.start_costs.push_back(r.cost);
+    }
+  std::sort(st.begin(), st.end(), [](const Start& a, const Start& b) { return a.cost < b.cost; });
+  FitResult best;
+  best.cost = 1e300;
+  for (size_t k = 0; k < std::min<size_t>(2, st.size()); ++k) {
+    FitSpec fs;
+    fs.label = "bw refine " + std::to_string(k + 1);
+    fs.kind = ModelKind::BoucWen;
+    fs.fixed = m.fixed;
+    fs.max_iterations = 100;
+    fs.threads = R.o.threads;
+    FitResult r = fit(fs, st[k].p, fine, true);
+    if (r.usable && r.cost < best.cost) best = r;
+  }
+  m.fr = best;
+  m.p = best.p;
+  const std::vector<Plan> ev = eval_plans(R.S, kDx, kHmaxBW, 1);
+  const std::vector<Plan> evf = eval_plans(R.S, kDx, kHmaxBW, 1, true);
+  score(m, ModelKind::BoucWen, true, R.S, ev, evf);
+  m.params = physical(m.var, m.p, m.fr.cov, m.fixed, "A");
+  m.eta_source = "not identifiable from the constant-current sine tests; placeholder: Spencer et al. 1997 published value (NEES fit pending)";
+  m.fit_time_s = elapsed() - t0;
+  m.done = true;
+  print_model(m, "Bouc-Wen, paper eqs. (1)-(5), n = 2");
+}
+
+void fit_bw_cubic(Run& R) {
+  const double t0 = elapsed();
+  ModelReport& m = R.bwx;
+  m.var = Variant::BWCubic;
+  m.law = "cubic";
+  m.bar = 0.10;
+  m.fixed = {bw::A, bw::x0, bw::eta};
+  const std::vector<Plan> fine = train_plans(R.S, R.o.train_cycles, kDx, kHmaxBW, 1, kHuber);
+  FitResult best;
+  best.cost = 1e300;
+  const double n0[2] = {2.0, 1.5};
+  for (int s = 0; s < 2; ++s) {
+    Params p = R.bw.p;
+    p[bw::n] = n0[s];
+    FitSpec fs;
+    fs.label = "bw-extended start " + std::to_string(s + 1) + " (n " + std::to_string(n0[s]).substr(0, 3) + ")";
+    fs.kind = ModelKind::BoucWen;
+    fs.n_is_2 = false;
+    fs.fixed = m.fixed;
+    fs.max_iterations = 80;
+    fs.threads = R.o.threads;
+    FitResult r = fit(fs, p, fine, true);
+    m.start_costs.push_back(r.cost);
+    if (r.usable && r.cost < best.cost) best = r;
+  }
+  m.fr = best;
+  m.p = best.p;
+  score(m, ModelKind::BoucWen, false, R.S, eval_plans(R.S, kDx, kHmaxBW, 1), eval_plans(R.S, kDx, kHmaxBW, 1, true));
+  m.params = physical(m.var, m.p, m.fr.cov, m.fixed, "A");
+  m.eta_source = R.bw.eta_source;
+  m.fit_time_s = elapsed() - t0;
+  m.done = true;
+  print_model(m, "Bouc-Wen, extended: cubic current laws, n free");
+}
+
+void fit_spencer(Run& R) {
+  const double t0 = elapsed();
+  ModelReport& m = R.spn;
+  m.var = Variant::Spencer;
+  m.law = "linear";
+  m.bar = 0.08;
+  m.fixed = {sp::n, sp::A, sp::eta, sp::u14, sp::u15};
+  const std::vector<Plan> coarse = train_plans(R.S, 1.0, 2 * kDx, 2 * kHmaxSP, 2, kHuber);
+  const std::vector<Plan> fine = train_plans(R.S, R.o.train_cycles, kDx, kHmaxSP, 2, kHuber);
+  const Phys<double> b = to_phys(ModelKind::BoucWen, R.bw.p.data());
+  struct Start { Params p; double cost; };
+  std::vector<Start> st;
+  const double mult[3] = {5.0, 15.0, 40.0};
+  const double zsc[2] = {1.0, 0.25};
+  int idx = 0;
+  for (double mu : mult)
+    for (double zs : zsc) {
+      if (idx >= R.o.starts) break;
+      ++idx;
+      // series dashpot c1 = mu*c0; yield scale z_max -> zs*z_max (alpha/zs, gamma/zs^2)
+      Params p = sp_internal(std::max(b.c0a, 50.0), std::max(b.c0b, 0.0), 100.0, mu * std::max(b.c0a, 50.0),
+                             mu * std::max(b.c0b, 0.0), b.k0, std::max(b.aa, 1.0) / zs, std::max(b.ab, 0.0) / zs,
+                             b.gamma / (zs * zs), b.beta / b.gamma, 2.0, 1.0, b.f0, 190.0);
+      FitSpec fs;
+      char lab[64];
+      std::snprintf(lab, sizeof lab, "spencer start %d (c1/c0 %.0f, zmax x%.2f)", idx, mu, zs);
+      fs.label = lab;
+      fs.kind = ModelKind::Spencer;
+      fs.fixed = m.fixed;
+      fs.max_iterations = 40;
+      fs.threads = R.o.threads;
+      FitResult r = fit(fs, p, coarse, false);
+      st.push_back({r.p, r.usable ? r.cost : 1e300});
+      m.start_costs.push_back(r.cost);
+    }
+  std::sort(st.begin(), st.end(), [](const Start& a, const Start& c) { return a.cost < c.cost; });
+  FitResult best;
+  best.cost = 1e300;
+  for (size_t k = 0; k < std::min<size_t>(2, st.size()); ++k) {
+    FitSpec fs;
+    fs.label = "spencer refine " + std::to_string(k + 1);
+    fs.kind = ModelKind::Spencer;
+    fs.fixed = m.fixed;
+    fs.max_iterations = 100;
+    fs.threads = R.o.threads;
+    FitResult r = fit(fs, st[k].p, fine, true);
+    if (r.usable && r.cost < best.cost) best = r;
+  }
+  m.fr = best;
+  m.p = best.p;
+  score(m, ModelKind::Spencer, true, R.S, eval_plans(R.S, kDx, kHmaxSP, 2), eval_plans(R.S, kDx, kHmaxSP, 2, true));
+  m.params = physical(m.var, m.p, m.fr.cov, m.fixed, "A");
+  m.eta_source = R.bw.eta_source;
+  m.fit_time_s = elapsed() - t0;
+  m.done = true;
+  print_model(m, "Spencer phenomenological model (1997)");
+}
+
+void fit_nees(Run& R) {
+  const double t0 = elapsed();
+  NeesReport& n = R.nees;
+  const Trace& full = R.nees_full;
+  const Trace& dec = R.nees_dec;
+  const double T = full.t_s.back() - full.t_s.front();
+  n.t_skip = 1.0;          // initial transient of y, z and u excluded from every score
+  n.t_split = 0.5 * T;     // fit on [t_skip, t_split), test on [t_split, end]
+  const Params pub = spencer_published();
+  const std::vector<int> fixed = {sp::n, sp::A, sp::u14, sp::u15};
+  auto plan = [&](const Trace& t, double a, double b, double hub) {
+    return make_plan(t, kHmaxSP / 3, kDx, 0, 0.0, a, b, hub);
+  };
+  const Plan ev_all = plan(full, n.t_skip, 1e9, 1e9);
+  const Plan ev_tr = plan(full, n.t_skip, n.t_split, 1e9);
+  const Plan ev_te = plan(full, n.t_split, 1e9, 1e9);
+  n.pub_all = nrmse(ev_all, predict(ModelKind::Spencer, true, pub, ev_all));
+  n.pub_train = nrmse(ev_tr, predict(ModelKind::Spencer, true, pub, ev_tr));
+  n.pub_test = nrmse(ev_te, predict(ModelKind::Spencer, true, pub, ev_te));
+  std::printf("\n[nees] published Spencer et al. (1997) parameters: NRMSE all %.2f%%, train part %.2f%%, test part %.2f%%\n",
+              100 * n.pub_all, 100 * n.pub_train, 100 * n.pub_test);
+  std::fflush(stdout);
+  const std::vector<Plan> tr = {make_plan(dec, kHmaxSP, kDx * 2, 0, 0.0, n.t_skip, n.t_split, kHuber)};
+  FitSpec fs;
+  fs.label = "nees spencer fit";
+  fs.kind = ModelKind::Spencer;
+  fs.fixed = fixed;
+  fs.max_iterations = 60;
+  fs.threads = 1;
+  FitResult r = fit(fs, pub, tr, true);
+  n.fr = r;
+  n.fit_all = nrmse(ev_all, predict(ModelKind::Spencer, true, r.p, ev_all));
+  n.fit_train = nrmse(ev_tr, predict(ModelKind::Spencer, true, r.p, ev_tr));
+  n.fit_test = nrmse(ev_te, predict(ModelKind::Spencer, true, r.p, ev_te));
+  n.F_pub = predict(ModelKind::Spencer, true, pub, ev_all);
+  n.F_fit = predict(ModelKind::Spencer, true, r.p, ev_all);
+  n.params = physical(Variant::Spencer, r.p, r.cov, fixed, "V");
+  n.pub_params = physical(Variant::Spencer, pub, {}, fixed, "V");
+  n.time_s = elapsed() - t0;
+  n.done = true;
+  std::printf("\n== NEES white-noise test (%s), Spencer model ==\n", n.file.c_str());
+  for (size_t k = 0; k < n.params.size(); ++k)
+    std::printf("  %-22s fit %14.6g +- %-12.4g published %14.6g\n", n.params[k].name.c_str(), n.params[k].value,
+                n.params[k].fixed ? 0.0 : n.params[k].stderr_, n.pub_params[k].value);
+  std::printf("  NRMSE  published: all %.2f%%  train %.2f%%  test %.2f%%\n", 100 * n.pub_all, 100 * n.pub_train, 100 * n.pub_test);
+  std::printf("  NRMSE  project fit: all %.2f%%  train %.2f%%  test %.2f%%  -> %s\n", 100 * n.fit_all, 100 * n.fit_train,
+              100 * n.fit_test, (n.fit_test < n.pub_test && n.fit_all < n.pub_all) ? "fit beats the published table" : "fit does NOT beat the published table");
+  std::printf("  (train %.1f-%.1f s, test %.1f s-end; fit time %.1f s)\n", n.t_skip, n.t_split, n.t_split, n.time_s);
+  std::fflush(stdout);
+}
+
+// eta for the observer's Bouc-Wen: the sine tests run at constant current, so (5) leaves no
+// trace in them; the only measured current-driver lag in the data is the NEES test's, fitted
+// there with Spencer's model.
+void apply_nees_eta(Run& R) {
+  if (!R.nees.done) return;
+  double eta = 0, err = 0;
+  for (const auto& p : R.nees.params)
+    if (p.name == "eta_per_s") {
+      eta = p.value;
+      err = p.stderr_;
+    }
+  const std::string src = "not identifiable from the constant-current sine tests; taken from the Spencer fit on the NEES "
+                          "random-voltage test (command voltage -> current driver lag of the 1997 prototype)";
+  for (ModelReport* m : {&R.bw, &R.bwx, &R.spn}) {
+    if (!m->done) continue;
+    const int ie = m->var == Variant::Spencer ? static_cast<int>(sp::eta) : static_cast<int>(bw::eta);
+    m->p[static_cast<size_t>(ie)] = eta / param_table(m->var == Variant::Spencer ? ModelKind::Spencer : ModelKind::BoucWen)[ie].scale;
+    for (auto& p : m->params)
+      if (p.name == "eta_per_s") {
+        p.value = eta;
+        p.stderr_ = err;
+        p.fixed = false;
+      }
+    m->eta_source = src;
+  }
+}
+
+std::string arg_value(int& i, int argc, char** argv) {
+  if (i + 1 >= argc) throw UsageError(std::string("option ") + argv[i] + " needs a value");
+  return argv[++i];
+}
+
+int run_fit(int argc, char** argv) {
+  Run R;
+  Options& o = R.o;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--data") o.data = arg_value(i, argc, argv);
+    else if (a == "--json") o.json = arg_value(i, argc, argv);
+    else if (a == "--out") o.out = arg_value(i, argc, argv);
+    else if (a == "--train") o.train = split(arg_value(i, argc, argv), ',');
+    else if (a == "--heldout") o.heldout = split(arg_value(i, argc, argv), ',');
+    else if (a == "--nees") o.nees = arg_value(i, argc, argv);
+    else if (a == "--models") o.models = split(arg_value(i, argc, argv), ',');
+    else if (a == "--starts") o.starts = std::atoi(arg_value(i, argc, argv).c_str());
+    else if (a == "--threads") o.threads = std::atoi(arg_value(i, argc, argv).c_str());
+    else if (a == "--train-cycles") o.train_cycles = std::atof(arg_value(i, argc, argv).c_str());
+    else throw UsageError("unknown option " + a + " (see the header of tools/fit/src/main.cpp or tools/mrobs fit --help)");
+  }
+  if (o.starts < 1 || o.starts > 6) throw UsageError("--starts must be 1..6");
+  if (o.threads < 1) throw UsageError("--threads must be >= 1");
+  for (const auto& m : o.models)
+    if (m != "bw" && m != "bwx" && m != "spencer") throw UsageError("--models: unknown model '" + m + "'");
+  auto want = [&](const char* m) { return std::find(o.models.begin(), o.models.end(), m) != o.models.end(); };
+
+  R.sine_dir = o.data + "/mr-dyno-sine";
+  std::printf("mrobs-fit: loading %s\n", R.sine_dir.c_str());
+  for (const auto& name : list_txt(R.sine_dir)) {
+    const bool tr = matches(name, o.train), he = matches(name, o.heldout);
+    if (!tr && !he) continue;
+    if (tr && he) throw UsageError("file " + name + " is in both --train and --heldout");
+    Trace t = load_sine(R.sine_dir + "/" + name);
+    const double dt = (t.t_s.back() - t.t_s.front()) / static_cast<double>(t.t_s.size() - 1);
+    const int dec = std::max(1, static_cast<int>(std::floor(2e-3 / dt + 1e-6)));
+    R.S.dec.push_back(decimate(t, dec));
+    R.S.full.push_back(std::move(t));
+    R.S.role.push_back(tr ? "train" : "heldout");
+  }
+  // the decimated traces are referenced by plans: fix their addresses before planning
+  int ntr = 0, nhe = 0;
+  for (const auto& r : R.S.role) (r == "train" ? ntr : nhe)++;
+  if (ntr == 0) throw UsageError("no training files in " + R.sine_dir + " match --train");
+  std::printf("  %d training and %d held-out sine tests\n", ntr, nhe);
+  if (o.nees != "none") {
+    R.nees.file = o.nees;
+    R.nees_full = load_nees(o.data + "/" + o.nees);
+    R.nees_dec = decimate(R.nees_full, 3);
+  }
+  std::fflush(stdout);
+
+  // Stage order: the linear Bouc-Wen (the observer's model) first, written at once so that
+  // readers of the JSON get it early; NEES next (gives eta); then the other models.
+  if (!want("bw")) throw UsageError("--models must include bw (the observer model)");
+  fit_bw_linear(R);
+  R.runtime = elapsed();
+  write_json(R, o.json);
+  if (o.nees != "none") {
+    fit_nees(R);
+    apply_nees_eta(R);
+    R.runtime = elapsed();
+    write_json(R, o.json);
+  }
+  if (want("spencer")) {
+    fit_spencer(R);
+    apply_nees_eta(R);
+    R.runtime = elapsed();
+    write_json(R, o.json);
+  }
+  if (want("bwx")) {
+    fit_bw_cubic(R);
+    apply_nees_eta(R);
+  }
+  R.runtime = elapsed();
+  write_json(R, o.json);
+  write_traces(R);
+  std::printf("\n== summary ==\n");
+  for (const ModelReport* m : {&R.bw, &R.bwx, &R.spn})
+    if (m->done)
+      std::printf("  %-32s held-out NRMSE mean %6.2f%% (pooled %6.2f%%, worst %6.2f%%), train %6.2f%%  bar %2.0f%% %s\n",
+                  m == &R.bw ? "bouc_wen (linear law, n = 2)" : m == &R.bwx ? "bouc_wen_extended (cubic, n free)" : "spencer (linear law)",
+                  100 * m->held_mean, 100 * m->held_pooled, 100 * m->held_max, 100 * m->train_mean, 100 * m->bar,
+                  m->held_mean <= m->bar ? "met" : "NOT met");
+  if (R.nees.done)
+    std::printf("  NEES: published Spencer NRMSE %.2f%% (test half %.2f%%), project fit %.2f%% (test half %.2f%%)\n",
+                100 * R.nees.pub_all, 100 * R.nees.pub_test, 100 * R.nees.fit_all, 100 * R.nees.fit_test);
+  std::printf("  observer model: bouc_wen (linear laws (3)-(4), n = 2)\n  runtime %.1f s\n", R.runtime);
+  for (const ModelReport* m : {&R.bw, &R.bwx, &R.spn})
+    if (m->done && !m->fr.usable) return 3;
+  return 0;
+}
+
+// --------------------------------------------------------------------------------- synth
+
+int run_synth(int argc, char** argv) {
+  std::string out, model = "bouc_wen", sets;
+  double noise = 0.02;
+  unsigned seed = 1;
+  std::vector<std::string> tests = {"25mm0x5Hz", "5mm3Hz", "10mm1Hz", "2mm5Hz"};
+  std::vector<std::string> currents = {"0", "0x5", "1"};
+  for (int i = 2; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--out") out = arg_value(i, argc, argv);
+    else if (a == "--model") model = arg_value(i, argc, argv);
+    else if (a == "--set") sets = arg_value(i, argc, argv);
+    else if (a == "--noise-rel") noise = std::atof(arg_value(i, argc, argv).c_str());
+    else if (a == "--seed") seed = static_cast<unsigned>(std::atol(arg_value(i, argc, argv).c_str()));
+    else if (a == "--tests") tests = split(arg_value(i, argc, argv), ',');
+    else if (a == "--currents") currents = split(arg_value(i, argc, argv), ',');
+    else throw UsageError("synth: unknown option " + a);
+  }
+  if (out.empty()) throw UsageError("synth: --out DIR is required");
+  if (model != "bouc_wen") throw UsageError("synth: only --model bouc_wen is implemented");
+  // physical truth (SI, z in m); defaults are of the size the real damper fit gives
+  std::map<std::string, double> v = {{"c0a", 800}, {"c0b", 4000}, {"k0", 300}, {"alpha_a", 1.2e5},
+                                     {"alpha_b", 9e5}, {"gamma", 8e5}, {"beta", 2e5}, {"A", 1.0},
+                                     {"f0", 5.0}};
+  for (const auto& kv : split(sets, ',')) {
+    const auto eq = kv.find('=');
+    if (eq == std::string::npos) throw UsageError("synth: --set expects name=value, got '" + kv + "'");
+    const std::string k = kv.substr(0, eq);
+    if (!v.count(k)) throw UsageError("synth: --set: unknown parameter '" + k + "'");
+    v[k] = std::atof(kv.substr(eq + 1).c_str());
+  }
+  const Params p = bw_internal(v["c0a"], v["c0b"], v["k0"], v["alpha_a"], v["alpha_b"], v["gamma"],
+                               v["beta"] / v["gamma"], 2.0, v["A"], v["f0"], 190.0);
+  const std::string dir = out + "/mr-dyno-sine";
+  mkdirs(dir);
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> nd(0.0, 1.0);
+  for (const auto& fam : tests)
+    for (const auto& cur : currents) {
+      const std::string name = fam + cur + "A.txt";
+      double amp_mm, f_Hz, i_A;
+      if (!parse_sine_name(stem_of(name), &amp_mm, &f_Hz, &i_A)) throw UsageError("synth: bad test name " + name);
+      Trace t;
+      t.name = name;
+      t.current_A = i_A;
+      t.freq_Hz = f_Hz;
+      const double dt = 2e-3, T = 3.0 / f_Hz, w = 2 * M_PI * f_Hz, X = amp_mm * 1e-3;
+      for (double tt = 0; tt < T; tt += dt) {
+        t.t_s.push_back(tt);
+        t.x_m.push_back(X * std::sin(w * tt));
+        t.v_mps.push_back(X * w * std::cos(w * tt));
+        t.F_N.push_back(0);
+        t.cmd.push_back(i_A);
+      }
+      // truth: the exact n = 2 solution, so the data carry no integrator error
+      const Plan pl = make_plan(t, kHmaxBW / 8, kDx / 8, 1, 1.0 / f_Hz, 0.0, 1e9, 1e9);
+      const std::vector<double> F = predict(ModelKind::BoucWen, true, p, pl);
+      double s2 = 0;
+      for (double f : F) s2 += f * f;
+      const double sig = noise * std::sqrt(s2 / static_cast<double>(F.size()));
+      for (size_t k = 0; k < F.size(); ++k) t.F_N[k] = F[k] + sig * nd(rng);
+      write_sine(dir + "/" + name, t);
+    }
+  std::ofstream tj(out + "/truth.json");
+  const std::vector<Named> ph = physical(Variant::BWLinear, p, {}, {}, "A");
+  tj << "{\"model\": \"bouc_wen\", \"noise_rel\": " << jnum(noise) << ", \"params\": " << params_json(ph, false, "") << "}\n";
+  std::printf("mrobs-fit synth: wrote %zu tests to %s\n", tests.size() * currents.size(), dir.c_str());
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  g_t0 = Clock::now();
+  try {
+    if (argc > 1 && std::strcmp(argv[1], "synth") == 0) return run_synth(argc, argv);
+    return run_fit(argc, argv);
+  } catch (const DataError& e) {
+    std::fprintf(stderr, "mrobs-fit: error: %s\n", e.what());
+    return 2;
+  } catch (const UsageError& e) {
+    std::fprintf(stderr, "mrobs-fit: error: %s\n", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "mrobs-fit: error: %s\n", e.what());
+    return 3;
+  }
+}

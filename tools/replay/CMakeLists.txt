@@ -1,0 +1,16 @@
+# tools/mrobs replay: the host build of the core over a logged drive (C binary + Python wrapper).
+if(NOT MROBS_HOST)
+  return()
+endif()
+add_executable(mrobs-replay replay.c)
+target_link_libraries(mrobs-replay PRIVATE mrobs_core m)
+target_compile_options(mrobs-replay PRIVATE ${MROBS_HOST_WARNINGS})
+set_target_properties(mrobs-replay PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON)
+if(TARGET mrobs_gains_default)
+  target_link_libraries(mrobs-replay PRIVATE mrobs_gains_default)
+  target_compile_definitions(mrobs-replay PRIVATE MROBS_HAVE_DEFAULT_GAINS)
+endif()
+
+if(MROBS_SYSTEM_TESTS)
+  mrobs_add_pytest(NAME replay.cli PATH tools/replay/tests LABELS replay TIMEOUT 120)
+endif()

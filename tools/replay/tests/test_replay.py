@@ -1,0 +1,210 @@
+"""tools/mrobs replay: round trip against the golden core outputs and the bad-input cases.
+
+Runs tools/replay/mrobs_replay.py (the front door's delegate) on CSVs made from a golden trace
+(test/golden, extracted into the build tree): the replay of a clean log must reproduce the
+golden expected outputs bit for bit (9 significant digits round-trip binary32), NaN rows must
+come out as DEGRADED/INVALID rows (never dropped), and every malformed file must exit non-zero
+with one line naming the file and line.
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import struct
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(os.environ.get("MROBS_SOURCE_DIR", Path(__file__).resolve().parents[3]))
+BUILD = Path(os.environ.get("MROBS_BUILD_DIR", ROOT / "build" / "host-release"))
+WRAPPER = ROOT / "tools" / "replay" / "mrobs_replay.py"
+TRACE = BUILD / "test" / "golden" / "traces" / "paper-2hz-high.mrgt"
+HEADER = "t_s,accel_sprung_mps2,accel_unsprung_mps2,current_cmd_A"
+
+
+def read_trace(path: Path, n: int | None = None):
+    data = path.read_bytes()
+    _, count, nch, ts, *_ = struct.unpack_from("<8sIIfIII", data)
+    count = count if n is None else min(n, count)
+    rows = [struct.unpack_from("<5f", data, 32 + 20 * k) for k in range(count)]
+    return ts, rows
+
+
+def write_csv(path: Path, rows, header=HEADER, t0_ms: int = 0) -> None:
+    lines = [header]
+    for k, r in enumerate(rows):
+        lines.append(f"{(t0_ms + k) / 1000:.3f},{r[0]:.9g},{r[1]:.9g},{r[2]:.9g}")
+    path.write_text("\n".join(lines) + "\n")
+
+
+def replay(inp: Path, out: Path, *extra: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(WRAPPER), "--in", str(inp), "--out", str(out), *extra],
+                          capture_output=True, text=True, env=dict(os.environ, MROBS_BUILD_DIR=str(BUILD)))
+
+
+def read_out(path: Path):
+    lines = path.read_text().splitlines()
+    assert lines[0] == "t_s,v_rel_est_mps,status"
+    return [ln.split(",") for ln in lines[1:]]
+
+
+def f32(x: float) -> float:
+    return struct.unpack("<f", struct.pack("<f", x))[0]
+
+
+@pytest.fixture(scope="module")
+def trace():
+    if not TRACE.exists():
+        pytest.fail(f"{TRACE}: golden traces not extracted (configure the build tree)")
+    return read_trace(TRACE)
+
+
+def test_round_trip_reproduces_golden_outputs(tmp_path, trace):
+    _, rows = trace
+    log = tmp_path / "drive.csv"
+    write_csv(log, rows)
+    res = replay(log, tmp_path / "est.csv")
+    assert res.returncode == 0, res.stderr
+    out = read_out(tmp_path / "est.csv")
+    assert len(out) == len(rows)
+    bad = [k for k, (o, r) in enumerate(zip(out, rows)) if f32(float(o[1])) != r[4]]
+    assert not bad, f"{len(bad)} rows differ from the golden core output, first at {bad[0]}"
+    assert {o[2] for o in out} == {"VALID"}
+    assert [o[0] for o in out[:3]] == ["0.000", "0.001", "0.002"]
+
+
+def test_nan_rows_are_passed_as_invalid_samples(tmp_path, trace):
+    _, rows = trace
+    rows = [list(r) for r in rows[:3000]]
+    for k in range(1000, 1010):          # short dropout of the body accelerometer
+        rows[k][0] = float("nan")
+    for k in range(2000, 2080):          # long dropout of the wheel accelerometer: INVALID after 50
+        rows[k][1] = float("nan")
+    log = tmp_path / "nan.csv"
+    write_csv(log, rows)
+    res = replay(log, tmp_path / "est.csv")
+    assert res.returncode == 0, res.stderr
+    out = read_out(tmp_path / "est.csv")
+    assert len(out) == 3000
+    status = [o[2] for o in out]
+    assert status[1000:1010] == ["DEGRADED"] * 10
+    assert status[999] == "VALID" and status[1010] == "VALID"
+    first_invalid = status.index("INVALID")
+    assert 2000 < first_invalid < 2080
+    assert status[first_invalid:2080] == ["INVALID"] * (2080 - first_invalid)
+    assert status[2080] == "VALID"              # clean re-initialisation when data returns
+    assert all(o[1] not in ("nan", "inf", "-inf") for o in out)
+
+
+def test_columns_in_any_order_and_extra_columns_ignored(tmp_path, trace):
+    _, rows = trace
+    rows = rows[:500]
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    write_csv(a, rows)
+    lines = ["note,current_cmd_A,t_s,accel_unsprung_mps2,accel_sprung_mps2"]
+    lines += [f"x{k},{r[2]:.9g},{k / 1000:.3f},{r[1]:.9g},{r[0]:.9g}" for k, r in enumerate(rows)]
+    b.write_text("\n".join(lines) + "\n")
+    assert replay(a, tmp_path / "ea.csv").returncode == 0
+    assert replay(b, tmp_path / "eb.csv").returncode == 0
+    assert (tmp_path / "ea.csv").read_text() == (tmp_path / "eb.csv").read_text()
+
+
+def _malformed(tmp_path, text: str, want_line: int, want: str):
+    log = tmp_path / "LOG.csv"
+    log.write_text(text)
+    out = tmp_path / "EST.csv"
+    res = replay(log, out)
+    assert res.returncode == 1, (res.returncode, res.stderr)
+    err = res.stderr.strip().splitlines()
+    assert len(err) == 1, err
+    assert f"LOG.csv:{want_line}:" in err[0] and want in err[0], err[0]
+    assert not out.exists() and not Path(str(out) + ".tmp").exists(), "partial output left behind"
+
+
+def _good_lines(n: int = 20):
+    return [HEADER] + [f"{k / 1000:.3f},0.1,-0.2,0.5" for k in range(n)]
+
+
+def test_missing_column(tmp_path):
+    lines = ["t_s,accel_sprung_mps2,accel_unsprung_mps2"] + [f"{k / 1000:.3f},0.1,0.2" for k in range(5)]
+    _malformed(tmp_path, "\n".join(lines) + "\n", 1, "current_cmd_A")
+
+
+def test_non_numeric_field(tmp_path):
+    lines = _good_lines()
+    lines[6] = "0.005,0.1,abc,0.5"
+    _malformed(tmp_path, "\n".join(lines) + "\n", 7, "accel_unsprung_mps2")
+
+
+def test_empty_field(tmp_path):
+    lines = _good_lines()
+    lines[4] = "0.003,0.1,,0.5"
+    _malformed(tmp_path, "\n".join(lines) + "\n", 5, "not a number")
+
+
+def test_non_monotonic_time(tmp_path):
+    lines = _good_lines()
+    lines[10] = "0.008,0.1,-0.2,0.5"  # line 11 repeats t = 0.008
+    _malformed(tmp_path, "\n".join(lines) + "\n", 11, "does not increase")
+
+
+def test_irregular_time_step(tmp_path):
+    lines = _good_lines()
+    del lines[12]                       # a lost sample without a NaN row: dt = 2 ms at line 12
+    _malformed(tmp_path, "\n".join(lines) + "\n", 12, "irregular time step")
+
+
+def test_wrong_field_count(tmp_path):
+    lines = _good_lines()
+    lines[5] = lines[5] + ",7"
+    _malformed(tmp_path, "\n".join(lines) + "\n", 6, "fields")
+
+
+def test_nan_time(tmp_path):
+    lines = _good_lines()
+    lines[3] = "nan,0.1,-0.2,0.5"
+    _malformed(tmp_path, "\n".join(lines) + "\n", 4, "t_s")
+
+
+def test_empty_file(tmp_path):
+    _malformed(tmp_path, "", 1, "empty file")
+
+
+def test_blank_line_inside_data(tmp_path):
+    lines = _good_lines()
+    lines.insert(8, "")
+    _malformed(tmp_path, "\n".join(lines) + "\n", 9, "empty line")
+
+
+def test_missing_input_file(tmp_path):
+    res = replay(tmp_path / "nope.csv", tmp_path / "e.csv")
+    assert res.returncode == 2 and "nope.csv" in res.stderr and len(res.stderr.strip().splitlines()) == 1
+
+
+def test_gains_folder(tmp_path, trace):
+    _, rows = trace
+    log = tmp_path / "d.csv"
+    write_csv(log, rows[:2000])
+    default = ROOT / "gains" / "default"
+    ok = tmp_path / "copy"
+    ok.mkdir()
+    shutil.copy(default / "design.json", ok / "design.json")
+    assert replay(log, tmp_path / "e0.csv").returncode == 0
+    res = replay(log, tmp_path / "e1.csv", "--gains", str(ok))
+    assert res.returncode == 0, res.stderr
+    assert (tmp_path / "e0.csv").read_text() == (tmp_path / "e1.csv").read_text()
+
+    doc = json.loads((ok / "design.json").read_text())
+    doc["table"]["fields"]["gain"][3][1] *= 1.5      # hand edit without a new CRC
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    (bad / "design.json").write_text(json.dumps(doc))
+    res = replay(log, tmp_path / "e2.csv", "--gains", str(bad))
+    assert res.returncode == 2 and "design.json" in res.stderr and "crc32" in res.stderr
+    assert not (tmp_path / "e2.csv").exists()
+
+    res = replay(log, tmp_path / "e3.csv", "--gains", str(tmp_path / "empty-nonexistent"))
+    assert res.returncode == 2 and "empty-nonexistent" in res.stderr

@@ -1,0 +1,238 @@
+"""Quick accuracy check of a gain table: the observer step exactly as gain_table.h specifies it,
+run on an independent Bouc-Wen quarter-car plant (eqs. 1-7 integrated with RK4 sub-steps).
+
+Paper test (Section IV): sine road, current 0 A then a step at 15 s (the paper's 1.06 / 2.12 A
+mapped to this damper's 0.5 / 1.0 A), white noise per accelerometer at 1 kHz, optional constant
+bias per channel. NRMSE = RMS(v_hat - v) / RMS(v), first second skipped.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .inputs import Damper, Vehicle
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    freq_Hz: float = 2.0
+    amp_m: float = 0.0148
+    i_step_A: float = 1.0
+    t_step_s: float = 15.0
+    duration_s: float = 30.0
+    noise_rms_mps2: float = 0.02
+    bias_s_mps2: float = 0.0
+    bias_u_mps2: float = 0.0
+    seed: int = 1
+
+
+def z_flow(z0: float, v: float, tau_s: float, A: float, gam: float, bet: float) -> float:
+    """Exact solution of eq. (2) with n = 2 over tau_s seconds at constant v.
+
+    With u = z sign(v): u' = |v| (A - K u^2), K = gamma sign(u) + beta. K > 0: tanh branch
+    (saturates at sqrt(A/K)); K < 0: tan branch (u rises to 0, then the K > 0 branch). Exact for
+    any stiffness: the fitted constants make z' stiff far beyond what explicit steps can follow."""
+    if v == 0.0 or tau_s <= 0.0:
+        return z0
+    sv = 1.0 if v > 0 else -1.0
+    u = z0 * sv
+    T = abs(v) * tau_s
+    for _ in range(3):
+        if T <= 0.0:
+            break
+        K = gam * (1.0 if u >= 0.0 else -1.0) + bet
+        if u >= 0.0:
+            if K <= 0.0:
+                u += A * T        # cannot happen with gamma >= |beta| unless K == 0
+                break
+            a = math.sqrt(A / K)
+            r = math.sqrt(A * K)
+            u = a * math.tanh(r * T + math.atanh(min(u / a, 1.0 - 1e-15)))
+            break
+        # u < 0: K = beta - gamma <= 0 (inputs require |beta| <= gamma)
+        if K == 0.0:                    # gamma == beta: u' = |v| A until u reaches 0
+            t0 = -u / A
+            if t0 >= T:
+                u += A * T
+                break
+            T -= t0
+            u = 0.0
+            continue
+        b = math.sqrt(A / -K)
+        r = math.sqrt(-A * K)
+        t0 = -math.atan(u / b) / r      # "time" (in |v| t) to reach u = 0
+        if t0 >= T:
+            u = b * math.tan(r * T + math.atan(u / b))
+            break
+        T -= t0
+        u = 0.0
+    return u * sv
+
+
+def simulate_plant(d: Damper, veh: Vehicle, sc: Scenario, Ts: float, nsub: int = 4):
+    """Quarter car (6)-(7) with the Bouc-Wen damper (1)-(5). Strang splitting per sub-step: exact
+    z flow (z_flow) for half a sub-step, RK4 of the mechanical states and the current with z held,
+    exact z flow for the other half. Returns accel_s, accel_u (true), v true, command u per sample."""
+    n = int(round(sc.duration_s / Ts))
+    ms, mu, ks, kt = veh.m_s_kg, veh.m_u_kg, veh.k_s_N_per_m, veh.k_t_N_per_m
+    c0a, c0b, k0 = d.c0a_Ns_per_m, d.c0b_Ns_per_mA, d.k0_N_per_m
+    aa, ab, A, bet, gam, eta = (d.alpha_a_N_per_m, d.alpha_b_N_per_mA, d.A, d.beta_per_m_n,
+                                d.gamma_per_m_n, d.eta_per_s)
+    w = 2.0 * math.pi * sc.freq_Hz
+    h = Ts / nsub
+
+    def rhs(t, s, z, u):
+        zs, zsd, zu, zud, i = s
+        zr = sc.amp_m * math.sin(w * t)
+        v = zsd - zud
+        F = (c0a + c0b * i) * v + k0 * (zs - zu) + (aa + ab * i) * z
+        return (zsd, (-ks * (zs - zu) - F) / ms, zud, (ks * (zs - zu) - kt * (zu - zr) + F) / mu,
+                -eta * (i - u))
+
+    def acc(t, s, z):
+        zs, zsd, zu, zud, i = s
+        zr = sc.amp_m * math.sin(w * t)
+        v = zsd - zud
+        F = (c0a + c0b * i) * v + k0 * (zs - zu) + (aa + ab * i) * z
+        return (-ks * (zs - zu) - F) / ms, (ks * (zs - zu) - kt * (zu - zr) + F) / mu
+
+    s = (0.0,) * 5
+    z = 0.0
+    acc_s = np.empty(n)
+    acc_u = np.empty(n)
+    vtrue = np.empty(n)
+    ucmd = np.where(np.arange(n) * Ts >= sc.t_step_s, sc.i_step_A, 0.0)
+    t = 0.0
+    for k in range(n):
+        if k > 0:
+            u = float(ucmd[k])  # held over (t_{k-1}, t_k]: matches the exact discretisation of (5)
+            for _ in range(nsub):
+                z = z_flow(z, s[1] - s[3], 0.5 * h, A, gam, bet)
+                k1 = rhs(t, s, z, u)
+                s2 = tuple(a + 0.5 * h * b for a, b in zip(s, k1))
+                k2 = rhs(t + 0.5 * h, s2, z, u)
+                s3 = tuple(a + 0.5 * h * b for a, b in zip(s, k2))
+                k3 = rhs(t + 0.5 * h, s3, z, u)
+                s4 = tuple(a + h * b for a, b in zip(s, k3))
+                k4 = rhs(t + h, s4, z, u)
+                s = tuple(a + h / 6.0 * (b1 + 2 * b2 + 2 * b3 + b4)
+                          for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4))
+                z = z_flow(z, s[1] - s[3], 0.5 * h, A, gam, bet)
+                t += h
+            t = k * Ts
+        acc_s[k], acc_u[k] = acc(t, s, z)
+        vtrue[k] = s[1] - s[3]
+    return acc_s, acc_u, vtrue, ucmd
+
+
+def run_observer(tab: dict, acc_s, acc_u, ucmd):
+    """gain_table.h steps 1-4, in float64. tab: the table fields as a dict (see emit.table_fields)."""
+    Ts = tab["Ts_s"]
+    ns = tab["n_states"]
+    ms, ks, c0a, c0b, k0 = tab["m_s_kg"], tab["k_s_N_per_m"], tab["c0a_Ns_per_m"], tab["c0b_Ns_per_mA"], tab["k0_N_per_m"]
+    aa, ab, A, bet, gam = tab["alpha_a_N_per_m"], tab["alpha_b_N_per_mA"], tab["A"], tab["beta_per_m2"], tab["gamma_per_m2"]
+    lag, imax = tab["current_lag"], tab["current_max_A"]
+    pmin, pmax = tab["premise_min"], tab["premise_max"]
+    smin, smax = tab["state_min"], tab["state_max"]
+    K = [list(r) for r in tab["gain"]]
+    implicit = tab["form"] == 2
+    n = len(acc_s)
+    vhat = np.empty(n)
+    x1 = v = z = b = 0.0
+    i = 0.0
+    am_prev = None
+    for k in range(n):
+        u = min(max(float(ucmd[k]), 0.0), imax)
+        i = i + lag * (u - i)
+        am = float(acc_s[k] - acc_u[k])
+        if am_prev is None:
+            am_prev = am
+        a = am - b
+        a_prev = am_prev - b          # clarification: both samples corrected with b_{k-1}
+        vp = v + Ts * (a_prev + a) / 2.0
+        x1p = x1 + Ts * (v + vp) / 2.0
+        vm = (v + vp) / 2.0
+        if implicit:
+            sv = 1.0 if vm > 0 else (-1.0 if vm < 0 else 0.0)
+            if sv == 0.0:
+                zp = z
+            else:
+                tau = Ts * abs(vm)
+                c = z * sv + tau * A
+                Kq = gam + bet if c >= 0 else bet - gam
+                zp = sv * 2.0 * c / (1.0 + math.sqrt(1.0 + 4.0 * tau * Kq * c))
+        else:
+            j2 = -2.0 * gam * abs(vm) * abs(z) - 2.0 * bet * vm * z
+            gz = A * vm - gam * abs(vm) * z * abs(z) - bet * vm * z * z
+            zp = z + Ts * gz / (1.0 - Ts * j2)
+        am_prev = am
+        sv = 1.0 if vp > 0 else (-1.0 if vp < 0 else 0.0)
+        p = [i, A - gam * sv * zp * abs(zp) - bet * zp * zp,
+             -2.0 * gam * abs(vp) * abs(zp) - 2.0 * bet * vp * zp]
+        wl = []
+        for q in range(3):
+            pq = min(max(p[q], pmin[q]), pmax[q])
+            wl.append((pmax[q] - pq) / (pmax[q] - pmin[q]))
+        kk = [0.0, 0.0, 0.0, 0.0]
+        for j in range(8):
+            hj = 1.0
+            for q in range(3):
+                hj *= (1.0 - wl[q]) if (j >> q) & 1 else wl[q]
+            for r in range(4):
+                kk[r] += hj * K[j][r]
+        y = -((ks + k0) * x1p + (c0a + c0b * i) * vp + (aa + ab * i) * zp) / ms
+        r_ = float(acc_s[k]) - y
+        xs = [x1p + kk[0] * r_, vp + kk[1] * r_, zp + kk[2] * r_, b + kk[3] * r_ if ns == 4 else 0.0]
+        xs = [min(max(xs[q], smin[q]), smax[q]) for q in range(4)]
+        x1, v, z, b = xs
+        vhat[k] = v
+    return vhat
+
+
+def nrmse(vhat, vtrue, Ts: float, skip_s: float = 1.0) -> float:
+    k0 = int(round(skip_s / Ts))
+    e = vhat[k0:] - vtrue[k0:]
+    return float(np.sqrt(np.mean(e * e)) / np.sqrt(np.mean(vtrue[k0:] ** 2)))
+
+
+def paper_scenarios(noise: float, bias: float, duration_s: float = 30.0) -> list[Scenario]:
+    out = []
+    for f, a in ((2.0, 0.0148), (4.0, 0.0082)):
+        for istep in (0.5, 1.0):
+            out.append(Scenario(name=f"{f:g}Hz-{a * 1000:g}mm-{istep:g}A", freq_Hz=f, amp_m=a,
+                                i_step_A=istep, duration_s=duration_s, noise_rms_mps2=noise))
+            if bias > 0.0:
+                out.append(Scenario(name=f"{f:g}Hz-{a * 1000:g}mm-{istep:g}A-bias+-", freq_Hz=f, amp_m=a,
+                                    i_step_A=istep, duration_s=duration_s, noise_rms_mps2=noise,
+                                    bias_s_mps2=bias, bias_u_mps2=-bias))
+                out.append(Scenario(name=f"{f:g}Hz-{a * 1000:g}mm-{istep:g}A-bias++", freq_Hz=f, amp_m=a,
+                                    i_step_A=istep, duration_s=duration_s, noise_rms_mps2=noise,
+                                    bias_s_mps2=bias, bias_u_mps2=bias))
+    return out
+
+
+_PLANT_CACHE: dict = {}
+
+
+def check(d: Damper, veh: Vehicle, tab: dict, scenarios: list[Scenario]) -> list[dict]:
+    Ts = tab["Ts_s"]
+    res = []
+    for sc in scenarios:
+        key = (d, veh, sc.freq_Hz, sc.amp_m, sc.i_step_A, sc.t_step_s, sc.duration_s, Ts)
+        if key not in _PLANT_CACHE:
+            _PLANT_CACHE[key] = simulate_plant(d, veh, sc, Ts)
+        acc_s, acc_u, vtrue, ucmd = _PLANT_CACHE[key]
+        rng = np.random.default_rng(sc.seed)
+        ms_ = acc_s + sc.noise_rms_mps2 * rng.standard_normal(len(acc_s)) + sc.bias_s_mps2
+        mu_ = acc_u + sc.noise_rms_mps2 * rng.standard_normal(len(acc_u)) + sc.bias_u_mps2
+        vhat = run_observer(tab, ms_, mu_, ucmd)
+        k0 = int(round(1.0 / Ts))
+        err = vhat[k0:] - vtrue[k0:]
+        res.append({"scenario": sc.name, "noise_rms_mps2": sc.noise_rms_mps2,
+                    "bias_mps2": [sc.bias_s_mps2, sc.bias_u_mps2],
+                    "nrmse": nrmse(vhat, vtrue, Ts), "rms_error_mps": float(np.sqrt(np.mean(err * err))),
+                    "rms_v_mps": float(np.sqrt(np.mean(vtrue[k0:] ** 2)))})
+    return res
