@@ -29,10 +29,15 @@ target_compile_definitions(mrobs-sim PRIVATE _POSIX_C_SOURCE=200809L)
 target_compile_options(mrobs-sim PRIVATE -Wall -Wextra -Wpedantic -Wconversion -Wdouble-promotion
   -Wfloat-equal -Wshadow -Werror -Wno-format-truncation -ffp-contract=off)
 
-# LCM telemetry hook: when the project's mrobs_lcm_gen() (another component) exists, a later
-# host_sim/lcm/ adds the truth/estimate/CAN-stats types here; nothing in mrobs_plant depends on it.
+# LCM telemetry types (host_sim/lcm, generated with the project's mrobs_lcm_gen()); nothing in
+# mrobs_plant depends on them.
 if(COMMAND mrobs_lcm_gen AND EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/lcm/CMakeLists.txt")
   add_subdirectory(lcm)
+endif()
+# mrobs-sim --lcm-log: the truth_t log of a batch run, when the tree has the LCM types.
+if(TARGET mrobs_telemetry_lcm)
+  target_link_libraries(mrobs-sim PRIVATE mrobs_telemetry_lcm)
+  target_compile_definitions(mrobs-sim PRIVATE MROBS_HAVE_LCM=1)
 endif()
 
 if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/tests/CMakeLists.txt")

@@ -12,7 +12,7 @@ endif()
 
 # The core may call nothing but memcpy/memset (no libm, no allocator, no stdio): checked on the
 # archive of this tree (on the ARM tree this is the `nm` check of the issue).
-if(CMAKE_NM)
+if(CMAKE_NM AND NOT CMAKE_C_FLAGS MATCHES "sanitize")
   mrobs_add_test(NAME core.undefined_symbols
     COMMAND ${CMAKE_COMMAND} -DNM=${CMAKE_NM} -DLIB=$<TARGET_FILE:mrobs_core>
             -DALLOWED=memcpy,memset

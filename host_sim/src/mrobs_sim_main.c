@@ -10,6 +10,12 @@
 #include "mrobs/plant.h"
 #include "mrobs/sim_params.h"
 
+#ifdef MROBS_HAVE_LCM
+#include <lcm/lcm.h>
+
+#include "mrobs_truth_t.h"
+#endif
+
 static const char USAGE[] =
     "usage: mrobs-sim SCENARIO [options]\n"
     "Run the quarter-car MR-damper plant alone (no CAN) and write a CSV at 1 kHz.\n"
@@ -28,6 +34,8 @@ static const char USAGE[] =
     "  --mass-scale X             multiply the sprung mass by X in (0.1, 10] (payload mismatch)\n"
     "  --seed N                   seed of the road and sensor noise streams (default 1)\n"
     "  --out FILE                 CSV output (default: stdout)\n"
+    "  --summary-json FILE        run statistics as JSON (speed, substeps, saturation, status)\n"
+    "  --lcm-log FILE             also write an LCM log (file://) of mrobs.truth_t on MROBS_TRUTH\n"
     "  --dump-params              print the effective parameters as key = value and exit\n"
     "  --quiet                    no summary line on stderr\n"
     "CSV columns: t_s,accel_sprung_mps2,accel_unsprung_mps2,current_cmd_A,v_rel_true_mps,x_rel_true_m,\n"
@@ -122,7 +130,7 @@ int main(int argc, char **argv)
 {
     enum {
         O_PLANT = 1000, O_DESIGN, O_SPENCER, O_PARAMS, O_DURATION, O_CURRENT, O_SPEED, O_ROADCSV, O_NOISE,
-        O_BIAS, O_MASS, O_SEED, O_OUT, O_DUMP, O_QUIET, O_HELP
+        O_BIAS, O_MASS, O_SEED, O_OUT, O_DUMP, O_QUIET, O_HELP, O_SUMMARY, O_LCMLOG
     };
     static const struct option opts[] = {
         {"plant", required_argument, 0, O_PLANT},       {"design", required_argument, 0, O_DESIGN},
@@ -133,9 +141,10 @@ int main(int argc, char **argv)
         {"mass-scale", required_argument, 0, O_MASS},   {"seed", required_argument, 0, O_SEED},
         {"out", required_argument, 0, O_OUT},           {"dump-params", no_argument, 0, O_DUMP},
         {"quiet", no_argument, 0, O_QUIET},             {"help", no_argument, 0, O_HELP},
+        {"summary-json", required_argument, 0, O_SUMMARY}, {"lcm-log", required_argument, 0, O_LCMLOG},
         {0, 0, 0, 0}};
     const char *plant = NULL, *design = NULL, *spencer = NULL, *params = NULL, *current = NULL, *roadcsv = NULL,
-               *outpath = NULL;
+               *outpath = NULL, *summary = NULL, *lcm_log = NULL;
     double duration = -1.0, speed = -1.0, noise = -1.0, bias = 0.0, mass = 1.0;
     int have_bias = 0, dump = 0, quiet = 0;
     unsigned long long seed = 1u;
@@ -150,6 +159,8 @@ int main(int argc, char **argv)
         case O_CURRENT: current = optarg; break;
         case O_ROADCSV: roadcsv = optarg; break;
         case O_OUT: outpath = optarg; break;
+        case O_SUMMARY: summary = optarg; break;
+        case O_LCMLOG: lcm_log = optarg; break;
         case O_DUMP: dump = 1; break;
         case O_QUIET: quiet = 1; break;
         case O_HELP: printf(USAGE, mrobs_scenario_names()); return 0;
@@ -247,6 +258,25 @@ int main(int argc, char **argv)
             return die("--out %s: %s", outpath, strerror(errno));
         }
     }
+#ifdef MROBS_HAVE_LCM
+    lcm_t *lcm = NULL;
+    static uint8_t lcm_buf[512]; /* truth_t encodes to 120 bytes; static: no allocation per sample */
+    if (lcm_log) {
+        char url[600];
+        if (strlen(lcm_log) > 500) return die("--lcm-log: path too long%s%s", "", "");
+        snprintf(url, sizeof url, "file://%s?mode=w", lcm_log);
+        lcm = lcm_create(url);
+        if (!lcm) {
+            mrobs_plant_free(&plant_state);
+            return die("--lcm-log %s: cannot open the LCM log for writing%s", lcm_log, "");
+        }
+    }
+#else
+    if (lcm_log) {
+        mrobs_plant_free(&plant_state);
+        return die("--lcm-log: this mrobs-sim was built without LCM (host_sim/lcm not configured)%s%s", "", "");
+    }
+#endif
     static char obuf[1 << 20];
     setvbuf(out, obuf, _IOFBF, sizeof obuf);
     fputs("t_s,accel_sprung_mps2,accel_unsprung_mps2,current_cmd_A,v_rel_true_mps,x_rel_true_m,z_bw_true,"
@@ -257,9 +287,14 @@ int main(int argc, char **argv)
     const double t0 = now_s();
     int failed = 0;
     double t_fail = 0.0, t_step = 0.0;
+    unsigned long long n_sat_s = 0, n_sat_u = 0, n_air = 0, n_rows = 0;
     mrobs_plant_output_t o;
     for (uint64_t k = 0; k < n; ++k) {
         mrobs_plant_output(&plant_state, &o);
+        ++n_rows;
+        n_sat_s += (o.status & MROBS_SIM_SAT_SPRUNG) != 0u;
+        n_sat_u += (o.status & MROBS_SIM_SAT_UNSPRUNG) != 0u;
+        n_air += (o.status & MROBS_SIM_WHEEL_AIRBORNE) != 0u;
         const double cmd = mrobs_plant_scheduled_current(&plant_state);
         char line[512];
         char *q = line + sprintf(line, "%.3f", o.t_s);
@@ -272,6 +307,36 @@ int main(int argc, char **argv)
         }
         *q++ = '\n';
         fwrite(line, 1, (size_t)(q - line), out);
+#ifdef MROBS_HAVE_LCM
+        if (lcm) {
+            struct timespec wt;
+            clock_gettime(CLOCK_REALTIME, &wt);
+            mrobs_truth_t m;
+            m.utime = (int64_t)wt.tv_sec * 1000000 + (int64_t)(wt.tv_nsec / 1000);
+            m.sample = (int64_t)k;
+            m.t_s = o.t_s;
+            m.v_rel_mps = o.v_rel_true_mps;
+            m.x_rel_m = o.x_rel_true_m;
+            m.z_bw_m = o.z_bw_true;
+            m.current_A = o.current_true_A;
+            m.current_cmd_A = cmd;
+            m.road_m = o.road_m;
+            m.damper_force_N = o.damper_force_N;
+            m.accel_sprung_mps2 = o.accel_sprung_mps2;
+            m.accel_unsprung_mps2 = o.accel_unsprung_mps2;
+            m.accel_sprung_true_mps2 = o.accel_sprung_true_mps2;
+            m.accel_unsprung_true_mps2 = o.accel_unsprung_true_mps2;
+            m.plant_status = (int32_t)o.status;
+            const int len = mrobs_truth_t_encode(lcm_buf, 0, (int)sizeof lcm_buf, &m);
+            if (len <= 0 || lcm_publish(lcm, "MROBS_TRUTH", lcm_buf, (unsigned int)len) != 0) {
+                fprintf(stderr, "mrobs-sim: error: --lcm-log %s: write failed at t = %.3f s\n", lcm_log, o.t_s);
+                lcm_destroy(lcm);
+                lcm = NULL;
+                failed = 2;
+                break;
+            }
+        }
+#endif
         const double ts = now_s();
         const int step_rc = (k + 1u < n) ? mrobs_plant_step(&plant_state, cmd, NULL) : 0;
         t_step += now_s() - ts;
@@ -283,6 +348,15 @@ int main(int argc, char **argv)
     }
     const double wall = now_s() - t0;
     int rc = 0;
+#ifdef MROBS_HAVE_LCM
+    if (lcm) {
+        lcm_destroy(lcm);
+    }
+#endif
+    if (failed == 2) {
+        mrobs_plant_free(&plant_state);
+        return 1;
+    }
     if (fflush(out) != 0 || ferror(out)) {
         fprintf(stderr, "mrobs-sim: error: writing %s failed\n", outpath ? outpath : "stdout");
         rc = 1;
@@ -308,6 +382,29 @@ int main(int argc, char **argv)
                 wall > 0.0 ? sim_s / wall : 0.0, t_step, t_step > 0.0 ? sim_s / t_step : 0.0, n > 1 ? (double)s->substeps_total / (double)(n - 1u) : 0.0,
                 (unsigned)s->substeps_max, (unsigned long long)s->rejected_total, s->stiffness_max_per_s,
                 (s->status_sticky & (MROBS_SIM_SAT_SPRUNG | MROBS_SIM_SAT_UNSPRUNG)) ? "YES" : "none");
+    }
+    if (summary) {
+        FILE *js = fopen(summary, "w");
+        if (!js) {
+            fprintf(stderr, "mrobs-sim: error: --summary-json %s: %s\n", summary, strerror(errno));
+            rc = rc ? rc : 2;
+        } else {
+            const mrobs_plant_t *s = &plant_state;
+            fprintf(js,
+                    "{\"scenario\": \"%s\", \"plant\": \"%s\", \"seed\": %llu, \"samples\": %llu, "
+                    "\"simulated_s\": %.6f, \"wall_s\": %.6f, \"realtime_factor\": %.1f, \"plant_wall_s\": %.6f, "
+                    "\"substeps_mean\": %.4f, \"substeps_max\": %u, \"rejected_substeps\": %llu, "
+                    "\"stiffness_max_per_s\": %.6g, \"saturated_sprung_samples\": %llu, "
+                    "\"saturated_unsprung_samples\": %llu, \"wheel_airborne_samples\": %llu, \"status\": \"%s\"}\n",
+                    name, p.model == MROBS_DAMPER_SPENCER ? "spencer" : "bouc-wen", seed, n_rows, (double)n_rows * dt,
+                    wall, wall > 0.0 ? (double)n_rows * dt / wall : 0.0, t_step,
+                    n > 1 ? (double)s->substeps_total / (double)(n - 1u) : 0.0, (unsigned)s->substeps_max,
+                    (unsigned long long)s->rejected_total, s->stiffness_max_per_s, n_sat_s, n_sat_u, n_air,
+                    failed ? "integrator_failed" : "ok");
+            if (fclose(js) != 0) {
+                rc = rc ? rc : 2;
+            }
+        }
     }
     mrobs_plant_free(&plant_state);
     return rc;

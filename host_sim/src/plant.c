@@ -15,7 +15,7 @@
 #include <stdio.h>
 #include <string.h>
 
-enum { XS = 0, VS = 1, XU = 2, VU = 3, ZH = 4, YS = 5, IC = 6 };
+enum { XS = 0, VS = 1, XU = 2, VU = 3, ZH = 4, YS = 5, IC = 6, FS = 7, FU = 8 };
 
 void mrobs_plant_params_default(mrobs_plant_params_t *p)
 {
@@ -30,11 +30,12 @@ void mrobs_plant_params_default(mrobs_plant_params_t *p)
     p->bw.c0a_Ns_per_m = 1000.0;
     p->bw.c0b_Ns_per_mA = 1500.0;
     p->bw.k0_N_per_m = 500.0;
-    p->bw.alpha_a_N_per_m = 200.0;
-    p->bw.alpha_b_N_per_mA = 700.0;
-    p->bw.A = 150.0;
-    p->bw.beta_per_m_n = 75.0;
-    p->bw.gamma_per_m_n = 75.0;
+    /* notes' values with z in metres, scale s = 1/150 m (see plant.h) */
+    p->bw.alpha_a_N_per_m = 30000.0;
+    p->bw.alpha_b_N_per_mA = 105000.0;
+    p->bw.A = 1.0;
+    p->bw.beta_per_m_n = 11250.0;
+    p->bw.gamma_per_m_n = 11250.0;
     p->bw.n = 2.0;
     p->bw.eta_per_s = 100.0;
     /* Spencer et al. (1997) prototype damper, published constants converted cm -> m
@@ -143,6 +144,10 @@ int mrobs_plant_params_validate(const mrobs_plant_params_t *p, mrobs_err_t *err)
         CHECK(ss[c]->range_mps2 > 0.0 && ss[c]->range_mps2 < 1e5, nm[c][3], ss[c]->range_mps2, "want (0, 1e5) m/s^2");
         CHECK(ss[c]->lsb_mps2 >= 0.0 && ss[c]->lsb_mps2 < ss[c]->range_mps2, nm[c][4], ss[c]->lsb_mps2,
               "want [0, range)");
+        CHECK(!(ss[c]->bandwidth_Hz < 0.0) && ss[c]->bandwidth_Hz < 1e5 &&
+                  (ss[c]->bandwidth_Hz <= 0.0 || ss[c]->bandwidth_Hz >= 1.0),
+              c == 0 ? "sensor.sprung.bandwidth_Hz" : "sensor.unsprung.bandwidth_Hz", ss[c]->bandwidth_Hz,
+              "want 0 (ideal) or [1, 1e5) Hz");
     }
     CHECK(p->integrator.rtol >= 1e-12 && p->integrator.rtol <= 1e-3, "integrator.rtol", p->integrator.rtol,
           "want [1e-12, 1e-3]");
@@ -238,6 +243,11 @@ static double rhs(const mrobs_plant_params_t *p, const double x[MROBS_PLANT_NX],
         dx[ZH] = zdot;
         dx[YS] = ydot;
         dx[IC] = -p->bw.eta_per_s * (i - u);                                     /* (5) */
+        /* sensor bandwidth: a_f' = 2 pi f_c (a - a_f); identically 0 when the sensor is ideal */
+        const double ws = 6.283185307179586476925 * p->sensor_sprung.bandwidth_Hz;
+        const double wu = 6.283185307179586476925 * p->sensor_unsprung.bandwidth_Hz;
+        dx[FS] = ws * (dx[VS] - x[FS]);
+        dx[FU] = wu * (dx[VU] - x[FU]);
     }
     if (dzdz) {
         *dzdz = dz;
@@ -291,8 +301,10 @@ static void make_sample(mrobs_plant_t *s, uint32_t substeps, uint32_t status)
     o->accel_sprung_true_mps2 = dx[VS];
     o->accel_unsprung_true_mps2 = dx[VU];
     int sat_s, sat_u;
-    o->accel_sprung_mps2 = sense(&s->s_sprung, &s->rng_sprung, dx[VS], &sat_s);
-    o->accel_unsprung_mps2 = sense(&s->s_unsprung, &s->rng_unsprung, dx[VU], &sat_u);
+    const double as = s->p.sensor_sprung.bandwidth_Hz > 0.0 ? s->x[FS] : dx[VS];
+    const double au = s->p.sensor_unsprung.bandwidth_Hz > 0.0 ? s->x[FU] : dx[VU];
+    o->accel_sprung_mps2 = sense(&s->s_sprung, &s->rng_sprung, as, &sat_s);
+    o->accel_unsprung_mps2 = sense(&s->s_unsprung, &s->rng_unsprung, au, &sat_u);
     o->v_rel_true_mps = s->x[VS] - s->x[VU];
     o->x_rel_true_m = s->x[XS] - s->x[XU];
     o->z_bw_true = s->x[ZH];
@@ -358,10 +370,10 @@ int mrobs_plant_init(mrobs_plant_t *s, const mrobs_plant_params_t *p, const mrob
     s->s_sprung = p->sensor_sprung;
     s->s_unsprung = p->sensor_unsprung;
     s->h_s = p->dt_s;
+    s->err_old = 1e-4;
     s->last_cmd_A = 0.0;
     /* Start at static equilibrium on the road's initial height (0 for every built-in road). */
-    double zr0, zrd0;
-    mrobs_road_begin_step(&s->road, 0.0, p->dt_s);
+    double zr0, zrd0; /* sampled roads start at their first sample (t0 = t1 = 0 after road init) */
     mrobs_road_eval(&s->road, 0.0, &zr0, &zrd0);
     s->x[XS] = zr0;
     s->x[XU] = zr0;
@@ -454,7 +466,10 @@ int mrobs_plant_step(mrobs_plant_t *s, double cmd_A, mrobs_plant_output_t *out)
     if (!s->failed) {
         const double rtol = s->p.integrator.rtol;
         const double zs = mrobs_plant_z_max_m(&s->p);
-        const double scale[MROBS_PLANT_NX] = {1e-2, 1e-1, 1e-2, 1e-1, zs > 0.0 ? zs : 1e-2, 1e-2, 1.0};
+        const double scale[MROBS_PLANT_NX] = {1e-2, 1e-1, 1e-2, 1e-1, zs > 0.0 ? zs : 1e-2, 1e-2, 1.0, 1.0, 1.0};
+        /* error norm over the states in use (an ideal sensor's filter state stays 0) */
+        const double n_active = 7.0 + (s->p.sensor_sprung.bandwidth_Hz > 0.0 ? 1.0 : 0.0) +
+                                (s->p.sensor_unsprung.bandwidth_Hz > 0.0 ? 1.0 : 0.0);
         double x[MROBS_PLANT_NX], k1[MROBS_PLANT_NX], k2[MROBS_PLANT_NX], k3[MROBS_PLANT_NX], k4[MROBS_PLANT_NX],
             k5[MROBS_PLANT_NX], k6[MROBS_PLANT_NX], k7[MROBS_PLANT_NX], xt[MROBS_PLANT_NX], xn[MROBS_PLANT_NX];
         memcpy(x, s->x, sizeof x);
@@ -502,7 +517,7 @@ int mrobs_plant_step(mrobs_plant_t *s, double cmd_A, mrobs_plant_output_t *out)
                     finite = 0;
                 }
             }
-            double en = sqrt(e2 / MROBS_PLANT_NX);
+            double en = sqrt(e2 / n_active);
             if (!finite || !isfinite(en)) {
                 en = 1e10; /* reject and shrink hard */
             }
@@ -511,7 +526,11 @@ int mrobs_plant_step(mrobs_plant_t *s, double cmd_A, mrobs_plant_output_t *out)
                 memcpy(x, xn, sizeof x);
                 memcpy(k1, k7, sizeof k1); /* FSAL */
                 ++nacc;
-                const double fac = en > 1e-10 ? fmin(5.0, fmax(0.2, 0.9 * pow(en, -0.2))) : 5.0;
+                /* PI step-size control (Hairer, Norsett & Wanner I, IV.2, beta = 0.08): damps the
+                 * accept/reject cycling of an explicit method at its stability limit */
+                const double e_now = fmax(en, 1e-10);
+                const double fac = fmin(5.0, fmax(0.2, 0.9 * pow(e_now, -0.2 + 0.75 * 0.08) * pow(s->err_old, 0.08)));
+                s->err_old = fmax(en, 1e-4);
                 /* a step cut short to land on t1 says little about the free step size */
                 h = last ? fmax(h, hs * fac) : hs * fac;
                 if (h > dt) {

@@ -10,7 +10,8 @@
 
 static const char NAMES[] =
     "paper-2hz-low, paper-2hz-high, paper-3hz-low, paper-3hz-high, paper-4hz-low, paper-4hz-high, "
-    "iso-<A..H>-<speed m/s> (e.g. iso-B-15), bump, pothole, step, flat, csv";
+    "iso-<A..H>-<speed m/s> (e.g. iso-B-15), sine-<f>hz-<amp>mm (e.g. sine-1.2hz-20mm), bump, pothole, step, "
+    "flat, csv";
 
 const char *mrobs_scenario_names(void) { return NAMES; }
 
@@ -79,6 +80,32 @@ int mrobs_scenario_from_name(const char *name, mrobs_scenario_t *sc, mrobs_err_t
         sc->road.type = MROBS_ROAD_ISO8608;
         sc->road.iso_class = c - 'A';
         sc->road.speed_mps = v;
+        return 0;
+    }
+    if (strncmp(name, "sine-", 5) == 0) {
+        /* sine-<f>hz-<amp>mm: any sine road, constant 0.5 A, 10 s */
+        char buf[64];
+        snprintf(buf, sizeof buf, "%s", name + 5);
+        char *hz = strstr(buf, "hz-");
+        const size_t len = strlen(buf);
+        double f = 0.0, a = 0.0;
+        int ok = hz != NULL && len > 2 && strcmp(buf + len - 2, "mm") == 0;
+        if (ok) {
+            *hz = '\0';
+            buf[len - 2] = '\0';
+            ok = parse_num(buf, &f) == 0 && parse_num(hz + 3, &a) == 0 && f > 0.0 && f <= 100.0 && a > 0.0 &&
+                 a <= 500.0;
+        }
+        if (!ok) {
+            snprintf(err->msg, sizeof err->msg,
+                     "scenario '%.40s': want sine-<f Hz in (0, 100]>hz-<amplitude mm in (0, 500]>mm, e.g. sine-1.2hz-20mm",
+                     name);
+            return -1;
+        }
+        sc->road.type = MROBS_ROAD_SINE;
+        sc->road.freq_Hz = f;
+        sc->road.amp_m = a * 1e-3;
+        sc->duration_s = 10.0;
         return 0;
     }
     if (strcmp(name, "bump") == 0) {

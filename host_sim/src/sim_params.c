@@ -50,11 +50,13 @@ static const key_t_ KEYS[] = {
     K("sensor.sprung.scale_error", sensor_sprung.scale_error),
     K("sensor.sprung.range_mps2", sensor_sprung.range_mps2),
     K("sensor.sprung.lsb_mps2", sensor_sprung.lsb_mps2),
+    K("sensor.sprung.bandwidth_Hz", sensor_sprung.bandwidth_Hz),
     K("sensor.unsprung.noise_rms_mps2", sensor_unsprung.noise_rms_mps2),
     K("sensor.unsprung.bias_mps2", sensor_unsprung.bias_mps2),
     K("sensor.unsprung.scale_error", sensor_unsprung.scale_error),
     K("sensor.unsprung.range_mps2", sensor_unsprung.range_mps2),
     K("sensor.unsprung.lsb_mps2", sensor_unsprung.lsb_mps2),
+    K("sensor.unsprung.bandwidth_Hz", sensor_unsprung.bandwidth_Hz),
     K("integrator.rtol", integrator.rtol),
     K("sim.dt_s", dt_s),
 };
@@ -362,6 +364,21 @@ int mrobs_params_load_spencer_json(const char *path, mrobs_plant_params_t *p, mr
         double *dd[] = {&q->c0a_Ns_per_m, &q->c0b_Ns_per_mA, &q->k0_N_per_m, &q->c1a_Ns_per_m, &q->c1b_Ns_per_mA,
                         &q->k1_N_per_m, &q->x0_m, &q->alpha_a_N_per_m, &q->alpha_b_N_per_mA, &q->A,
                         &q->beta_per_m_n, &q->gamma_per_m_n, &q->n};
+        /* tools/fit names the current-dependent terms per unit of its command: _mA (current) or,
+         * for the NEES voltage-driven prototype, _mV; a V-based set is read as per ampere (the
+         * same convention as the built-in Spencer 1997 constants). */
+        char alt[3][40];
+        const int cur_idx[3] = {1, 4, 8};
+        for (int k = 0; k < 3; ++k) {
+            const char *base_name = nm[cur_idx[k]];
+            if (!cJSON_GetObjectItemCaseSensitive(pp, base_name)) {
+                snprintf(alt[k], sizeof alt[k], "%s", base_name);
+                alt[k][strlen(alt[k]) - 1] = 'V';
+                if (cJSON_GetObjectItemCaseSensitive(pp, alt[k])) {
+                    nm[cur_idx[k]] = alt[k];
+                }
+            }
+        }
         if (get_nums(pp, "spencer.params", nm, dd, NULL, 13, path, err) == 0) {
             rc = 0;
         }

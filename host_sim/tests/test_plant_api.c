@@ -168,7 +168,7 @@ static void test_validation(void)
     cases[0].f = &p.vehicle.m_s_kg; cases[0].v = NAN; cases[0].name = "vehicle.m_s_kg";
     cases[1].f = &p.vehicle.k_t_N_per_m; cases[1].v = -1.0; cases[1].name = "vehicle.k_t_N_per_m";
     cases[2].f = &p.bw.n; cases[2].v = 0.5; cases[2].name = "damper.n";
-    cases[3].f = &p.bw.gamma_per_m_n; cases[3].v = -80.0; cases[3].name = "damper.gamma_per_m_n";
+    cases[3].f = &p.bw.gamma_per_m_n; cases[3].v = -20000.0; cases[3].name = "damper.gamma_per_m_n";
     cases[4].f = &p.bw.eta_per_s; cases[4].v = INFINITY; cases[4].name = "damper.eta_per_s";
     cases[5].f = &p.sensor_unsprung.range_mps2; cases[5].v = 0.0; cases[5].name = "sensor.unsprung.range_mps2";
     for (int i = 0; i < 6; ++i) {

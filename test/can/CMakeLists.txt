@@ -36,8 +36,38 @@ if(MROBS_HOST)
   if(MROBS_SYSTEM_TESTS)
     mrobs_add_pytest(NAME can.codec_vectors PATH test/can/test_codec_vectors.py LABELS can TIMEOUT 120)
     mrobs_add_pytest(NAME can.dbc_busload PATH test/can/test_dbc_busload.py LABELS can TIMEOUT 60)
+    mrobs_add_pytest(NAME can.ecu_cli PATH test/can/test_ecu_cli.py LABELS can TIMEOUT 60)
     # mrobs-ecu on a real vcan0 (QEMU guest on hosts without kernel CAN): ~30 s, one vCPU.
     mrobs_add_pytest(NAME can.ecu_vcan PATH test/can/test_ecu_vcan.py LABELS can vcan TIMEOUT 300 ARGS -s)
     set_tests_properties(${MROBS_TEST_PREFIX}.can.ecu_vcan PROPERTIES RUN_SERIAL TRUE)
+  endif()
+endif()
+
+# The same E2E, application and driver-fake tests on the Cortex-M4F (qemu-system-arm
+# -M mps2-an386): the C code is checked on the target's compiler, ABI and FPU as well.
+if(CMAKE_CROSSCOMPILING)
+  include(MrobsArm)
+  mrobs_add_arm_test(NAME can.e2e SOURCES test_can_e2e.c LIBS mrobs_can LABELS can TIMEOUT 60)
+  mrobs_add_arm_test(NAME can.app SOURCES test_can_app.c test_gain_table.c LIBS mrobs_app
+                     LABELS can TIMEOUT 120)
+  set(_m4 ${CMAKE_SOURCE_DIR}/firmware/port/cortex-m4f)
+  mrobs_add_arm_test(NAME can.flexcan_fake
+                     SOURCES test_flexcan_fake.c flexcan_fake.c test_gain_table.c
+                             ${_m4}/src/flexcan.c ${_m4}/src/ecu_port.c
+                     LIBS mrobs_app LABELS can TIMEOUT 120)
+  target_include_directories(can_flexcan_fake PRIVATE ${_m4}/include)
+  target_compile_definitions(can_flexcan_fake PRIVATE MROBS_REG_FAKE=1)
+
+  # Cost of one complete 1 kHz task (frames in, step, output out) with the default gains,
+  # from QEMU's execution trace; fails above 40,000 instructions (arm_task_cost.py).
+  if(EXISTS "${CMAKE_SOURCE_DIR}/gains/default/CMakeLists.txt")
+    mrobs_add_arm_executable(NAME bench_app_task SOURCES bench_app_task.c
+                             LIBS mrobs_app mrobs_gains_default)
+    mrobs_firmware_target(bench_app_task)
+    mrobs_add_test(NAME can.task_cost
+      COMMAND ${MROBS_ARM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/arm_task_cost.py
+              --qemu ${MROBS_QEMU_SYSTEM_ARM} --elf $<TARGET_FILE:bench_app_task> --nm ${CMAKE_NM}
+              --json ${CMAKE_CURRENT_BINARY_DIR}/task_cost.json
+      LABELS can arm TIMEOUT 300)
   endif()
 endif()

@@ -146,7 +146,10 @@ static void test_nominal_and_single_faults(void)
     bench_t b;
     result_t r;
     setup(&b, &app, 10u);
-    for (int k = 0; k < 10; ++k) {
+    /* the core's warm-up (MROBS_WARMUP_S at Ts) is longer than the app's 10 samples: it decides */
+    CHECK(app.obs.warmup_samples == (uint32_t)(MROBS_WARMUP_S / g_table.Ts_s + 0.5f));
+    CHECK(app.obs.warmup_samples > 10u);
+    for (int k = 0; k < (int)app.obs.warmup_samples; ++k) {
         r = run_sample(&b, &app, IN_ALL, 0.0f, 0.0f, 0.5f);
         if (r.o.status != MROBS_APP_STATUS_INIT) {
             printf("step %d: status %u core %u flags 0x%x in 0x%x\n", k, r.o.status,
@@ -292,9 +295,10 @@ static void test_inputs_gone(void)
     result_t r;
     uint32_t degraded = 0u, invalid = 0u, first_invalid = 0u;
     setup(&b, &app, 0u);
-    for (int k = 0; k < 50; ++k) {
+    for (uint32_t k = 0; k <= app.obs.warmup_samples; ++k) {
         r = run_sample(&b, &app, IN_ALL, 0.1f, -0.2f, 1.0f);
-        CHECK(r.o.status == MROBS_APP_STATUS_VALID);
+        CHECK(r.o.status ==
+              (k < app.obs.warmup_samples ? MROBS_APP_STATUS_INIT : MROBS_APP_STATUS_VALID));
     }
     /* all three inputs stop: one output per step, never blocked */
     for (uint32_t k = 1u; k <= 100u; ++k) {
@@ -315,17 +319,17 @@ static void test_inputs_gone(void)
         /* the current command is held until its 10 ms timeout */
         CHECK(r.o.current_invalid == (k >= 10u ? 1u : 0u));
     }
-    CHECK(app.stats.steps == 150u);
+    CHECK(app.stats.steps == app.obs.warmup_samples + 1u + 100u);
     /* the core goes INVALID after invalid_after_samples (20) consecutive rejected samples */
     printf("inputs gone: DEGRADED for %u steps, INVALID from step %u\n", degraded, first_invalid);
     CHECK(first_invalid >= 20u && first_invalid <= 21u);
     CHECK(app.ch[MROBS_APP_CH_SPRUNG].e2e.timeouts == 1u);
     CHECK(app.ch[MROBS_APP_CH_CURRENT].e2e.timeouts == 1u);
 
-    /* the diag frame of step 200 reports them */
+    /* the next diag frame (every 100 steps) reports them */
     {
         uint32_t got_diag = 0u;
-        for (int k = 0; k < 60; ++k) {
+        for (int k = 0; k < 100; ++k) {
             r = run_sample(&b, &app, IN_ALL, 0.0f, 0.0f, 0.5f);
             if (r.diag != 0u) {
                 got_diag = 1u;
@@ -338,8 +342,13 @@ static void test_inputs_gone(void)
         }
         CHECK(got_diag == 1u);
     }
-    /* inputs back: recovers to VALID (after the core's re-initialisation) */
+    /* inputs back: the core re-initialised, so INIT (warm-up again), then VALID */
+    CHECK(r.o.status == MROBS_APP_STATUS_INIT);
+    for (uint32_t k = 0; k < app.obs.warmup_samples; ++k) {
+        r = run_sample(&b, &app, IN_ALL, 0.0f, 0.0f, 0.5f);
+    }
     CHECK(r.o.status == MROBS_APP_STATUS_VALID);
+    CHECK(app.obs.health.reinits >= 1u);
 }
 
 static void test_config_fault(void)

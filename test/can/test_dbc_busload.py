@@ -25,6 +25,7 @@ SRC = Path(os.environ.get("MROBS_SOURCE_DIR", Path(__file__).resolve().parents[2
 BUILD = Path(os.environ.get("MROBS_BUILD_DIR", SRC / "build" / "host-release"))
 DBC = SRC / "firmware" / "can" / "mrobs.dbc"
 sys.path.insert(0, str(SRC / "firmware" / "can"))
+sys.dont_write_bytecode = True  # no __pycache__ in the source tree
 import busload  # noqa: E402
 
 G = 9.80665

@@ -83,6 +83,7 @@ static void test_init_registers(void)
     CHECK((mcr & (CAN_MCR_MDIS | CAN_MCR_FRZ | CAN_MCR_HALT | CAN_MCR_FRZACK | CAN_MCR_NOTRDY)) == 0u);
     CHECK((mcr & CAN_MCR_FDEN) && (mcr & CAN_MCR_IRMQ) && (mcr & CAN_MCR_SRXDIS));
     CHECK((mcr & CAN_MCR_RFEN) == 0u); /* legacy Rx FIFO cannot be used with CAN FD */
+    CHECK((mcr & CAN_MCR_SUPV) != 0u); /* registers stay supervisor-only (reset value kept) */
     CHECK((mcr & 0x7Fu) == 11u);       /* 12 MBs of 40 bytes in 512 bytes */
     /* CBT: BTF | EPRESDIV 1 (/2) | ERJW 15 | EPROPSEG 45 | EPSEG1 16 | EPSEG2 15 */
     CHECK(fake_reg(&g_fake, CAN_CBT_OFF) ==

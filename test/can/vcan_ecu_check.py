@@ -3,16 +3,21 @@
 simulator written with python-can, the DBC (cantools) and crccheck only — independent of the C
 code under test. Exit 0 when every check passed, 1 with a one-line reason otherwise.
 
-  vcan_ecu_check.py --ecu build/host-release/firmware/port/linux/mrobs-ecu [--samples 300]
+  vcan_ecu_check.py --ecu build/host-release/firmware/port/linux/mrobs-ecu [--samples N]
                     [--out DIR]
 
 Protocol (firmware/port/linux/README.md): per sample k the simulator sends DamperCurrentCmd,
-AccelSprung, AccelUnsprung, then waits for ObserverOutput before sample k+1.
+AccelSprung, AccelUnsprung, then waits for ObserverOutput before sample k+1 (the core's warm-up
+MROBS_WARMUP_S + 100 samples: INIT during the warm-up, VALID after it).
 Faults injected: a lost unsprung frame (k=50), a sprung frame with a bad CRC (k=60), a repeated
 unsprung frame (k=70), a lost sprung frame (k=80). Checked: one ObserverOutput per sample, its
 E2E CRC and counter, SampleCounter echoing the sprung counter, the Invalid/E2eError bits of the
 faulty samples and only those, the diag frame every 100 samples, the stats summary after SIGTERM.
-Also a real-time smoke run (about 1 kHz output without input frames, status bits set).
+Interface errors: missing, down, classic MTU 16 -> exit 3 with one line each.
+Then kernel queue drops: the ECU is SIGSTOPped while 3000 frames arrive, SO_RXQ_OVFL must account
+for every frame not received (frames_rx + rx_drops == sent), ended by SIGINT.
+Also a real-time run of 1.5 s without inputs: steps + counted deadline misses = the periods of
+the wall time, one output per step, input flags set, never VALID.
 """
 from __future__ import annotations
 
@@ -33,6 +38,16 @@ SRC = Path(__file__).resolve().parents[2]
 DB = cantools.database.load_file(str(SRC / "firmware" / "can" / "mrobs.dbc"))
 M = {m.name: m for m in DB.messages}
 FAULTS = {50: "drop_unsprung", 60: "bad_crc_sprung", 70: "repeat_unsprung", 80: "drop_sprung"}
+
+
+def core_warmup_samples() -> int:
+    """The observer core's warm-up (INIT in ObserverOutput): MROBS_WARMUP_S of observer.h at 1 kHz."""
+    import re
+    text = (SRC / "firmware" / "core" / "include" / "mrobs" / "observer.h").read_text()
+    m = re.search(r"#define MROBS_WARMUP_S ([0-9.]+)f", text)
+    if not m:
+        fail("MROBS_WARMUP_S not found in observer.h")
+    return round(float(m.group(1)) / 0.001)
 
 
 def fail(msg: str) -> "NoReturn":  # noqa: F821
@@ -74,6 +89,7 @@ def start_ecu(ecu: str, args: list[str]) -> subprocess.Popen:
     if " on vcan0 (CAN FD)" not in line:
         p.kill()
         fail(f"mrobs-ecu did not start: {line.strip()} {p.stderr.read().strip()}")
+    p.gains_ok = "gain table OK" in line  # type: ignore[attr-defined]
     return p
 
 
@@ -91,10 +107,11 @@ def stop_ecu(p: subprocess.Popen) -> tuple[str, str]:
 
 def lockstep_run(ecu: str, n: int, outdir: Path) -> dict:
     stats = outdir / "ecu_lockstep.json"
-    p = start_ecu(ecu, ["--lockstep", "--lockstep-wait-ms", "20", "--stats-json", str(stats)])
     bus = can.Bus(interface="socketcan", channel="vcan0", fd=True,
                   can_filters=[{"can_id": M["ObserverOutput"].frame_id, "can_mask": 0x7FF},
                                {"can_id": M["ObserverDiag"].frame_id, "can_mask": 0x7FF}])
+    p = start_ecu(ecu, ["--lockstep", "--lockstep-wait-ms", "300", "--stats-json", str(stats)])
+    warmup = core_warmup_samples()
     ctr = {"s": 0, "u": 0, "i": 0}
     last_u = None
     out_counter = None
@@ -170,6 +187,13 @@ def lockstep_run(ecu: str, n: int, outdir: Path) -> dict:
             want["SprungInvalid"] = 1
         if bits != want:
             fail(f"sample {k} ({fault or 'no fault'}): flags {bits}, want {want}")
+        if p.gains_ok:
+            # DBC Status: 0 INIT (the core's warm-up), 1 VALID, 2 DEGRADED (input rejected)
+            want_status = 2 if fault else (0 if k < warmup else 1)
+            if int(v["Status"]) != want_status:
+                fail(f"sample {k} ({fault or 'no fault'}): Status {int(v['Status'])}, want {want_status}")
+        elif int(v["Status"]) != 4:
+            fail(f"sample {k}: built without gains, Status {int(v['Status'])} != CONFIG_FAULT")
     wall = time.monotonic() - t_start
     # the diag frame of the last step follows its output frame
     t_end = time.monotonic() + 0.5
@@ -189,53 +213,137 @@ def lockstep_run(ecu: str, n: int, outdir: Path) -> dict:
         fail(f"ECU counted crc_errors {st['crc_errors']} counter_errors {st['counter_errors']}, want 1/1")
     if st["rx_drops"] != 0:
         fail(f"ECU dropped {st['rx_drops']} frames in its socket queue")
+    if st["deadline_misses"] != 0:
+        fail(f"lock-step has no periodic deadline, yet deadline_misses = {st['deadline_misses']}")
+    if p.gains_ok and not (statuses.count(1) == n - warmup and statuses.count(2) == 4):
+        fail(f"status counts {[statuses.count(i) for i in range(5)]}: want {n - warmup} VALID, 4 DEGRADED")
+    if st["partial_samples"] != 4:
+        fail(f"{st['partial_samples']} samples without both accelerometer frames, want the 4 faults")
     if diag_frames != n // 100:
         fail(f"{diag_frames} ObserverDiag frames for {n} samples, want {n // 100}")
     if "mrobs-ecu: mode=lockstep" not in out or "latency_us p50=" not in out:
         fail("stats summary missing from stdout")
-    return {"samples": n, "wall_s": round(wall, 2), "statuses": sorted(set(statuses)),
-            "ecu": st}
+    return {"samples": n, "wall_s": round(wall, 2), "gains_ok": p.gains_ok,
+            "statuses": sorted(set(statuses)), "ecu": st}
 
 
 def realtime_run(ecu: str, outdir: Path) -> dict:
+    """1.5 s of real-time mode without inputs: every 1 ms period is either a step (one output
+    frame) or a counted deadline miss, so steps + misses must account for the wall time even on
+    a loaded, emulated CPU; the outputs flag all inputs invalid and are never VALID."""
     stats = outdir / "ecu_realtime.json"
-    p = start_ecu(ecu, ["--stats-json", str(stats)])
+    # bound before the ECU starts: its first outputs must not be missed
     bus = can.Bus(interface="socketcan", channel="vcan0", fd=True,
                   can_filters=[{"can_id": M["ObserverOutput"].frame_id, "can_mask": 0x7FF}])
-    t0 = time.monotonic()
+    p = start_ecu(ecu, ["--duration-s", "1.5", "--stats-json", str(stats)])
     n = 0
     last = None
-    while time.monotonic() - t0 < 1.0:
-        r = bus.recv(timeout=0.2)
+    t_end = time.monotonic() + 30.0
+    while p.poll() is None and time.monotonic() < t_end:
+        r = bus.recv(timeout=0.05)
         if r is not None:
             n += 1
             last = r
+    while True:  # frames still queued after the ECU exited
+        r = bus.recv(timeout=0.05)
+        if r is None:
+            break
+        n += 1
+        last = r
     bus.shutdown()
-    out, _ = stop_ecu(p)
+    out, err = p.communicate(timeout=20)
     print(out.strip())
+    if p.returncode != 0:
+        fail(f"real-time mode exit code {p.returncode}: {err.strip()}")
     if last is None:
-        fail("real-time mode sent no ObserverOutput in 1 s")
+        fail("real-time mode sent no ObserverOutput")
     v = DB.decode_message(M["ObserverOutput"].frame_id, last.data, decode_choices=False)
-    # no inputs at all: both accelerometers and the current flagged invalid, never VALID
     if not (v["SprungInvalid"] and v["UnsprungInvalid"] and v["CurrentInvalid"]):
         fail(f"real-time mode without inputs: flags not set: {v}")
     if v["Status"] == 1:
         fail("real-time mode without inputs reported VALID")
     st = json.loads(stats.read_text())
-    # 1 kHz under TCG emulation: allow wide jitter, but not a stalled or runaway loop
-    if not 500 <= n <= 1200:
-        fail(f"real-time mode sent {n} ObserverOutput frames in 1 s (want about 1000)")
-    return {"outputs_in_1s": n, "ecu": st}
+    if n != st["steps"]:
+        fail(f"received {n} ObserverOutput frames, the ECU stepped {st['steps']} times")
+    periods = st["steps"] + st["deadline_misses"]
+    if not 1400 <= periods <= 1510:
+        fail(f"steps {st['steps']} + deadline misses {st['deadline_misses']} = {periods} periods "
+             f"in 1.5 s (want 1400..1510)")
+    return {"outputs": n, "periods": periods, "ecu": st}
+
+
+def drops_run(ecu: str, outdir: Path, n: int = 3000) -> dict:
+    """Kernel receive-queue drops are counted (SO_RXQ_OVFL): the ECU is stopped (SIGSTOP) while n
+    frames arrive, so its socket queue overflows; after SIGCONT every frame is either received or
+    counted as dropped, exactly. Ends with SIGINT (the other clean-stop signal)."""
+    stats = outdir / "ecu_drops.json"
+    bus = can.Bus(interface="socketcan", channel="vcan0", fd=True)
+    # a small queue (the guest's rmem_default is 4 MiB): ~100 frames fit, the rest must drop
+    p = start_ecu(ecu, ["--lockstep", "--rcvbuf", "32768", "--stats-json", str(stats)])
+    p.send_signal(signal.SIGSTOP)
+    msg = M["DamperCurrentCmd"]
+    for i in range(n):
+        send(bus, msg, protect(msg, i % 15, {"Current": 0.25}))
+    p.send_signal(signal.SIGCONT)
+    time.sleep(1.0)
+    # the kernel stamps its drop count on each frame it queues: frames after the overflow carry it
+    extra = 5
+    for i in range(extra):
+        send(bus, msg, protect(msg, (n + i) % 15, {"Current": 0.25}))
+        time.sleep(0.05)
+    bus.shutdown()
+    time.sleep(0.5)
+    p.send_signal(signal.SIGINT)
+    try:
+        out, err = p.communicate(timeout=20)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        fail("mrobs-ecu ignored SIGINT for 20 s")
+    print(out.strip())
+    if p.returncode != 0:
+        fail(f"mrobs-ecu exit code {p.returncode} after SIGINT: {err.strip()}")
+    st = json.loads(stats.read_text())
+    if st["rx_drops"] == 0:
+        fail(f"no drops counted although {n} frames hit a stopped process")
+    if st["frames_rx"] + st["rx_drops"] != n + extra:
+        fail(f"frames_rx {st['frames_rx']} + rx_drops {st['rx_drops']} != {n + extra} frames sent")
+    return {"sent": n + extra, "received": st["frames_rx"], "dropped": st["rx_drops"]}
+
+
+def interface_errors(ecu: str) -> dict:
+    """Missing interface, classic-CAN MTU, interface down: exit 3 with one line naming the fix."""
+    def one_line(args, needle):
+        r = subprocess.run([ecu, *args], capture_output=True, text=True, timeout=20)
+        lines = r.stderr.strip().splitlines()
+        if r.returncode != 3 or len(lines) != 1 or needle not in lines[0]:
+            fail(f"mrobs-ecu {' '.join(args)}: exit {r.returncode}, stderr {r.stderr.strip()!r}; "
+                 f"want 3 and one line with {needle!r}")
+        return lines[0]
+    out = {"missing": one_line(["--can", "vcan9"], "'vcan9' not found")}
+    subprocess.run(["ip", "link", "add", "dev", "vcan16", "type", "vcan"], check=True)
+    try:
+        out["down"] = one_line(["--can", "vcan16"], "is down")
+        # vcan's default MTU is 72 (CAN FD) on this kernel: make it a classic-only interface
+        subprocess.run(["ip", "link", "set", "vcan16", "mtu", "16"], check=True)
+        subprocess.run(["ip", "link", "set", "vcan16", "up"], check=True)
+        out["mtu16"] = one_line(["--can", "vcan16"], "has MTU 16, not 72")
+    finally:
+        subprocess.run(["ip", "link", "del", "dev", "vcan16"], check=False)
+    return out
 
 
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--ecu", required=True)
-    ap.add_argument("--samples", type=int, default=300)
+    ap.add_argument("--samples", type=int, default=0,
+                    help="lock-step samples (default: the core's warm-up + 100)")
     ap.add_argument("--out", type=Path, default=Path(os.environ.get("TMPDIR", "/tmp")))
     a = ap.parse_args()
     a.out.mkdir(parents=True, exist_ok=True)
-    res = {"lockstep": lockstep_run(a.ecu, a.samples, a.out), "realtime": realtime_run(a.ecu, a.out)}
+    if a.samples <= 0:
+        a.samples = core_warmup_samples() + 100
+    res = {"lockstep": lockstep_run(a.ecu, a.samples, a.out), "realtime": realtime_run(a.ecu, a.out),
+           "drops": drops_run(a.ecu, a.out), "interface_errors": interface_errors(a.ecu)}
     (a.out / "vcan_ecu_check.json").write_text(json.dumps(res, indent=2) + "\n")
     print("vcan_ecu_check: " + json.dumps(res))
     print("vcan_ecu_check: PASS")

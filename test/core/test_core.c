@@ -147,9 +147,10 @@ static void test_api(void)
 
     CHECK(mrobs_observer_init(&obs, &t) == MROBS_OK, "init");
     CHECK(mrobs_observer_step(&obs, NULL, &out) == MROBS_STATUS_INVALID, "NULL input");
-    CHECK(mrobs_observer_step(&obs, &in, NULL) == MROBS_STATUS_VALID, "out may be NULL");
-    CHECK(mrobs_observer_step(&obs, &in, &out) == MROBS_STATUS_VALID && out.status == 0u, "valid step");
-    CHECK(out.flags == 0u, "flags %x", (unsigned)out.flags);
+    /* clean samples right after init: DEGRADED only because of the warm-up */
+    CHECK(mrobs_observer_step(&obs, &in, NULL) == MROBS_STATUS_DEGRADED, "out may be NULL");
+    CHECK(mrobs_observer_step(&obs, &in, &out) == MROBS_STATUS_DEGRADED && out.status == 1u, "warm-up step");
+    CHECK(out.flags == MROBS_F_WARMUP, "flags %x", (unsigned)out.flags);
     CHECK(mrobs_observer_health(&obs)->samples == 2u, "samples counted (NULL input not a sample)");
     CHECK(out.samples_since_init == 2u, "since init");
     CHECK(mrobs_observer_recheck(&obs) == MROBS_OK, "recheck ok");
@@ -364,18 +365,18 @@ static void test_samples(void)
     for (ch = 0; ch < 3u; ++ch) {
         for (kind = 0; kind < sizeof bad_values / sizeof bad_values[0]; ++kind) {
             const mrobs_health_t *hl;
-            uint32_t before[3];
+            uint32_t before[4];
             char ctx[64];
             if (ch == 2u && (kind == 3u || kind == 4u)) {
                 continue; /* a finite command is clamped, not rejected: tested below */
             }
             (void)mrobs_observer_init(&obs, &t);
-            warm(&obs, 2000u);
+            warm(&obs, obs.warmup_samples + 500u);
             hl = mrobs_observer_health(&obs);
             before[0] = hl->rejected_sprung;
             before[1] = hl->rejected_unsprung;
             before[2] = hl->rejected_cmd;
-            in = drive(2000u);
+            in = drive(obs.warmup_samples + 500u);
             if (kind == 5u) {
                 in.valid_flags &= ~(1u << ch);
             } else if (ch == 0u) {
@@ -386,6 +387,7 @@ static void test_samples(void)
                 in.current_cmd_A = bad_values[kind];
             }
             snprintf(ctx, sizeof ctx, "channel %u kind %u", (unsigned)ch, (unsigned)kind);
+            before[3] = hl->degraded_samples;
             CHECK(mrobs_observer_step(&obs, &in, &out) == MROBS_STATUS_DEGRADED, "%s: not DEGRADED", ctx);
             CHECK((out.flags & (1u << ch)) != 0u, "%s: flag %x", ctx, (unsigned)out.flags);
             CHECK(hl->rejected_sprung == before[0] + (ch == 0u), "%s: sprung counter", ctx);
@@ -393,23 +395,23 @@ static void test_samples(void)
             CHECK(hl->rejected_cmd == before[2] + (ch == 2u), "%s: cmd counter", ctx);
             CHECK(hl->consecutive_rejected == 1u, "%s: consecutive", ctx);
             check_out_sane(&t, &out, ctx);
-            in = drive(2001u);
+            in = drive(obs.warmup_samples + 501u);
             CHECK(mrobs_observer_step(&obs, &in, &out) == MROBS_STATUS_VALID, "%s: no recovery", ctx);
-            CHECK(hl->consecutive_rejected == 0u && hl->degraded_samples == 1u, "%s: counters", ctx);
+            CHECK(hl->consecutive_rejected == 0u && hl->degraded_samples == before[3] + 1u, "%s: counters", ctx);
         }
     }
 
     /* accel_sprung rejected: no correction, prediction with the held relative acceleration */
     (void)mrobs_observer_init(&obs, &t);
-    warm(&obs, 1500u);
-    in = drive(1499u);
+    warm(&obs, 2500u);
+    in = drive(2499u);
     (void)mrobs_observer_step(&obs, &in, &prev); /* last trusted am = as - au of this input */
     {
         const float am = in.accel_sprung_mps2 - in.accel_unsprung_mps2;
         const float half = 0.5f * t.Ts_s;
         const float v_exp = prev.x[MROBS_X_V] + half * (am + am);
         const float x1_exp = prev.x[MROBS_X_X1] + half * (prev.x[MROBS_X_V] + v_exp);
-        in = drive(1500u);
+        in = drive(2500u);
         in.accel_sprung_mps2 = float_of(0x7FC00000u);
         (void)mrobs_observer_step(&obs, &in, &out);
         CHECK(bits_of(out.x[MROBS_X_V]) == bits_of(v_exp), "held prediction v %.9g vs %.9g",
@@ -418,8 +420,9 @@ static void test_samples(void)
         CHECK(bits_of(out.innovation_mps2) == 0u, "no innovation without accel_sprung");
     }
 
-    /* measured current */
+    /* measured current (after the warm-up, so that VALID means accepted) */
     (void)mrobs_observer_init(&obs, &t);
+    warm(&obs, obs.warmup_samples + 1u);
     in = clean(0.0f, 0.0f, 0.0f);
     in.valid_flags |= MROBS_IN_MEAS_OK;
     in.current_meas_A = 0.7f;
@@ -440,6 +443,7 @@ static void test_samples(void)
 
     /* command: clamped, NaN held, lag exact against the closed form i_k = u (1 - (1-lag)^k) */
     (void)mrobs_observer_init(&obs, &t);
+    warm(&obs, obs.warmup_samples + 1u);
     in = clean(0.0f, 0.0f, 3.0f);
     CHECK(mrobs_observer_step(&obs, &in, &out) == MROBS_STATUS_VALID &&
               (out.flags & MROBS_F_CMD_CLAMPED) != 0u,
@@ -474,19 +478,34 @@ static void test_status(void)
     mrobs_observer_t obs, fresh;
     mrobs_output_t out, fo;
     mrobs_input_t in;
-    uint32_t k, n, bad_ch;
+    uint32_t k, n, bad_ch, deg0;
     test_table_make(&t, 3u);
     n = t.invalid_after_samples;
+
+    /* warm-up after init: DEGRADED (flag WARMUP) for round(MROBS_WARMUP_S / Ts) samples, then VALID */
+    (void)mrobs_observer_init(&obs, &t);
+    CHECK(obs.warmup_samples == (uint32_t)(1000.0f * MROBS_WARMUP_S + 0.5f), "warm-up %u samples at Ts 1 ms",
+          (unsigned)obs.warmup_samples);
+    for (k = 1; k <= obs.warmup_samples + 1u; ++k) {
+        in = drive(k);
+        (void)mrobs_observer_step(&obs, &in, &out);
+        if (k <= obs.warmup_samples) {
+            CHECK(out.status == MROBS_STATUS_DEGRADED && out.flags == MROBS_F_WARMUP, "k %u", (unsigned)k);
+        } else {
+            CHECK(out.status == MROBS_STATUS_VALID && out.flags == 0u, "k %u after warm-up", (unsigned)k);
+        }
+    }
 
     for (bad_ch = 0; bad_ch < 3u; ++bad_ch) {
         uint32_t same = 1u;
         (void)mrobs_observer_init(&obs, &t);
-        for (k = 0; k < 3000u; ++k) {
+        for (k = 0; k < obs.warmup_samples + 1000u; ++k) {
             in = drive(k);
             in.current_cmd_A = 0.0f;
             (void)mrobs_observer_step(&obs, &in, &out);
         }
         CHECK(out.status == MROBS_STATUS_VALID && fabsf(out.v_rel_mps) > 0.0f, "running");
+        deg0 = mrobs_observer_health(&obs)->degraded_samples;
         for (k = 1; k <= n + 20u; ++k) {
             in = drive(3000u + k);
             in.current_cmd_A = 0.0f;
@@ -501,20 +520,24 @@ static void test_status(void)
         }
         CHECK(mrobs_observer_health(&obs)->invalid_samples == 21u, "invalid count %u",
               (unsigned)mrobs_observer_health(&obs)->invalid_samples);
-        CHECK(mrobs_observer_health(&obs)->degraded_samples == n - 1u, "degraded count");
+        CHECK(mrobs_observer_health(&obs)->degraded_samples == deg0 + n - 1u, "degraded count");
         /* data returns: clean re-initialisation, identical to a fresh observer from here on
          * (the command was 0 A throughout, so the current model agrees too) */
         (void)mrobs_observer_init(&fresh, &t);
-        for (k = 0; k < 2000u; ++k) {
+        for (k = 0; k < obs.warmup_samples + 500u; ++k) {
             in = drive(4000u + k);
             in.current_cmd_A = 0.0f;
             (void)mrobs_observer_step(&obs, &in, &out);
             (void)mrobs_observer_step(&fresh, &in, &fo);
             if (k == 0u) {
-                CHECK(out.status == MROBS_STATUS_VALID && (out.flags & MROBS_F_REINIT) != 0u &&
+                CHECK(out.status == MROBS_STATUS_DEGRADED && out.flags == (MROBS_F_REINIT | MROBS_F_WARMUP) &&
                           out.samples_since_init == 1u,
                       "re-init on return: status %u flags %x", (unsigned)out.status, (unsigned)out.flags);
             }
+            /* warm-up after the re-init, exactly obs.warmup_samples long, like after init */
+            CHECK((out.status == MROBS_STATUS_VALID) == (k >= obs.warmup_samples) &&
+                      out.status == fo.status,
+                  "warm-up after re-init: k %u status %u", (unsigned)k, (unsigned)out.status);
             same &= (uint32_t)(memcmp(out.x, fo.x, sizeof out.x) == 0);
         }
         CHECK(same == 1u, "re-initialised observer == fresh observer");

@@ -6,9 +6,10 @@
  *   - accuracy: NRMSE = RMS(v_hat - v_true) / RMS(v_true), first second skipped, <= 2 %.
  * One line per trace; exit 0 only if every trace passes.
  *
- * usage: mrobs_golden_check [--table FILE.bin] [--emit OUT_DIR] TRACE.mrgt...
+ * usage: mrobs_golden_check [--table FILE.bin] [--emit OUT_DIR] TRACE...
+ *   TRACE    path without extension (reads TRACE.in and TRACE.exp, see golden_trace.h)
  *   --table  raw mrobs_gain_table_t bytes instead of the linked mrobs_gains_default
- *   --emit   (host) write each trace to OUT_DIR with the expected outputs of this build (used by
+ *   --emit   (host) write OUT_DIR/<name>.exp with the outputs of this build (used by
  *            regenerate.py; no bit check then)
  */
 #include <math.h>
@@ -97,52 +98,59 @@ static uint32_t __attribute__((noinline)) step_measured(mrobs_observer_t *obs, c
 }
 #endif
 
-static int run_trace(const mrobs_gain_table_t *table, const char *path, const char *emit_dir)
+static int run_trace(const mrobs_gain_table_t *table, const char *name, const char *emit_dir)
 {
     static golden_row_t rows[GOLDEN_CHUNK];
+    static float v_exp[GOLDEN_CHUNK];
     golden_reader_t r;
     mrobs_observer_t obs;
     mrobs_output_t out;
-    uint32_t k = 0u, mismatches = 0u, first_mismatch = 0u, crc = 0u, skip;
+    uint32_t k = 0u, mismatches = 0u, first_mismatch = 0u, crc = 0u, skip, n_samples;
+    uint32_t status_count[3] = {0u, 0u, 0u};
     double maxdiff = 0.0, se = 0.0, sv = 0.0, nrmse;
     int32_t n, err;
-    int pass;
+    int pass, judged;
+    const char *base = base_name(name);
 #ifndef __arm__
     FILE *ef = NULL;
 #endif
 
-    if (golden_open(&r, path) != 0) {
-        test_printf("golden %s: FAIL cannot open or bad header\n", path);
+    err = golden_open(&r, name, emit_dir == NULL);
+    if (err != 0) {
+        test_printf("golden %s: FAIL cannot open or bad header (%d): want %s.in (or the base of a -faults "
+                    "trace) and %s.exp\n", base, (int)err, name, name);
         return 1;
     }
-    if (emit_dir == NULL && r.header.gains_crc32 != table->crc32) {
+    n_samples = r.in_header.n_samples;
+    if (emit_dir == NULL && r.exp_header.word[0] != table->crc32) {
         test_printf("golden %s: FAIL generated with gains CRC 0x%08x, linked gains are 0x%08x: the "
                     "gains changed; run test/golden/regenerate.py and commit with the reason\n",
-                    base_name(path), (unsigned)r.header.gains_crc32, (unsigned)table->crc32);
+                    base, (unsigned)r.exp_header.word[0], (unsigned)table->crc32);
         golden_close(&r);
         return 1;
     }
     err = mrobs_observer_init(&obs, table);
     if (err != MROBS_OK) {
-        test_printf("golden %s: FAIL gain table refused: %s\n", base_name(path), mrobs_error_name(err));
+        test_printf("golden %s: FAIL gain table refused: %s\n", base, mrobs_error_name(err));
         golden_close(&r);
         return 1;
     }
 #ifndef __arm__
     if (emit_dir != NULL) {
         char opath[1024];
-        golden_header_t h = r.header;
-        (void)snprintf(opath, sizeof opath, "%s/%s", emit_dir, base_name(path));
+        golden_header_t h;
+        memset(&h, 0, sizeof h);
+        (void)snprintf(opath, sizeof opath, "%s/%s.exp", emit_dir, base);
         ef = fopen(opath, "wb");
         if (ef == NULL || fwrite(&h, 1u, GOLDEN_HEADER_BYTES, ef) != GOLDEN_HEADER_BYTES) {
-            test_printf("golden %s: FAIL cannot write %s\n", base_name(path), opath);
+            test_printf("golden %s: FAIL cannot write %s\n", base, opath);
             golden_close(&r);
             return 1;
         }
     }
 #endif
-    skip = (uint32_t)(SKIP_S / (double)r.header.Ts_s + 0.5);
-    while ((n = golden_read(&r, rows, GOLDEN_CHUNK)) > 0) {
+    skip = (uint32_t)(SKIP_S / (double)r.in_header.Ts_s + 0.5);
+    while ((n = golden_read(&r, rows, v_exp, GOLDEN_CHUNK)) > 0) {
         int32_t i;
         for (i = 0; i < n; ++i, ++k) {
             const mrobs_input_t in = golden_input(&rows[i]);
@@ -156,11 +164,12 @@ static int run_trace(const mrobs_gain_table_t *table, const char *path, const ch
             (void)mrobs_observer_step(&obs, &in, &out);
 #endif
             crc = golden_output_crc(crc, &out);
-            {
-                const double d = fabs((double)out.v_rel_mps - (double)rows[i].v_rel_expected_mps);
+            status_count[out.status <= 2u ? out.status : 2u]++;
+            if (emit_dir == NULL) {
+                const double d = fabs((double)out.v_rel_mps - (double)v_exp[i]);
                 uint32_t a, b;
                 memcpy(&a, &out.v_rel_mps, 4u);
-                memcpy(&b, &rows[i].v_rel_expected_mps, 4u);
+                memcpy(&b, &v_exp[i], 4u);
                 if (a != b) {
                     if (mismatches == 0u) {
                         first_mismatch = k;
@@ -174,11 +183,11 @@ static int run_trace(const mrobs_gain_table_t *table, const char *path, const ch
                 se += e * e;
                 sv += (double)rows[i].v_rel_true_mps * (double)rows[i].v_rel_true_mps;
             }
-            rows[i].v_rel_expected_mps = out.v_rel_mps;
+            v_exp[i] = out.v_rel_mps;
         }
 #ifndef __arm__
-        if (ef != NULL && fwrite(rows, sizeof rows[0], (size_t)n, ef) != (size_t)n) {
-            test_printf("golden %s: FAIL short write\n", base_name(path));
+        if (ef != NULL && fwrite(v_exp, sizeof v_exp[0], (size_t)n, ef) != (size_t)n) {
+            test_printf("golden %s: FAIL short write\n", base);
             (void)fclose(ef);
             golden_close(&r);
             return 1;
@@ -187,34 +196,48 @@ static int run_trace(const mrobs_gain_table_t *table, const char *path, const ch
     }
     golden_close(&r);
     nrmse = (sv > 0.0) ? sqrt(se / sv) : 1.0;
-    if (n < 0 || k != r.header.n_samples) {
-        test_printf("golden %s: FAIL short read at sample %u of %u\n", base_name(path), (unsigned)k,
-                    (unsigned)r.header.n_samples);
+    if (n < 0 || k != n_samples) {
+        test_printf("golden %s: FAIL short read at sample %u of %u\n", base, (unsigned)k, (unsigned)n_samples);
         return 1;
     }
 #ifndef __arm__
     if (ef != NULL) {
-        golden_header_t h = r.header;
-        h.gains_crc32 = table->crc32;
-        h.out_crc32 = crc;
+        golden_header_t h;
+        memset(&h, 0, sizeof h);
+        memcpy(h.magic, "MRGE0001", 8u);
+        h.n_samples = k;
+        h.n_channels = 1u;
+        h.Ts_s = r.in_header.Ts_s;
+        h.word[0] = table->crc32;
+        h.word[1] = crc;
+        h.word[2] = r.in_crc;
         pass = fseek(ef, 0L, SEEK_SET) == 0 && fwrite(&h, 1u, GOLDEN_HEADER_BYTES, ef) == GOLDEN_HEADER_BYTES;
         pass = (fclose(ef) == 0) && pass;
-        test_printf("golden %s: emitted %u samples, out crc 0x%08x, NRMSE %.3f %% (RMS error %.3f mm/s)\n",
-                    base_name(path), (unsigned)k, (unsigned)crc, 100.0 * nrmse,
-                    1000.0 * sqrt(se / (double)(k - skip)));
+        test_printf("golden %s: emitted %u samples, out crc 0x%08x, NRMSE %.3f %% (RMS error %.3f mm/s)\n", base,
+                    (unsigned)k, (unsigned)crc, 100.0 * nrmse, 1000.0 * sqrt(se / (double)(k - skip)));
         return pass ? 0 : 1;
     }
 #endif
-    pass = (mismatches == 0u) && (crc == r.header.out_crc32) && (nrmse <= NRMSE_LIMIT);
-    test_printf("golden %s: %s %u samples, bit-identical %s (%u v mismatches%s, max |dv| %.3g m/s, "
-                "out crc 0x%08x %s), NRMSE %.3f %% (limit %.0f %%, RMS error %.3f mm/s)\n",
-                base_name(path), pass ? "PASS" : "FAIL", (unsigned)k,
-                (mismatches == 0u && crc == r.header.out_crc32) ? "yes" : "NO", (unsigned)mismatches,
-                mismatches ? " first at sample" : "", maxdiff, (unsigned)crc,
-                crc == r.header.out_crc32 ? "matches" : "DIFFERS", 100.0 * nrmse, 100.0 * NRMSE_LIMIT,
-                1000.0 * sqrt(se / (double)(k - skip)));
+    if (r.in_crc != r.exp_header.word[2]) {
+        test_printf("golden %s: FAIL the .exp belongs to other inputs (in crc 0x%08x, recorded 0x%08x): "
+                    "regenerate\n", base, (unsigned)r.in_crc, (unsigned)r.exp_header.word[2]);
+        return 1;
+    }
+    /* the fault-injection trace pins the rejection paths; its accuracy is not judged */
+    judged = strstr(base, "faults") == NULL;
+    pass = (mismatches == 0u) && (crc == r.exp_header.word[1]) && (!judged || nrmse <= NRMSE_LIMIT);
+    test_printf("golden %s: %s %u samples, bit-identical %s (%u v mismatches, max |dv| %.3g m/s, "
+                "out crc 0x%08x %s), NRMSE %.3f %% (%s, RMS error %.3f mm/s)\n",
+                base, pass ? "PASS" : "FAIL", (unsigned)k,
+                (mismatches == 0u && crc == r.exp_header.word[1]) ? "yes" : "NO", (unsigned)mismatches, maxdiff,
+                (unsigned)crc, crc == r.exp_header.word[1] ? "matches" : "DIFFERS", 100.0 * nrmse,
+                judged ? "limit 2 %" : "not judged: injected faults", 1000.0 * sqrt(se / (double)(k - skip)));
+    test_printf("golden %s: status VALID %u DEGRADED %u INVALID %u, re-inits %u, rejected sprung/unsprung/cmd "
+                "%u/%u/%u\n", base, (unsigned)status_count[0], (unsigned)status_count[1], (unsigned)status_count[2],
+                (unsigned)obs.health.reinits, (unsigned)obs.health.rejected_sprung,
+                (unsigned)obs.health.rejected_unsprung, (unsigned)obs.health.rejected_cmd);
     if (mismatches != 0u) {
-        test_printf("golden %s: first mismatch at sample %u\n", base_name(path), (unsigned)first_mismatch);
+        test_printf("golden %s: first mismatch at sample %u\n", base, (unsigned)first_mismatch);
     }
     return pass ? 0 : 1;
 }
@@ -252,7 +275,7 @@ static int run(int argc, const char **argv)
                 (unsigned)g_stack_max_bytes, 4u * STACK_PAINT_WORDS);
 #endif
     if (traces == 0) {
-        test_printf("usage: mrobs_golden_check [--table FILE.bin] [--emit OUT_DIR] TRACE.mrgt...\n");
+        test_printf("usage: mrobs_golden_check [--table FILE.bin] [--emit OUT_DIR] TRACE...\n");
         return 2;
     }
     return fails == 0 ? 0 : 1;

@@ -1,15 +1,20 @@
 #!/usr/bin/env python3
 """Regenerate (or check) the golden traces of the observer core: the paper's six sine tests.
 
-    test/golden/regenerate.py            rewrite test/golden/data/golden_traces.tar.gz
+    test/golden/regenerate.py            rewrite test/golden/data/golden_{inputs,expected}.tar.gz
     test/golden/regenerate.py --check    regenerate into a temp dir and compare with the committed
-                                         archive (exit 1 naming the first file that differs)
+                                         archives (exit 1 naming the first member that differs)
 
 Each trace: host_sim (build/host-release/host_sim/mrobs-sim) runs the scenario paper-<f>-<lvl> with
 the plant parameters of gains/default/design.json (perfect plant model: the plant is the model the
 gains were designed on), accelerometer noise 0.02 m/s^2 RMS per channel, seed fixed per trace; the
-sensor columns become the observer inputs (float32), v_rel_true the accuracy reference, and the host
-build of the core (test/golden/mrobs_golden_check --emit) writes the expected outputs.
+sensor columns become the observer inputs (float32) and v_rel_true the accuracy reference
+(<name>.in, golden_inputs.tar.gz), and the host build of the core (test/golden/mrobs_golden_check
+--emit) writes the expected outputs (<name>.exp, golden_expected.tar.gz, with manifest.json). A
+seventh trace, paper-2hz-high-faults, is paper-2hz-high with the deterministic sensor faults of
+golden_faults() (golden_trace.c: NaN, Inf, out-of-range, bit patterns, long dropouts) applied while
+reading: it pins the rejection, INVALID and re-initialisation paths host vs Cortex-M4F; its
+accuracy is not judged. Layout: golden_trace.h.
 
 Paper current levels: the paper's damper ran 0 A -> 1.06 A ("low") or 2.12 A ("high") at 15 s. The
 default damper's range is 0..1 A (design.json current_max_A), so the levels map linearly with the
@@ -38,7 +43,8 @@ import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
-ARCHIVE = ROOT / "test" / "golden" / "data" / "golden_traces.tar.gz"
+DATA = ROOT / "test" / "golden" / "data"
+ARCHIVES = {"inputs": DATA / "golden_inputs.tar.gz", "expected": DATA / "golden_expected.tar.gz"}
 SCENARIOS = [  # (name, road, paper current, our current), seed = index + 1
     ("paper-2hz-low", "2 Hz / 14.8 mm", "0 -> 1.06 A", "0 -> 0.5 A"),
     ("paper-2hz-high", "2 Hz / 14.8 mm", "0 -> 2.12 A", "0 -> 1.0 A"),
@@ -48,7 +54,7 @@ SCENARIOS = [  # (name, road, paper current, our current), seed = index + 1
     ("paper-4hz-high", "4 Hz / 8.2 mm", "0 -> 2.12 A", "0 -> 1.0 A"),
 ]
 NOISE_MPS2 = 0.02
-HEADER = struct.Struct("<8sIIfIII")  # golden_trace.h
+HEADER = struct.Struct("<8sIIfIII")  # golden_trace.h (.in and .exp)
 COLUMNS = ["accel_sprung_mps2", "accel_unsprung_mps2", "current_cmd_A", "v_rel_true_mps"]
 
 
@@ -82,10 +88,10 @@ def sim_to_trace(sim: Path, design: Path, name: str, seed: int, out: Path) -> li
             if abs(t - n * 1e-3) > 1e-6:
                 fail(f"{csv_path}:{line_no}: t_s {t} is not sample {n} at 1 kHz")
             vals = [float(rec[i]) for i in idx[:4]]
-            rows += b"".join(f32(v) for v in vals) + f32(0.0)
+            rows += b"".join(f32(v) for v in vals)
             n += 1
     csv_path.unlink()
-    out.write_bytes(HEADER.pack(b"MRGT0001", n, 5, 1e-3, 0, 0, 0) + bytes(rows))
+    out.write_bytes(HEADER.pack(b"MRGI0001", n, 4, 1e-3, 0, 0, 0) + bytes(rows))
     # the command as a user would type it from the repository root (no temp paths: deterministic)
     shown = [_rel(sim), *cmd[1:-1], f"{name}.csv"]
     shown[shown.index("--design") + 1] = _rel(design)
@@ -97,6 +103,9 @@ def _rel(p: Path) -> str:
         return str(Path(p).resolve().relative_to(ROOT))
     except ValueError:
         return Path(p).name
+
+
+FAULT_BASE = "paper-2hz-high"
 
 
 def build(build_dir: Path, table: Path | None, design: Path, outdir: Path) -> dict:
@@ -112,8 +121,9 @@ def build(build_dir: Path, table: Path | None, design: Path, outdir: Path) -> di
     raw.mkdir()
     emit.mkdir()
     manifest = {
-        "format": "test/golden/golden_trace.h (MRGT0001, float32 little-endian rows: accel_sprung_mps2, "
-                  "accel_unsprung_mps2, current_cmd_A, v_rel_true_mps, v_rel_expected_mps)",
+        "format": "test/golden/golden_trace.h: <name>.in (MRGI0001, float32 rows accel_sprung_mps2, "
+                  "accel_unsprung_mps2, current_cmd_A, v_rel_true_mps) in golden_inputs.tar.gz, <name>.exp "
+                  "(MRGE0001, float32 v_rel_expected_mps, gains/out/in CRC-32) in golden_expected.tar.gz",
         "regenerate": "test/golden/regenerate.py",
         "plant": f"host_sim mrobs-sim, Bouc-Wen plant, parameters from {_rel(design)}",
         "noise_rms_mps2": NOISE_MPS2,
@@ -123,12 +133,16 @@ def build(build_dir: Path, table: Path | None, design: Path, outdir: Path) -> di
         "traces": [],
     }
     for k, (name, road, paper_i, our_i) in enumerate(SCENARIOS):
-        cmd = sim_to_trace(sim, design, name, k + 1, raw / f"{name}.mrgt")
-        manifest["traces"].append({"file": f"{name}.mrgt", "scenario": name, "road": road,
+        cmd = sim_to_trace(sim, design, name, k + 1, raw / f"{name}.in")
+        manifest["traces"].append({"file": f"{name}.exp", "inputs": f"{name}.in", "scenario": name, "road": road,
                                    "current_paper": paper_i, "current": our_i, "seed": k + 1,
                                    "sim_command": cmd})
+    manifest["traces"].append({"file": f"{FAULT_BASE}-faults.exp", "scenario": f"{FAULT_BASE} with injected faults",
+                               "inputs": f"{FAULT_BASE}.in with golden_faults() of test/golden/golden_trace.c",
+                               "accuracy": "not judged (dropouts); pins host/ARM identity of the "
+                                           "DEGRADED/INVALID/re-init paths"})
     cmd = [str(check)] + (["--table", str(table)] if table else []) + ["--emit", str(emit)] + \
-          [str(raw / t["file"]) for t in manifest["traces"]]
+          [str(raw / t["file"].removesuffix(".exp")) for t in manifest["traces"]]
     res = subprocess.run(cmd, capture_output=True, text=True)
     if res.returncode != 0:
         fail(f"mrobs_golden_check --emit failed (exit {res.returncode}): {res.stdout.strip()} {res.stderr.strip()}")
@@ -137,23 +151,23 @@ def build(build_dir: Path, table: Path | None, design: Path, outdir: Path) -> di
     for t in manifest["traces"]:
         data = (emit / t["file"]).read_bytes()
         hdr = HEADER.unpack_from(data)
-        m = lines.get(t["file"])
+        m = lines.get(t["file"].removesuffix(".exp"))
         if m is None:
             fail(f"no emit line for {t['file']} in: {res.stdout.strip()}")
         t.update({"n_samples": hdr[1], "gains_crc32": f"0x{hdr[4]:08X}", "out_crc32": f"0x{hdr[5]:08X}",
+                  "in_crc32": f"0x{hdr[6]:08X}",
                   "nrmse_percent_at_generation": float(m.group(4)),
                   "sha256": hashlib.sha256(data).hexdigest()})
-        print(f"regenerate: {t['file']}: {t['n_samples']} samples, NRMSE {m.group(4)} %, gains {t['gains_crc32']}")
+        print(f"regenerate: {t['file']}: {t['n_samples']} samples, NRMSE {m.group(4)} %, gains {t['gains_crc32']}, "
+              f"out crc {t['out_crc32']}")
     return manifest
 
 
-def pack(outdir: Path, manifest: dict) -> bytes:
+def pack(files: list[tuple[str, bytes]]) -> bytes:
     buf = io.BytesIO()
     with gzip.GzipFile(filename="", mode="wb", fileobj=buf, mtime=0, compresslevel=9) as gz:
         with tarfile.open(fileobj=gz, mode="w", format=tarfile.USTAR_FORMAT) as tar:
-            members = [("manifest.json", (json.dumps(manifest, indent=2) + "\n").encode())]
-            members += [(t["file"], (outdir / "emit" / t["file"]).read_bytes()) for t in manifest["traces"]]
-            for name, data in sorted(members):
+            for name, data in sorted(files):
                 info = tarfile.TarInfo(name)
                 info.size = len(data)
                 info.mtime = 0
@@ -162,6 +176,13 @@ def pack(outdir: Path, manifest: dict) -> bytes:
                 info.uname = info.gname = ""
                 tar.addfile(info, io.BytesIO(data))
     return buf.getvalue()
+
+
+def archives(outdir: Path, manifest: dict) -> dict[str, bytes]:
+    ins = [(p.name, p.read_bytes()) for p in sorted((outdir / "raw").glob("*.in"))]
+    exps = [(t["file"], (outdir / "emit" / t["file"]).read_bytes()) for t in manifest["traces"]]
+    exps.append(("manifest.json", (json.dumps(manifest, indent=2) + "\n").encode()))
+    return {"inputs": pack(ins), "expected": pack(exps)}
 
 
 def members(blob: bytes) -> dict[str, bytes]:
@@ -180,20 +201,22 @@ def main() -> int:
     args = ap.parse_args()
     with tempfile.TemporaryDirectory(prefix="mrobs-golden-") as tmp:
         manifest = build(args.build_dir, args.table, args.design, Path(tmp))
-        blob = pack(Path(tmp), manifest)
+        blobs = archives(Path(tmp), manifest)
     if args.check:
-        if not ARCHIVE.exists():
-            fail(f"{ARCHIVE.relative_to(ROOT)}: missing; run test/golden/regenerate.py")
-        old, new = members(ARCHIVE.read_bytes()), members(blob)
-        for name in sorted(set(old) | set(new)):
-            if old.get(name) != new.get(name):
-                fail(f"{ARCHIVE.relative_to(ROOT)}: member {name} differs from a fresh regeneration "
-                     f"(plant, gains or core changed): run test/golden/regenerate.py and commit with the reason")
-        print(f"regenerate: {ARCHIVE.relative_to(ROOT)} matches a fresh regeneration ({len(new)} members)")
+        for key, path in ARCHIVES.items():
+            if not path.exists():
+                fail(f"{path.relative_to(ROOT)}: missing; run test/golden/regenerate.py")
+            old, new = members(path.read_bytes()), members(blobs[key])
+            for name in sorted(set(old) | set(new)):
+                if old.get(name) != new.get(name):
+                    fail(f"{path.relative_to(ROOT)}: member {name} differs from a fresh regeneration "
+                         f"(plant, gains or core changed): run test/golden/regenerate.py and commit with the reason")
+        print(f"regenerate: {', '.join(str(p.relative_to(ROOT)) for p in ARCHIVES.values())} match a fresh regeneration")
         return 0
-    ARCHIVE.parent.mkdir(parents=True, exist_ok=True)
-    ARCHIVE.write_bytes(blob)
-    print(f"regenerate: wrote {ARCHIVE.relative_to(ROOT)} ({len(blob)} bytes)")
+    DATA.mkdir(parents=True, exist_ok=True)
+    for key, path in ARCHIVES.items():
+        path.write_bytes(blobs[key])
+        print(f"regenerate: wrote {path.relative_to(ROOT)} ({len(blobs[key])} bytes)")
     return 0
 
 

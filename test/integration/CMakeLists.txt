@@ -7,3 +7,12 @@ endif()
 mrobs_add_pytest(NAME integration.demo_vcan PATH ${CMAKE_CURRENT_SOURCE_DIR}/test_demo_vcan.py
                  LABELS integration vcan TIMEOUT 600 ARGS -s)
 set_tests_properties(${MROBS_TEST_PREFIX}.integration.demo_vcan PROPERTIES RUN_SERIAL TRUE)
+
+# Allocation test: the malloc-counting LD_PRELOAD shim (test-only).
+add_library(mrobs_malloc_count SHARED malloc_count.c)
+target_link_libraries(mrobs_malloc_count PRIVATE ${CMAKE_DL_LIBS})
+
+target_compile_options(mrobs_malloc_count PRIVATE -Wall -Wextra -Werror)
+mrobs_add_pytest(NAME integration.alloc_free PATH ${CMAKE_CURRENT_SOURCE_DIR}/test_alloc_free.py
+                 LABELS integration vcan TIMEOUT 300 ARGS -s)
+set_tests_properties(${MROBS_TEST_PREFIX}.integration.alloc_free PROPERTIES RUN_SERIAL TRUE)

@@ -1,6 +1,10 @@
 """The demo path end to end over a real vcan0: mrobs-hostsim (plant) and mrobs-ecu (observer) as two
 processes, lock-step, the paper's 2 Hz scenario, shortened to 5 s.
 
+In the QEMU guest the demo's default time base is QEMU icount (1 ns per executed guest
+instruction), so the timing bars measure the code's path length, not the CI host's load; the
+wall-clock behaviour on a loaded host is documented in tools/demo/README.md.
+
 Checks, each against an independent reference:
   - the demo's bars (0 frames lost, 0 deadline misses, p99 latency <= 1000 us, NRMSE <= 2 %), CRC
     and counter errors 0, from its --json summary;
@@ -247,4 +251,25 @@ def test_lcm_log_has_truth_and_estimate_per_sample(run):
         assert t.accel_sprung_mps2 == pytest.approx(row["accel_sprung_mps2"], abs=1e-9)
         assert e.received and e.v_rel_mps == pytest.approx(row["v_rel_est_mps"], abs=1e-9)
     assert stats and stats[-1].samples == len(rec)
-    assert stats[-1].nrmse == pytest.approx(run["summary"]["nrmse"], rel=1e-9)
+    assert stats[-1].nrmse == pytest.approx(run["summary"]["nrmse"], rel=1e-8)  # JSON keeps 9 digits
+
+
+# ------------------------------------------------------------------------------------ determinism
+
+def test_lockstep_is_deterministic(run):
+    """A second, shorter lock-step run (new guest boot, new processes) puts exactly the same frames
+    on the bus in both directions for every sample they share: lock-step timing varies, the data
+    must not (virtual time in the ECU, seeded noise in the plant)."""
+    out = BUILD / "test" / "integration" / "demo-repeat"
+    shutil.rmtree(out, ignore_errors=True)
+    out.mkdir(parents=True)
+    p = subprocess.run([sys.executable, str(SOURCE / "tools" / "demo" / "mrobs_demo.py"), "--duration", "2",
+                        "--out", str(out), "--quiet", "--no-plot"],
+                       capture_output=True, text=True, timeout=600, cwd=SOURCE,
+                       env=dict(os.environ, MROBS_SOURCE_DIR=str(SOURCE), MROBS_BUILD_DIR=str(BUILD)))
+    assert p.returncode in (0, 1), f"repeat run failed (exit {p.returncode}): {p.stderr[-1500:]}"
+    a, b = run["rec"], Record(out / "record.csv")
+    assert len(b) == 2000
+    for col in ("tx_cmd", "tx_sprung", "tx_unsprung", "rx_output"):
+        diff = [i for i in range(len(b)) if a[col][i] != b[col][i]]
+        assert not diff, f"{col}: {len(diff)} of {len(b)} samples differ between runs, first at k = {diff[0]}"

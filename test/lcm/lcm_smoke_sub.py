@@ -47,7 +47,10 @@ def main() -> int:
 
     lc = lcm.LCM(a.url)
     got: list[tuple[float, bytes]] = []
-    lc.subscribe(a.channel, lambda ch, data: got.append((time.monotonic(), data)))
+    sub = lc.subscribe(a.channel, lambda ch, data: got.append((time.monotonic(), data)))
+    # LCM drops a subscription's messages beyond its queue capacity (default 30) when the handler
+    # falls behind; a stalled (emulated) CPU followed by the publisher's catch-up burst exceeds that.
+    sub.set_queue_capacity(a.count)
     tmp = a.ready_file + ".tmp"
     with open(tmp, "w") as f:
         f.write(f"ready {os.getpid()}\n")

@@ -17,10 +17,10 @@ endif()
 
 mrobs_add_test(NAME reference.selftest COMMAND mrobs_reference_check selftest LABELS reference)
 set(_traces ${CMAKE_BINARY_DIR}/test/golden/traces)
-if(TARGET mrobs_gains_default AND EXISTS ${CMAKE_SOURCE_DIR}/test/golden/data/golden_traces.tar.gz)
+if(TARGET mrobs_gains_default AND EXISTS ${CMAKE_SOURCE_DIR}/test/golden/data/golden_expected.tar.gz)
   set(_args "")
   foreach(n paper-2hz-low paper-2hz-high paper-3hz-low paper-3hz-high paper-4hz-low paper-4hz-high)
-    list(APPEND _args ${_traces}/${n}.mrgt)
+    list(APPEND _args ${_traces}/${n})
   endforeach()
   mrobs_add_test(NAME reference.golden_agreement COMMAND mrobs_reference_check ${_args}
     LABELS reference golden TIMEOUT 60)

@@ -4,7 +4,7 @@
 // memberships (partition of unity, vertex order).
 //
 // usage: mrobs_reference_check selftest
-//        mrobs_reference_check [--table FILE.bin] TRACE.mrgt...
+//        mrobs_reference_check [--table FILE.bin] TRACE...   (TRACE: path without .in/.exp)
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -101,37 +101,45 @@ struct Header {
     char magic[8];
     uint32_t n_samples, n_channels;
     float Ts_s;
-    uint32_t gains_crc32, out_crc32, reserved;
+    uint32_t word[3];
 };
 static_assert(sizeof(Header) == 32, "golden header layout");
 
-int agree(const mrobs_gain_table_t &table, const char *path)
+// Reads <name>.in and <name>.exp (test/golden/golden_trace.h) with its own reader.
+bool read_file(const std::string &path, const char *magic, uint32_t channels, Header &h, std::vector<float> &data)
 {
     std::ifstream f(path, std::ios::binary);
-    Header h{};
-    if (!f.read(reinterpret_cast<char *>(&h), sizeof h) || std::memcmp(h.magic, "MRGT0001", 8) != 0 ||
-        h.n_channels != 5) {
-        std::printf("reference %s: FAIL cannot read golden trace\n", path);
+    if (!f.read(reinterpret_cast<char *>(&h), sizeof h) || std::memcmp(h.magic, magic, 8) != 0 ||
+        h.n_channels != channels) {
+        return false;
+    }
+    data.resize(static_cast<size_t>(h.n_samples) * channels);
+    return static_cast<bool>(f.read(reinterpret_cast<char *>(data.data()), static_cast<std::streamsize>(data.size() * 4)));
+}
+
+int agree(const mrobs_gain_table_t &table, const std::string &name)
+{
+    const std::string base = name.substr(name.find_last_of('/') == std::string::npos ? 0 : name.find_last_of('/') + 1);
+    Header hi{}, he{};
+    std::vector<float> in, ex;
+    if (!read_file(name + ".in", "MRGI0001", 4, hi, in) || !read_file(name + ".exp", "MRGE0001", 1, he, ex) ||
+        hi.n_samples != he.n_samples) {
+        std::printf("reference %s: FAIL cannot read %s.in / %s.exp\n", base.c_str(), name.c_str(), name.c_str());
         return 1;
     }
-    if (h.gains_crc32 != table.crc32) {
-        std::printf("reference %s: FAIL trace made with gains 0x%08X, table is 0x%08X (regenerate goldens)\n", path,
-                    h.gains_crc32, table.crc32);
-        return 1;
-    }
-    std::vector<float> rows(static_cast<size_t>(h.n_samples) * 5);
-    if (!f.read(reinterpret_cast<char *>(rows.data()), static_cast<std::streamsize>(rows.size() * 4))) {
-        std::printf("reference %s: FAIL short trace\n", path);
+    if (he.word[0] != table.crc32) {
+        std::printf("reference %s: FAIL trace made with gains 0x%08X, table is 0x%08X (regenerate goldens)\n",
+                    base.c_str(), he.word[0], table.crc32);
         return 1;
     }
     mrobs_ref::Observer ref(table);
     double maxdv = 0.0, se_ref = 0.0, sv = 0.0;
     uint32_t at = 0;
-    const uint32_t skip = static_cast<uint32_t>(std::lround(1.0 / h.Ts_s));
-    for (uint32_t k = 0; k < h.n_samples; ++k) {
-        const float *r = &rows[static_cast<size_t>(k) * 5];
+    const uint32_t skip = static_cast<uint32_t>(std::lround(1.0 / hi.Ts_s));
+    for (uint32_t k = 0; k < hi.n_samples; ++k) {
+        const float *r = &in[static_cast<size_t>(k) * 4];
         const mrobs_ref::Output o = ref.step(r[0], r[1], r[2]);
-        const double dv = std::abs(o.x(1) - double(r[4]));
+        const double dv = std::abs(o.x(1) - double(ex[k]));
         if (dv > maxdv) {
             maxdv = dv;
             at = k;
@@ -142,9 +150,8 @@ int agree(const mrobs_gain_table_t &table, const char *path)
         }
     }
     const bool pass = maxdv <= kTolerance;
-    const char *base = std::strrchr(path, '/') ? std::strrchr(path, '/') + 1 : path;
     std::printf("reference %s: %s max |v_core - v_ref| %.3g m/s at sample %u (limit %.0e); reference NRMSE %.3f %%\n",
-                base, pass ? "PASS" : "FAIL", maxdv, at, kTolerance, 100.0 * std::sqrt(se_ref / sv));
+                base.c_str(), pass ? "PASS" : "FAIL", maxdv, at, kTolerance, 100.0 * std::sqrt(se_ref / sv));
     return pass ? 0 : 1;
 }
 
@@ -179,7 +186,7 @@ int main(int argc, char **argv)
         ++n;
     }
     if (n == 0) {
-        std::printf("usage: mrobs_reference_check selftest | [--table FILE.bin] TRACE.mrgt...\n");
+        std::printf("usage: mrobs_reference_check selftest | [--table FILE.bin] TRACE...\n");
         return 2;
     }
     return fails ? 1 : 0;

@@ -92,7 +92,10 @@ int main(int argc, char **argv)
         fprintf(stderr, "can_burst_rx: setsockopt: %s\n", strerror(errno));
         return 2;
     }
-    (void)setsockopt(s, SOL_SOCKET, SO_RCVBUF, &rcvbuf, sizeof rcvbuf);
+    /* A large queue rides out scheduling stalls (the sender catches up in a burst after one);
+     * SO_RCVBUFFORCE (root) is not capped by net.core.rmem_max. Any drop still shows in SO_RXQ_OVFL. */
+    if (setsockopt(s, SOL_SOCKET, SO_RCVBUFFORCE, &rcvbuf, sizeof rcvbuf) < 0)
+        (void)setsockopt(s, SOL_SOCKET, SO_RCVBUF, &rcvbuf, sizeof rcvbuf);
     struct sockaddr_can addr;
     memset(&addr, 0, sizeof addr);
     addr.can_family = AF_CAN;

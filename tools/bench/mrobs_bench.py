@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """tools/mrobs bench: the observer core's MCU figures and accuracy, measured, with their budgets.
 
-    tools/mrobs bench [--json FILE] [--table FILE.bin]
+    tools/mrobs bench [--core-only] [--quick] [--no-figures] [--json FILE] [--table FILE.bin]
 
 Prints, from the built trees (host: MROBS_BUILD_DIR, default build/host-release; ARM:
 MROBS_ARM_BUILD_DIR, default build/cortex-m4f; both must be built, `tools/mrobs build --all`):
@@ -13,8 +13,10 @@ MROBS_ARM_BUILD_DIR, default build/cortex-m4f; both must be built, `tools/mrobs 
     RAM (sizeof on the target, <= 1 KiB); stack of one step (-fstack-usage and measured by stack
     painting under QEMU); external symbols of the core (no libm)
   - host throughput, steps per second on one core.
-Writes the figures as JSON (default out/bench/mrobs_bench.json). Exit 0 when every budget holds,
-1 when one fails, 2 when something needed is missing (one-line reason).
+Writes the figures as JSON (default out/bench/mrobs_bench.json). Then, unless --core-only, the
+scenario matrix of tools/bench/matrix.py (the core next to the EKF and HPF baselines over plants,
+roads and sensor sets; --quick: its 4-run subset, --no-figures: no PNGs). Exit 0 when every budget
+and bar holds, 1 when one fails, 2 when something needed is missing (one-line reason).
 """
 from __future__ import annotations
 
@@ -62,22 +64,40 @@ def archive_size(size_tool: str, lib: Path) -> dict:
 
 
 def main(argv: list[str]) -> int:
-    ap = argparse.ArgumentParser(prog="tools/mrobs bench", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="tools/mrobs bench", description=__doc__.split("\n\n")[0],
+                                 epilog="\n\n".join(__doc__.split("\n\n")[1:]),
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--json", type=Path, default=ROOT / "out" / "bench" / "mrobs_bench.json")
     ap.add_argument("--table", type=Path, help="raw gain table instead of the linked gains/default (development)")
+    ap.add_argument("--core-only", action="store_true", help="only the core's figures, not the scenario matrix")
+    ap.add_argument("--quick", action="store_true", help="the matrix's quick subset")
+    ap.add_argument("--no-figures", action="store_true", help="matrix without PNG figures")
     ns = ap.parse_args(argv)
+    rc = core_figures(ns)
+    matrix_py = ROOT / "tools" / "bench" / "matrix.py"
+    if ns.core_only or not matrix_py.exists():
+        return rc
+    print("", flush=True)
+    sys.path.insert(0, str(matrix_py.parent))
+    import matrix  # noqa: E402  (tools/bench/matrix.py, the scenario matrix)
+    mrc = matrix.main((["--quick"] if ns.quick else []) + (["--no-figures"] if ns.no_figures else []))
+    return max(rc, mrc)
+
+
+def core_figures(ns: argparse.Namespace) -> int:
     tab = ["--table", str(ns.table.resolve())] if ns.table else []
     fig: dict = {"budgets": BUDGET}
     fails: list[str] = []
 
-    host_traces = [need(HOST / "test" / "golden" / "traces" / f"{t}.mrgt", "golden traces: configure the host tree")
-                   for t in TRACES]
+    for t in TRACES:
+        need(HOST / "test" / "golden" / "traces" / f"{t}.exp", "golden traces: configure the host tree")
+    host_traces = [HOST / "test" / "golden" / "traces" / t for t in TRACES]
     # ---- accuracy (host core) and reference agreement
     res = run([need(HOST / "test" / "golden" / "mrobs_golden_check", "build target mrobs_golden_check"), *tab,
                *host_traces])
-    nrmse = {m.group(1): float(m.group(2)) for m in re.finditer(r"golden (\S+)\.mrgt: \w+ .*?NRMSE ([0-9.]+) %",
+    nrmse = {m.group(1): float(m.group(2)) for m in re.finditer(r"golden (\S+): \w+ .*?NRMSE ([0-9.]+) %",
                                                                 res.stdout)}
-    host_bits = {m.group(1): m.group(2) == "yes" for m in re.finditer(r"golden (\S+)\.mrgt: \w+ \d+ samples, "
+    host_bits = {m.group(1): m.group(2) == "yes" for m in re.finditer(r"golden (\S+): \w+ \d+ samples, "
                                                                       r"bit-identical (\w+)", res.stdout)}
     if len(nrmse) != 6:
         die(f"mrobs_golden_check printed {len(nrmse)} NRMSE figures: {res.stdout.strip()[:300]}")
@@ -85,7 +105,7 @@ def main(argv: list[str]) -> int:
     fig["host_golden_bit_identical"] = host_bits
     res = run([need(HOST / "test" / "reference" / "mrobs_reference_check", "build target mrobs_reference_check"),
                *tab, *host_traces])
-    ref = {m.group(1): float(m.group(2)) for m in re.finditer(r"reference (\S+)\.mrgt: \w+ max \|v_core - v_ref\| "
+    ref = {m.group(1): float(m.group(2)) for m in re.finditer(r"reference (\S+): \w+ max \|v_core - v_ref\| "
                                                               r"(\S+) m/s", res.stdout)}
     if len(ref) != 6:
         die(f"mrobs_reference_check printed {len(ref)} figures: {res.stdout.strip()[:300]}")
@@ -99,15 +119,18 @@ def main(argv: list[str]) -> int:
     if ns.table:
         (arm_golden / "bench_table.bin").write_bytes(ns.table.read_bytes())
         tab_arm = ["--table", "bench_table.bin"]
-    res = run([sys.executable, runner, elf, "--", *tab_arm, *[f"traces/{t}.mrgt" for t in TRACES]], cwd=arm_golden)
+    res = run([sys.executable, runner, elf, "--", *tab_arm, *[f"traces/{t}" for t in TRACES]], cwd=arm_golden)
     text = res.stdout + res.stderr
-    arm_bits = {m.group(1): m.group(2) == "yes" for m in re.finditer(r"golden (\S+)\.mrgt: \w+ \d+ samples, "
+    arm_bits = {m.group(1): m.group(2) == "yes" for m in re.finditer(r"golden (\S+): \w+ \d+ samples, "
                                                                      r"bit-identical (\w+)", text)}
-    arm_dv = {m.group(1): float(m.group(2)) for m in re.finditer(r"golden (\S+)\.mrgt: .*?max \|dv\| (\S+) m/s", text)}
+    arm_dv = {m.group(1): float(m.group(2)) for m in re.finditer(r"golden (\S+): .*?max \|dv\| (\S+) m/s", text)}
     m = re.search(r"sizeof\(mrobs_observer_t\) = (\d+) B, sizeof\(mrobs_gain_table_t\) = (\d+) B, measured stack "
                   r"of one mrobs_observer_step = (\d+) B", text)
     if len(arm_bits) != 6 or m is None:
         die(f"ARM golden image output not understood: {text.strip()[-300:]}")
+    res = run([sys.executable, runner, elf, "--", *tab_arm, "traces/paper-2hz-high-faults"], cwd=arm_golden)
+    mf = re.search(r"golden paper-2hz-high-faults: \w+ \d+ samples, bit-identical (\w+)", res.stdout + res.stderr)
+    fig["arm_fault_trace_bit_identical"] = bool(mf and mf.group(1) == "yes")
     fig["arm_golden_bit_identical"] = arm_bits
     fig["arm_max_dv_mps"] = arm_dv
     fig["state_bytes"] = int(m.group(1))
@@ -119,8 +142,16 @@ def main(argv: list[str]) -> int:
                "--count-script", ROOT / "tools" / "qemu" / "count_insns.py",
                "--plugin", need(ARM / "tools" / "qemu" / "libmrobs_insn_count.so", "build target mrobs_insn_count_plugin"),
                "--elf", elf, "--json", insn_json, "--median-max", BUDGET["insn_median"],
-               "--max-max", BUDGET["insn_max"], "--", *tab_arm, f"traces/{INSN_TRACE}.mrgt"], cwd=arm_golden)
+               "--max-max", BUDGET["insn_max"], "--", *tab_arm, f"traces/{INSN_TRACE}"], cwd=arm_golden)
     ins = json.loads(insn_json.read_text())
+    insf_json = arm_golden / "bench_insns_faults.json"
+    run([sys.executable, ROOT / "test" / "golden" / "check_insns.py",
+         "--count-script", ROOT / "tools" / "qemu" / "count_insns.py",
+         "--plugin", ARM / "tools" / "qemu" / "libmrobs_insn_count.so",
+         "--elf", elf, "--json", insf_json, "--median-max", BUDGET["insn_median"],
+         "--max-max", BUDGET["insn_max"], "--", *tab_arm, "traces/paper-2hz-high-faults"], cwd=arm_golden)
+    insf = json.loads(insf_json.read_text())
+    fig["insns_per_step_fault_trace"] = {k: insf[k] for k in ("calls", "median", "max", "min", "mean")}
     fig["insns_per_step"] = {k: ins[k] for k in ("calls", "median", "max", "min", "mean")}
     fig["insns_per_step"]["trace"] = INSN_TRACE
 
@@ -142,8 +173,8 @@ def main(argv: list[str]) -> int:
 
     # ---- host throughput
     res = run([need(HOST / "tools" / "bench" / "mrobs-bench-core", "build target mrobs-bench-core"), *tab,
-               "--repeat", "40", host_traces[1]], ok=(0,))
-    m = re.search(r"= (\S+) steps/s.*?\((\S+) ns/step\); one hour .*? in (\S+) ms", res.stdout)
+               "--repeat", "10", str(host_traces[1]) + ".in"], ok=(0,))
+    m = re.search(r"= (\S+) steps/s.*?\((\S+) ns/step.*?one hour .*? in (\S+) ms", res.stdout)
     fig["host_steps_per_s"] = float(m.group(1))
     fig["host_ns_per_step"] = float(m.group(2))
     fig["host_ms_per_hour_of_data"] = float(m.group(3))
@@ -166,11 +197,18 @@ def main(argv: list[str]) -> int:
           f"{check(all(host_bits.values()), 'host golden')}")
     print(f"Cortex-M4F (QEMU mps2-an386) outputs bit-identical to the host: {sum(arm_bits.values())}/6 traces, "
           f"max |dv| {max(arm_dv.values()):.3g} m/s   {check(all(arm_bits.values()), 'ARM bit-identity')}")
+    print(f"Cortex-M4F bit-identical on the fault-injection trace (NaN/Inf/out-of-range/bit patterns, INVALID, "
+          f"re-init): {'yes' if fig['arm_fault_trace_bit_identical'] else 'NO'}   "
+          f"{check(fig['arm_fault_trace_bit_identical'], 'ARM fault trace')}")
     i = fig["insns_per_step"]
     print(f"instructions per step (Cortex-M4F, {i['calls']} steps of {INSN_TRACE}): median {i['median']}, "
           f"max {i['max']}, min {i['min']}   "
           f"{check(i['median'] <= BUDGET['insn_median'] and i['max'] <= BUDGET['insn_max'], 'instructions')}"
           f" (median <= 1000, max <= 1500)")
+    f = fig["insns_per_step_fault_trace"]
+    print(f"instructions per step over the fault-injection trace (rejections, INVALID, re-init): median "
+          f"{f['median']}, max {f['max']}, min {f['min']}   "
+          f"{check(f['median'] <= BUDGET['insn_median'] and f['max'] <= BUDGET['insn_max'], 'instructions (faults)')}")
     fb = fig["flash_bytes"]
     print(f"flash: core {fb['core']} B + default gains {fb['default_gains']} B = {fb['total']} B   "
           f"{check(fb['total'] <= BUDGET['flash_bytes'], 'flash')} (<= 8192 B; archive text+data, an upper bound)")

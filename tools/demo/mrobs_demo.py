@@ -14,7 +14,9 @@ Prints the transport, frames sent/received/lost, CRC and counter errors, deadlin
 percentiles (the later accelerometer frame's kernel receive timestamp -> the output frame's send,
 measured by the ECU; host_sim's bus-to-bus measurement as a cross-check) and the NRMSE of the
 relative-velocity estimate (RMS error / RMS true v, first second skipped), each against its bar:
-0 frames lost, 0 deadline misses, p99 latency <= 1000 us, NRMSE <= 2 %.
+0 frames lost, 0 deadline misses, p99 latency <= 1000 us, NRMSE <= 2 %. A deadline miss is a
+period whose output was not on the bus within 1 ms of its sample (ECU late outputs) or a timer
+overrun of either node (real time).
 Writes under --out: demo_<scenario>.png (estimate vs actual, error, current: the paper's Fig. 5
 layout), demo.lcm (LCM log: MROBS_TRUTH, MROBS_ESTIMATE, MROBS_CAN_STATS), record.csv (host_sim's
 record of every frame), candump-*.log, the ECU's and host_sim's stats, summary.json.
@@ -37,6 +39,7 @@ BUILD = Path(os.environ.get("MROBS_BUILD_DIR", ROOT / "build" / "host-release"))
 sys.path.insert(0, str(ROOT / "tools" / "vcan"))
 
 BARS = {"lost": 0, "deadline_misses": 0, "p99_us": 1000.0, "nrmse": 0.02}
+ICOUNT = "-icount shift=0"   # 2^0 ns per guest instruction: an emulated CPU of 1e9 instructions/s
 
 
 def die(msg: str, code: int = 2) -> "NoReturn":  # noqa: F821
@@ -48,8 +51,8 @@ def say(msg: str) -> None:
     print(f"mrobs-demo: {msg}", file=sys.stderr, flush=True)
 
 
-def executables(build: Path) -> tuple[Path, Path]:
-    ecu = build / "firmware" / "port" / "linux" / "mrobs-ecu"
+def executables(build: Path, ecu_override: str | None = None) -> tuple[Path, Path]:
+    ecu = Path(ecu_override).resolve() if ecu_override else build / "firmware" / "port" / "linux" / "mrobs-ecu"
     hs = build / "host_sim" / "can" / "mrobs-hostsim"
     for exe in (ecu, hs):
         if not exe.exists():
@@ -61,17 +64,37 @@ def run_session(out: Path, args: argparse.Namespace, build: Path, timeout: float
     """Run demo_session.sh inside the vcan harness; returns the VcanResult."""
     from mrobs_vcan import VcanHarnessError, run_in_vcan
 
-    ecu, hs = executables(build)
+    ecu, hs = executables(build, args.ecu)
     hs_args = ["--scenario", args.scenario, "--plant", args.plant, "--duration", f"{args.duration:g}",
                "--realtime" if args.realtime else "--lockstep", "--seed", str(args.seed),
                "--record", "record.csv", "--stats", "hostsim_stats.json", "--lcm-log", "demo.lcm"]
-    if args.design:
-        hs_args += ["--design", str(Path(args.design).resolve())]
+    if args.design != "none":
+        design = Path(args.design).resolve()
+        if not design.exists():
+            die(f"--design {design}: no such file")
+        hs_args += ["--design", str(design)]
+    if args.spencer_fit:
+        sf = Path(args.spencer_fit).resolve()
+        if not sf.exists():
+            die(f"--spencer-fit {sf}: no such file")
+        hs_args += ["--spencer-fit", str(sf)]
     if args.quiet:
         hs_args += ["--quiet"]
+    # validate on this machine first (seconds earlier and a one-line reason, before a guest boots)
+    import subprocess
+
+    chk = subprocess.run([str(hs), "--check", *hs_args], capture_output=True, text=True)
+    if chk.returncode != 0:
+        die((chk.stderr.strip().splitlines() or [f"mrobs-hostsim --check exit {chk.returncode}"])[-1].replace(
+            "mrobs-hostsim: error: ", ""))
     run = out / "run"   # the harness's run directory: the only one writable inside the guest
     cmd = ["sh", str(ROOT / "tools" / "demo" / "demo_session.sh"), str(run), str(ecu), str(hs),
            "realtime" if args.realtime else "lockstep", "--", *hs_args]
+    if args.clock == "icount":
+        # QEMU guest only (the harness passes MROBS_VCAN_QEMU_EXTRA to qemu-system-x86_64; the host
+        # transport ignores it): guest time advances 1 ns per executed guest instruction while the
+        # guest runs, so host load cannot stretch the measured latencies.
+        os.environ["MROBS_VCAN_QEMU_EXTRA"] = (os.environ.get("MROBS_VCAN_QEMU_EXTRA", "") + " " + ICOUNT).strip()
     try:
         res = run_in_vcan(cmd, timeout=timeout, out_dir=run, cwd=ROOT, transport=args.transport, stream=stream)
     except VcanHarnessError as e:
@@ -165,7 +188,14 @@ def summarise(out: Path, transport: str, duration_s: float) -> dict:
         "latency_us": {"p50": lat["p50"], "p99": lat["p99"], "p999": lat["p999"], "max": lat["max"],
                        "count": lat["count"], "measured_by": "mrobs-ecu"},
         "latency_bus_us": {k: hs["latency_bus_us"][k] for k in ("p50", "p99", "p999", "max", "n")},
-        "deadline_misses": ecu["deadline_misses"] + hs["deadline"]["timer_overruns"],
+        # A deadline miss is a period whose output was not on the bus within the period: timer
+        # overruns of either node (real time) plus outputs sent more than one period after their
+        # sample's later accelerometer frame (the ECU's late_outputs; in lock-step, where no timer
+        # runs, that is the only way to miss the 1 ms deadline).
+        "deadline_misses": ecu["deadline_misses"] + ecu.get("late_outputs", 0) + hs["deadline"]["timer_overruns"],
+        "deadline_detail": {"ecu_timer_overruns": ecu["deadline_misses"], "ecu_late_outputs": ecu.get("late_outputs"),
+                            "hostsim_timer_overruns": hs["deadline"]["timer_overruns"],
+                            "hostsim_late_outputs_bus": hs["deadline"]["late_outputs"]},
         "nrmse": hs["nrmse"],
         "duration_s": hs["duration_s"],
         "mode": hs["mode"],
@@ -200,16 +230,22 @@ def bars_missed(s: dict) -> list[str]:
 def print_summary(s: dict, out: Path, png: Path | None, candump_frames: int | None) -> None:
     f, l, b = s["frames"], s["latency_us"], s["latency_bus_us"]
     ok = lambda c: "ok" if c else "MISSED"  # noqa: E731
-    print(f"mrobs demo: {s['scenario']}, {s['plant']} plant, {s['mode']}, {s['duration_s']:.1f} s simulated "
-          f"in {s['wall_s']:.1f} s")
+    h = s.get("harness", {})
+    print(f"mrobs demo: {s['scenario']}, {s['plant']} plant, {s['mode']}, {s['duration_s']:.1f} s simulated; "
+          f"host_sim ran {s['wall_s']:.1f} s of {'guest' if s['transport'].startswith('QEMU') else 'wall'} time; "
+          f"harness {h.get('wall_s') or 0:.0f} s host wall" + (f" incl. {h['boot_s']:.0f} s guest boot" if h.get("boot_s") else ""))
     print(f"  transport        {s['transport']}")
+    print(f"  timing           {s['timing']}")
     print(f"  frames           sent {f['sent']}, received {f['received']}, lost {f['lost']}   [bar 0: {ok(f['lost'] == 0)}]")
     print(f"                   host_sim->ECU {f['to_ecu']['sent']} sent / {f['to_ecu']['received']} received; "
           f"ECU->host_sim {f['from_ecu']['sent']} sent, outputs {f['from_ecu']['outputs_received']}/"
           f"{f['from_ecu']['outputs_expected']}, diag {f['from_ecu']['diag_received']}"
           + (f"; candump saw {candump_frames}" if candump_frames is not None else ""))
     print(f"  CRC errors       {f['crc_errors']}    counter errors {f['counter_errors']}    socket drops {f['rx_drops']}")
-    print(f"  deadline misses  {s['deadline_misses']}   [bar 0: {ok(s['deadline_misses'] == 0)}]")
+    d = s["deadline_detail"]
+    print(f"  deadline misses  {s['deadline_misses']}   [bar 0: {ok(s['deadline_misses'] == 0)}]   (outputs later than "
+          f"1 ms: {d['ecu_late_outputs']}; timer overruns ECU {d['ecu_timer_overruns']}, host_sim "
+          f"{d['hostsim_timer_overruns']})")
     print(f"  latency (ECU)    p50 {l['p50']:.0f} us, p99 {l['p99']:.0f} us, p99.9 {l['p999']:.0f} us, "
           f"max {l['max']:.0f} us   [bar p99 <= 1000 us: {ok(l['p99'] <= 1000)}]")
     print(f"  latency (bus)    p50 {b['p50']} us, p99 {b['p99']} us, p99.9 {b['p999']} us, max {b['max']} us "
@@ -237,15 +273,28 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--duration", type=float, default=30.0, help="simulated seconds (default 30)")
     ap.add_argument("--realtime", action="store_true", help="1 kHz real-time clocks on both sides instead of lock-step")
     ap.add_argument("--plant", choices=["bouc-wen", "spencer"], default="bouc-wen", help="damper model of the plant")
-    ap.add_argument("--design", help="design.json for the plant (default: host_sim's reference plant)")
+    ap.add_argument("--design", default=str(ROOT / "gains" / "default" / "design.json"),
+                    help="design.json whose vehicle and Bouc-Wen damper the plant uses (default "
+                         "gains/default/design.json, the ECU's gain table's design: a matched plant); "
+                         "'none': host_sim's built-in reference plant")
+    ap.add_argument("--spencer-fit", help="damper_fit.json with a 'spencer' fit for --plant spencer (default: "
+                                          "host_sim's built-in Spencer et al. 1997 constants)")
+    ap.add_argument("--ecu", help="mrobs-ecu executable (default: the host-release build's)")
     ap.add_argument("--seed", type=int, default=1, help="road/sensor noise seed (default 1)")
     ap.add_argument("--out", default=str(ROOT / "out" / "demo"), help="output directory (default out/demo)")
     ap.add_argument("--json", help="also write the summary as JSON to this file")
     ap.add_argument("--transport", choices=["auto", "host", "guest"], default="auto",
                     help="vcan0 transport (default auto: host namespace if possible, else QEMU guest)")
+    ap.add_argument("--clock", choices=["icount", "wall"], default=None,
+                    help="time base of the QEMU guest: icount = 1 ns per executed guest instruction (default "
+                         "for lock-step: timing numbers independent of the host's load), wall = the host's "
+                         "clock (default for --realtime; on a busy host the emulated CPU loses the host CPU "
+                         "for ms at a time). Ignored on the host transport (real kernel vcan: wall clock).")
     ap.add_argument("--no-plot", action="store_true", help="skip the figure")
     ap.add_argument("--quiet", action="store_true", help="no progress lines from host_sim")
     args = ap.parse_args(argv)
+    if args.clock is None:
+        args.clock = "wall" if args.realtime else "icount"
     if not (0 < args.duration <= 3600):
         die(f"--duration {args.duration:g}: want (0, 3600] s")
     if args.seed < 0:
@@ -258,8 +307,8 @@ def main(argv: list[str]) -> int:
                 p.unlink()
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.monotonic()
-    # the guest is ~0.5-1x real time under TCG; boot ~10-20 s
-    timeout = 120.0 + 6.0 * args.duration
+    # lock-step in the guest: ~1.5 ms (wall clock) to ~3 ms (icount) of host time per sample; boot 10-20 s
+    timeout = 120.0 + 8.0 * args.duration
     res = run_session(out, args, BUILD, timeout)
     if res.timed_out:
         die(f"the demo session timed out after {timeout:.0f} s (see {out}/run/vcan-run/console.log)")
@@ -269,6 +318,12 @@ def main(argv: list[str]) -> int:
         if not (out / need).exists():
             die(f"{out / need} missing after the run")
     summary = summarise(out, res.transport, args.duration)
+    guest = res.transport.startswith("QEMU guest")
+    summary["timing"] = ("QEMU icount (guest time = 1 ns per executed guest instruction: the latencies are "
+                         "instruction-path lengths on a 1e9 instr/s emulated CPU, independent of host load)"
+                         if guest and args.clock == "icount" else
+                         "wall clock of the QEMU guest under TCG (host load shows up as latency)" if guest else
+                         "wall clock (host kernel vcan)")
     rec = read_record(out / "record.csv")
     re_nrmse, n = nrmse_of(rec)
     if summary["nrmse"] >= 0 and not math.isclose(re_nrmse, summary["nrmse"], rel_tol=1e-3, abs_tol=1e-6):
@@ -280,8 +335,9 @@ def main(argv: list[str]) -> int:
     png = None
     if not args.no_plot:
         png = out / f"demo_{args.scenario}.png"
-        plot(rec, png, f"mrobs over CAN ({summary['transport']}): {args.scenario}, {args.plant} plant, "
-                       f"{summary['mode']}; NRMSE {100 * summary['nrmse']:.2f} %")
+        where = summary["transport"].split(",")[0].split(" (")[0]
+        plot(rec, png, f"mrobs-ecu over vcan0 ({where}): {args.scenario}, {args.plant} plant, {summary['mode']}, "
+                       f"NRMSE {100 * summary['nrmse']:.2f} %")
         summary["figure"] = str(png)
     summary["lcm_log"] = str(out / "demo.lcm") if (out / "demo.lcm").exists() else None
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")

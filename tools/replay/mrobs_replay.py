@@ -5,7 +5,11 @@
 
 LOG.csv: header with t_s,accel_sprung_mps2,accel_unsprung_mps2,current_cmd_A (extra columns
 ignored; current_meas_A used if present), one row per 1 ms sample; nan marks an invalid sample
-(passed to the core, never dropped). EST.csv: t_s,v_rel_est_mps,status, one row per input row.
+(passed to the core, never dropped); t_s must increase by the gains' Ts (1 ms) +-10 % per row, so
+a lost sample is a row of nan, not a gap. EST.csv: t_s,v_rel_est_mps,status, one row per input
+row; status VALID, DEGRADED (an input rejected, or the 2 s warm-up after the start and after an
+INVALID stretch: the estimate is converging) or INVALID (after the gains' invalid_after_samples
+consecutive rejected samples, 50 in gains/default; v = 0).
 --gains DIR: a gains/<name>/ folder written by tools/mrobs synth; its design.json table fields
 are packed into the gain_table.h byte layout and validated by the core (CRC-32 included).
 Default: gains/default/, linked into the binary.
@@ -81,7 +85,9 @@ def pack_table(design: Path) -> bytes:
 
 
 def main(argv: list[str]) -> int:
-    ap = argparse.ArgumentParser(prog="tools/mrobs replay", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="tools/mrobs replay", description=__doc__.split("\n\n")[0],
+                                 epilog="\n\n".join(__doc__.split("\n\n")[2:]),
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--in", dest="inp", required=True, type=Path, help="logged drive (CSV)")
     ap.add_argument("--out", required=True, type=Path, help="estimate CSV to write")
     ap.add_argument("--gains", type=Path, help="gains/<name>/ folder (default gains/default, linked in)")

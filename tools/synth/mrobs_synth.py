@@ -22,6 +22,7 @@ import os
 import sys
 import tempfile
 import time
+import warnings
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
@@ -92,7 +93,8 @@ def check(args, out: Path, log) -> int:
                 elif not filecmp.cmp(f, folder / f.name, shallow=False):
                     diffs.append(f"{folder / f.name} differs")
             for f in sorted(folder.iterdir()):
-                if f.suffix in (".c", ".h", ".json") and not (new / f.name).exists():
+                generated = f.name == "design.json" or (f.name.startswith("mrobs_gains_") and f.suffix in (".c", ".h"))
+                if generated and not (new / f.name).exists():
                     diffs.append(f"{f} is not generated any more")
     if diffs:
         print(f"mrobs synth --check: FAILED: {'; '.join(diffs)} (run tools/mrobs synth to regenerate)",
@@ -123,6 +125,10 @@ def main(argv: list[str]) -> int:
     if not args.variant:
         args.variant = ["default", "paper-literal"]
     log = (lambda m: None) if args.quiet else (lambda m: print(m, flush=True))
+    # the solver's own "may be inaccurate" warnings: the status is reported, and every accepted
+    # solution must pass the independent numpy certificate anyway
+    warnings.filterwarnings("ignore", module="cvxpy")
+    warnings.filterwarnings("ignore", message="Solution may be inaccurate")
 
     from synthlib.design import DesignError
     from synthlib.inputs import InputError

@@ -99,6 +99,11 @@ done
 mkdir -p /host$MROBS_RESULTS 2>/dev/null
 mount --bind /results /host$MROBS_RESULTS || fail "cannot bind the run directory at $MROBS_RESULTS"
 hostname mrobs-vcan
+# Socket buffers for 1 kHz consumers on one emulated CPU: after a host-side stall the senders'
+# absolute-deadline loops catch up in bursts of 100s of frames/datagrams (Linux default 208 KiB).
+echo 16777216 > /proc/sys/net/core/rmem_max
+echo 16777216 > /proc/sys/net/core/wmem_max
+echo 4194304 > /proc/sys/net/core/rmem_default
 chroot /host /bin/sh -c 'ip link set lo up && ip link add dev vcan0 type vcan && ip link set vcan0 mtu 72 && ip link set vcan0 up && ip route add 224.0.0.0/4 dev lo' || fail "network setup (lo, vcan0, multicast route) failed"
 echo "MROBS-VCAN: stage run $(cut -d' ' -f1 /proc/uptime)"
 chroot /host /bin/sh $MROBS_RESULTS/vcan-run/run.sh
@@ -745,8 +750,9 @@ def run_in_vcan(cmd: Sequence[str], *, timeout: float = 600.0, out_dir: str | os
         MROBS_VCAN_OUT); harness files land in out_dir/vcan-run/. None: a temp dir, removed afterwards
         unless keep=True.
     cwd: CMD's working directory (default: ours; same path inside the guest).
-    env: extra environment; pass_env: more variable names (or NAME=VALUE) to pass. PATH, HOME,
-        MROBS_* and a few locale/python variables are always passed.
+    env: extra environment; pass_env: more variable names (or NAME=VALUE) to pass. In the guest CMD
+        gets PATH, HOME, MROBS_*, a few locale/python variables and these; on the host our whole
+        environment plus these.
     transport: "auto" (host when possible, else guest), "host" or "guest".
     stream: relay CMD's stdout/stderr to ours while it runs.
     writable: more host directories writable inside the guest (same paths).
@@ -773,8 +779,18 @@ def run_in_vcan(cmd: Sequence[str], *, timeout: float = 600.0, out_dir: str | os
             if mode is None and transport == "host":
                 raise VcanHarnessError("transport host requested, but this host cannot create or use vcan0")
         if mode:
-            res = _run_host(mode, cmd, run_dir, cwdp, full_env, timeout, stream)
+            # On the host the command gets our whole environment (plus the extras), as any child would.
+            host_env = dict(os.environ, **dict(env or {}, MROBS_VCAN_OUT=str(run_dir)))
+            for n in pass_env:
+                if "=" in n:
+                    host_env[n.split("=", 1)[0]] = n.split("=", 1)[1]
+            res = _run_host(mode, cmd, run_dir, cwdp, host_env, timeout, stream)
         else:
+            hidden = [d for d in ("/tmp", "/run", "/var/tmp") if str(cwdp) == d or str(cwdp).startswith(d + "/")]
+            inside = [w for w in [run_dir, *map(Path, writable)] if cwdp == Path(w).resolve() or Path(w).resolve() in cwdp.parents]
+            if hidden and not inside:
+                raise VcanHarnessError(f"working directory {cwdp} is under {hidden[0]}, a fresh tmpfs in the guest: "
+                                       "run from the source/build tree, or pass it with --out/--writable")
             res = _run_guest(cmd, run_dir, cwdp, full_env, timeout, stream, writable, accel, smp, memory_mb,
                              boot_timeout)
         summary = dataclasses.asdict(res)
@@ -782,7 +798,8 @@ def run_in_vcan(cmd: Sequence[str], *, timeout: float = 600.0, out_dir: str | os
         (run_dir / "vcan-run" / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         return res
     except VcanHarnessError:
-        temp = False  # keep the run directory (console log) for the post-mortem the message points at
+        if (run_dir / "vcan-run" / "console.log").exists():
+            temp = False  # keep the run directory (console log) for the post-mortem the message points at
         raise
     finally:
         if temp and not keep:

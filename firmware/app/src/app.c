@@ -7,10 +7,10 @@
 #include "mrobs/can_msgs.h"
 
 #define DEFAULT_SAMPLE_MAX_AGE_US 1500u
-#define DEFAULT_WARMUP_SAMPLES 200u
+#define DEFAULT_WARMUP_SAMPLES 0u /* the core's own warm-up (MROBS_F_WARMUP) applies */
 #define DEFAULT_MAX_RX_PER_STEP 16u
-#define DEFAULT_DIAG_PERIOD_STEPS (MROBS_CAN_OBSERVER_DIAG_CYCLE_TIME_MS / \
-                                   MROBS_CAN_OBSERVER_OUTPUT_CYCLE_TIME_MS)
+#define DEFAULT_DIAG_PERIOD_STEPS                                                                            \
+    (MROBS_CAN_OBSERVER_DIAG_CYCLE_TIME_MS / MROBS_CAN_OBSERVER_OUTPUT_CYCLE_TIME_MS)
 
 /* Physical ranges of the output signals (DBC: raw int16 times the factor). Values are clipped
  * to these before encoding: a cast of an out-of-range double to int16 would be undefined. */
@@ -79,8 +79,8 @@ void mrobs_app_default_config(mrobs_app_config_t *cfg)
     cfg->diag_period_steps = DEFAULT_DIAG_PERIOD_STEPS;
 }
 
-int32_t mrobs_app_init(mrobs_app_t *app, const mrobs_gain_table_t *table,
-                       const mrobs_app_config_t *cfg, uint32_t now_us)
+int32_t mrobs_app_init(mrobs_app_t *app, const mrobs_gain_table_t *table, const mrobs_app_config_t *cfg,
+                       uint32_t now_us)
 {
     mrobs_app_config_t def;
     if (app == NULL) {
@@ -126,8 +126,7 @@ static int32_t channel_of_id(uint32_t id)
 }
 
 /* Decode an E2E-accepted frame of channel ch into (value, sensor status). 0 on success. */
-static int32_t decode(uint32_t ch, const uint8_t *data, uint32_t len, float *value,
-                      uint8_t *status)
+static int32_t decode(uint32_t ch, const uint8_t *data, uint32_t len, float *value, uint8_t *status)
 {
     if (ch == MROBS_APP_CH_SPRUNG) {
         struct mrobs_can_accel_sprung_t m;
@@ -213,17 +212,27 @@ uint32_t mrobs_app_fresh_mask(const mrobs_app_t *app)
 
 static uint32_t app_status(const mrobs_app_t *app, uint32_t core_status)
 {
+    const uint32_t input_rejected =
+        app->out.flags & (MROBS_F_REJ_SPRUNG | MROBS_F_REJ_UNSPRUNG | MROBS_F_REJ_CMD | MROBS_F_REJ_MEAS |
+                          MROBS_F_NUMERIC_FAULT);
     if (app->init_error != MROBS_OK) {
         return MROBS_APP_STATUS_CONFIG_FAULT;
     }
     if (core_status == MROBS_STATUS_INVALID) {
         return MROBS_APP_STATUS_INVALID;
     }
-    if (core_status == MROBS_STATUS_DEGRADED) {
+    /* a rejected input outranks the warm-up: the flags then say which input */
+    if ((core_status == MROBS_STATUS_DEGRADED) && (input_rejected != 0u)) {
         return MROBS_APP_STATUS_DEGRADED;
     }
-    if (app->out.samples_since_init <= app->cfg.warmup_samples) {
+    /* the core's warm-up after (re)initialisation (it reports DEGRADED with MROBS_F_WARMUP),
+     * extended by the application's own warmup_samples if that is longer */
+    if (((app->out.flags & MROBS_F_WARMUP) != 0u) ||
+        (app->out.samples_since_init <= app->cfg.warmup_samples)) {
         return MROBS_APP_STATUS_INIT;
+    }
+    if (core_status == MROBS_STATUS_DEGRADED) {
+        return MROBS_APP_STATUS_DEGRADED;
     }
     return MROBS_APP_STATUS_VALID;
 }
@@ -234,8 +243,7 @@ static void build_output(mrobs_app_t *app, uint32_t sample_counter, mrobs_can_fr
     const uint32_t in = app->last.input_flags;
     uint32_t clipped = 0u;
     const float v = clip(app->out.v_rel_mps, REL_VELOCITY_MIN_MPS, REL_VELOCITY_MAX_MPS, &clipped);
-    const float x1 = clip(app->out.x[MROBS_X_X1], REL_DISPLACEMENT_MIN_M, REL_DISPLACEMENT_MAX_M,
-                          &clipped);
+    const float x1 = clip(app->out.x[MROBS_X_X1], REL_DISPLACEMENT_MIN_M, REL_DISPLACEMENT_MAX_M, &clipped);
     if (clipped != 0u) {
         app->last.input_flags |= MROBS_APP_IN_OUTPUT_CLIPPED;
     }
@@ -255,8 +263,8 @@ static void build_output(mrobs_app_t *app, uint32_t sample_counter, mrobs_can_fr
     (void)memset(f, 0, sizeof(*f));
     f->id = MROBS_CAN_OBSERVER_OUTPUT_FRAME_ID;
     f->len = (uint8_t)MROBS_CAN_OBSERVER_OUTPUT_LENGTH;
-    f->flags = (uint8_t)(MROBS_CAN_FLAG_FD |
-                         ((MROBS_CAN_OBSERVER_OUTPUT_BRS != 0u) ? MROBS_CAN_FLAG_BRS : 0u));
+    f->flags =
+        (uint8_t)(MROBS_CAN_FLAG_FD | ((MROBS_CAN_OBSERVER_OUTPUT_BRS != 0u) ? MROBS_CAN_FLAG_BRS : 0u));
     (void)mrobs_can_observer_output_pack(f->data, &m, sizeof(f->data));
     (void)mrobs_e2e_protect(&mrobs_can_e2e_observer_output, &app->tx_output, f->data, f->len);
 }
@@ -290,8 +298,7 @@ static void build_diag(mrobs_app_t *app, uint32_t now_us, mrobs_can_frame_t *f)
     (void)memset(f, 0, sizeof(*f));
     f->id = MROBS_CAN_OBSERVER_DIAG_FRAME_ID;
     f->len = (uint8_t)MROBS_CAN_OBSERVER_DIAG_LENGTH;
-    f->flags = (uint8_t)(MROBS_CAN_FLAG_FD |
-                         ((MROBS_CAN_OBSERVER_DIAG_BRS != 0u) ? MROBS_CAN_FLAG_BRS : 0u));
+    f->flags = (uint8_t)(MROBS_CAN_FLAG_FD | ((MROBS_CAN_OBSERVER_DIAG_BRS != 0u) ? MROBS_CAN_FLAG_BRS : 0u));
     (void)mrobs_can_observer_diag_pack(f->data, &m, sizeof(f->data));
     (void)mrobs_e2e_protect(&mrobs_can_e2e_observer_diag, &app->tx_diag, f->data, f->len);
 }
@@ -310,8 +317,7 @@ uint32_t mrobs_app_step(mrobs_app_t *app, uint32_t now_us, mrobs_can_frame_t *ou
     }
     /* 1. timeouts */
     for (uint32_t c = 0u; c < MROBS_APP_N_CH; ++c) {
-        app->ch[c].timed_out =
-            (uint8_t)mrobs_e2e_update_timeout(channel_cfg(c), &app->ch[c].e2e, now_us);
+        app->ch[c].timed_out = (uint8_t)mrobs_e2e_update_timeout(channel_cfg(c), &app->ch[c].e2e, now_us);
         if (app->ch[c].fresh != 0u) {
             fresh |= 1u << c;
         }
@@ -323,13 +329,12 @@ uint32_t mrobs_app_step(mrobs_app_t *app, uint32_t now_us, mrobs_can_frame_t *ou
         if ((ch->fresh != 0u) && (ch->sensor_status != 0u)) {
             flags |= MROBS_APP_IN_SENSOR_FAULT;
         }
-        if ((ch->fresh != 0u) && (age_us <= app->cfg.sample_max_age_us) &&
-            (ch->sensor_status == 0u) && (ch->timed_out == 0u)) {
+        if ((ch->fresh != 0u) && (age_us <= app->cfg.sample_max_age_us) && (ch->sensor_status == 0u) &&
+            (ch->timed_out == 0u)) {
             valid |= (c == MROBS_APP_CH_SPRUNG) ? MROBS_IN_SPRUNG_OK : MROBS_IN_UNSPRUNG_OK;
         }
     }
-    if ((app->ch[MROBS_APP_CH_CURRENT].have_value != 0u) &&
-        (app->ch[MROBS_APP_CH_CURRENT].timed_out == 0u)) {
+    if ((app->ch[MROBS_APP_CH_CURRENT].have_value != 0u) && (app->ch[MROBS_APP_CH_CURRENT].timed_out == 0u)) {
         valid |= MROBS_IN_CMD_OK;
     }
     if (app->ch[MROBS_APP_CH_SPRUNG].fresh != 0u) {
@@ -347,8 +352,7 @@ uint32_t mrobs_app_step(mrobs_app_t *app, uint32_t now_us, mrobs_can_frame_t *ou
     if (((valid & MROBS_IN_SPRUNG_OK) == 0u) || ((app->out.flags & MROBS_F_REJ_SPRUNG) != 0u)) {
         flags |= MROBS_APP_IN_SPRUNG_INVALID;
     }
-    if (((valid & MROBS_IN_UNSPRUNG_OK) == 0u) ||
-        ((app->out.flags & MROBS_F_REJ_UNSPRUNG) != 0u)) {
+    if (((valid & MROBS_IN_UNSPRUNG_OK) == 0u) || ((app->out.flags & MROBS_F_REJ_UNSPRUNG) != 0u)) {
         flags |= MROBS_APP_IN_UNSPRUNG_INVALID;
     }
     if (((valid & MROBS_IN_CMD_OK) == 0u) || ((app->out.flags & MROBS_F_REJ_CMD) != 0u)) {

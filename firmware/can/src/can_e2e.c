@@ -57,11 +57,9 @@ int32_t mrobs_e2e_config_ok(const mrobs_e2e_config_t *cfg)
     return 1;
 }
 
-int32_t mrobs_e2e_protect(const mrobs_e2e_config_t *cfg, mrobs_e2e_tx_t *tx, uint8_t *data,
-                          uint32_t len)
+int32_t mrobs_e2e_protect(const mrobs_e2e_config_t *cfg, mrobs_e2e_tx_t *tx, uint8_t *data, uint32_t len)
 {
-    if ((mrobs_e2e_config_ok(cfg) == 0) || (tx == NULL) || (data == NULL) ||
-        (len != cfg->length)) {
+    if ((mrobs_e2e_config_ok(cfg) == 0) || (tx == NULL) || (data == NULL) || (len != cfg->length)) {
         return -1;
     }
     if (tx->counter >= MROBS_E2E_COUNTER_MODULO) {
@@ -92,8 +90,8 @@ void mrobs_e2e_rx_init(mrobs_e2e_rx_t *rx, uint32_t now_us)
     rx->timeouts = 0u;
 }
 
-mrobs_e2e_status_t mrobs_e2e_check(const mrobs_e2e_config_t *cfg, mrobs_e2e_rx_t *rx,
-                                   const uint8_t *data, uint32_t len, uint32_t now_us)
+mrobs_e2e_status_t mrobs_e2e_check(const mrobs_e2e_config_t *cfg, mrobs_e2e_rx_t *rx, const uint8_t *data,
+                                   uint32_t len, uint32_t now_us)
 {
     uint8_t counter;
     uint32_t delta;
@@ -121,8 +119,7 @@ mrobs_e2e_status_t mrobs_e2e_check(const mrobs_e2e_config_t *cfg, mrobs_e2e_rx_t
         rx->accepted = sat_add(rx->accepted, 1u);
         return MROBS_E2E_INITIAL;
     }
-    delta = ((uint32_t)counter + MROBS_E2E_COUNTER_MODULO - rx->ref_counter) %
-            MROBS_E2E_COUNTER_MODULO;
+    delta = ((uint32_t)counter + MROBS_E2E_COUNTER_MODULO - rx->ref_counter) % MROBS_E2E_COUNTER_MODULO;
     if (delta == 0u) {
         rx->repeated = sat_add(rx->repeated, 1u);
         return MROBS_E2E_REPEATED;
@@ -145,13 +142,10 @@ mrobs_e2e_status_t mrobs_e2e_check(const mrobs_e2e_config_t *cfg, mrobs_e2e_rx_t
 
 int32_t mrobs_e2e_accepted(mrobs_e2e_status_t st)
 {
-    return ((st == MROBS_E2E_OK) || (st == MROBS_E2E_OK_SOME_LOST) || (st == MROBS_E2E_INITIAL))
-               ? 1
-               : 0;
+    return ((st == MROBS_E2E_OK) || (st == MROBS_E2E_OK_SOME_LOST) || (st == MROBS_E2E_INITIAL)) ? 1 : 0;
 }
 
-int32_t mrobs_e2e_update_timeout(const mrobs_e2e_config_t *cfg, mrobs_e2e_rx_t *rx,
-                                 uint32_t now_us)
+int32_t mrobs_e2e_update_timeout(const mrobs_e2e_config_t *cfg, mrobs_e2e_rx_t *rx, uint32_t now_us)
 {
     uint32_t age_us;
     if ((cfg == NULL) || (rx == NULL)) {

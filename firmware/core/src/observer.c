@@ -22,8 +22,8 @@
 #define MROBS_TS_MAX_S 0.1f
 #define MROBS_MASS_MIN_KG 1.0f
 #define MROBS_MASS_MAX_KG 1.0e4f
-#define MROBS_PARAM_MAX 1.0e9f       /* stiffness, damping, alpha, A */
-#define MROBS_BW_MAX_PER_M2 1.0e12f  /* gamma, beta */
+#define MROBS_PARAM_MAX 1.0e9f      /* stiffness, damping, alpha, A */
+#define MROBS_BW_MAX_PER_M2 1.0e12f /* gamma, beta */
 #define MROBS_CURRENT_MAX_A 100.0f
 #define MROBS_ACCEL_LIMIT_MAX 1.0e4f /* ~1000 g */
 #define MROBS_STATE_BOUND_MAX 1.0e6f
@@ -93,10 +93,10 @@ static float sign_f(float f)
 
 uint32_t mrobs_crc32(const void *data, uint32_t len)
 {
-    static const uint32_t nib[16] = {
-        0x00000000u, 0x1DB71064u, 0x3B6E20C8u, 0x26D930ACu, 0x76DC4190u, 0x6B6B51F4u,
-        0x4DB26158u, 0x5005713Cu, 0xEDB88320u, 0xF00F9344u, 0xD6D6A3E8u, 0xCB61B38Cu,
-        0x9B64C2B0u, 0x86D3D2D4u, 0xA00AE278u, 0xBDBDF21Cu};
+    static const uint32_t nib[16] = {0x00000000u, 0x1DB71064u, 0x3B6E20C8u, 0x26D930ACu,
+                                     0x76DC4190u, 0x6B6B51F4u, 0x4DB26158u, 0x5005713Cu,
+                                     0xEDB88320u, 0xF00F9344u, 0xD6D6A3E8u, 0xCB61B38Cu,
+                                     0x9B64C2B0u, 0x86D3D2D4u, 0xA00AE278u, 0xBDBDF21Cu};
     const uint8_t *p = (const uint8_t *)data;
     uint32_t crc = 0xFFFFFFFFu;
     uint32_t n;
@@ -293,6 +293,8 @@ int32_t mrobs_observer_init(mrobs_observer_t *obs, const mrobs_gain_table_t *tab
     obs->u_hold_A = 0.0f;
     obs->invalid = 0u;
     obs->half_Ts_s = 0.5f * table->Ts_s;
+    /* Ts in [1e-5, 0.1] s (validated): 10 .. 100000 samples */
+    obs->warmup_samples = (uint32_t)(MROBS_WARMUP_S / table->Ts_s + 0.5f);
     obs->k_total_N_per_m = table->k_s_N_per_m + table->k0_N_per_m;
     return MROBS_OK;
 }
@@ -388,8 +390,7 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
     cmd_ok = ((in->valid_flags & MROBS_IN_CMD_OK) != 0u) && is_finite_f32(in->current_cmd_A);
     meas_ok = 0u;
     if ((in->valid_flags & MROBS_IN_MEAS_OK) != 0u) {
-        meas_ok = (uint32_t)in_range(in->current_meas_A, -0.5f * t->current_max_A,
-                                     1.5f * t->current_max_A);
+        meas_ok = (uint32_t)in_range(in->current_meas_A, -0.5f * t->current_max_A, 1.5f * t->current_max_A);
         if (!meas_ok) {
             flags |= MROBS_F_REJ_MEAS;
             sat_inc(&hl->rejected_meas);
@@ -480,10 +481,8 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
 
     /* ---- step 3: premises at the prediction, memberships, vertex weights ---- */
     p[MROBS_P_CURRENT] = i_k;
-    p[MROBS_P_J1] = t->A - t->gamma_per_m2 * sign_f(v_p) * z_p * fabsf(z_p) -
-                    t->beta_per_m2 * z_p * z_p;
-    p[MROBS_P_J2] = -2.0f * t->gamma_per_m2 * fabsf(v_p) * fabsf(z_p) -
-                    2.0f * t->beta_per_m2 * v_p * z_p;
+    p[MROBS_P_J1] = t->A - t->gamma_per_m2 * sign_f(v_p) * z_p * fabsf(z_p) - t->beta_per_m2 * z_p * z_p;
+    p[MROBS_P_J2] = -2.0f * t->gamma_per_m2 * fabsf(v_p) * fabsf(z_p) - 2.0f * t->beta_per_m2 * v_p * z_p;
     clamped = 0u;
     for (j = 0u; j < MROBS_N_PREMISES; ++j) {
         p[j] = clampf(p[j], t->premise_min[j], t->premise_max[j], &clamped);
@@ -494,11 +493,13 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
         flags |= MROBS_F_PREMISE_CLAMPED;
         sat_inc(&hl->premise_clamped);
     }
-    for (j = 0u; j < MROBS_N_VERTICES; ++j) {
-        const float m0 = ((j & 1u) != 0u) ? w_hi[0] : w_lo[0];
-        const float m1 = ((j & 2u) != 0u) ? w_hi[1] : w_lo[1];
-        const float m2 = ((j & 4u) != 0u) ? w_hi[2] : w_lo[2];
-        h[j] = m0 * m1 * m2;
+    {
+        /* h_j = m0 m1 m2, bit0 -> premise 0 hi, bit1 -> premise 1 hi, bit2 -> premise 2 hi */
+        const float m01[4] = {w_lo[0] * w_lo[1], w_hi[0] * w_lo[1], w_lo[0] * w_hi[1], w_hi[0] * w_hi[1]};
+        for (j = 0u; j < 4u; ++j) {
+            h[j] = m01[j] * w_lo[2];
+            h[j + 4u] = m01[j] * w_hi[2];
+        }
     }
 
     /* ---- step 4: correction with the sprung-mass acceleration, eq. 6 with eq. 1, 3, 4 ---- */
@@ -507,31 +508,41 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
         const float alpha = t->alpha_a_N_per_m + t->alpha_b_N_per_mA * i_k;
         const float y = -(obs->k_total_N_per_m * x1_p + c0 * v_p + alpha * z_p) / t->m_s_kg;
         r = as - y;
-        for (s = 0u; s < ns; ++s) {
-            float k_s = h[0] * t->gain[0][s];
+        /* blended gain K(h) = sum_j h_j K_j over all four columns: unused columns are 0
+         * (validated), so b stays exactly 0 with a 3-state table; summed in vertex order */
+        {
+            float k0 = h[0] * t->gain[0][0];
+            float k1 = h[0] * t->gain[0][1];
+            float k2 = h[0] * t->gain[0][2];
+            float k3 = h[0] * t->gain[0][3];
             for (j = 1u; j < MROBS_N_VERTICES; ++j) {
-                k_s = k_s + h[j] * t->gain[j][s];
+                const float hj = h[j];
+                k0 = k0 + hj * t->gain[j][0];
+                k1 = k1 + hj * t->gain[j][1];
+                k2 = k2 + hj * t->gain[j][2];
+                k3 = k3 + hj * t->gain[j][3];
             }
-            xp[s] = xp[s] + k_s * r;
+            xp[0] = xp[0] + k0 * r;
+            xp[1] = xp[1] + k1 * r;
+            xp[2] = xp[2] + k2 * r;
+            xp[3] = xp[3] + k3 * r;
         }
     }
 
-    /* ---- bounds; a non-finite value cannot arise with a validated table, but if the table
-     *      memory were corrupted after init it must still never reach the outputs ---- */
+    /* ---- bounds. A non-finite value cannot arise with a validated table, but if the table
+     *      memory were corrupted after init it must still never reach the outputs: any NaN or
+     *      Inf among the new states, the innovation or the memberships makes this sum
+     *      non-finite (with validated ranges every term is < 1e30, so it cannot overflow). ---- */
+    {
+        float fsum = xp[0] + xp[1] + xp[2] + xp[3] + r;
+        for (j = 0u; j < MROBS_N_VERTICES; ++j) {
+            fsum = fsum + h[j];
+        }
+        if (!is_finite_f32(fsum)) {
+            flags |= MROBS_F_NUMERIC_FAULT;
+        }
+    }
     clamped = 0u;
-    for (s = 0u; s < ns; ++s) {
-        if (!is_finite_f32(xp[s])) {
-            flags |= MROBS_F_NUMERIC_FAULT;
-        }
-    }
-    if (!is_finite_f32(r)) {
-        flags |= MROBS_F_NUMERIC_FAULT;
-    }
-    for (j = 0u; j < MROBS_N_VERTICES; ++j) {
-        if (!is_finite_f32(h[j])) {
-            flags |= MROBS_F_NUMERIC_FAULT;
-        }
-    }
     if ((flags & MROBS_F_NUMERIC_FAULT) != 0u) {
         sat_inc(&hl->numeric_faults);
         reset_estimate(obs);
@@ -543,7 +554,8 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
             p[j] = is_finite_f32(p[j]) ? p[j] : 0.0f;
         }
     } else {
-        for (s = 0u; s < ns; ++s) {
+        /* unused rows have bounds [0, 0] (validated) */
+        for (s = 0u; s < MROBS_MAX_STATES; ++s) {
             obs->x[s] = clampf(xp[s], t->state_min[s], t->state_max[s], &clamped);
         }
     }
@@ -552,9 +564,12 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
         sat_inc(&hl->state_clamped);
     }
     sat_inc(&obs->samples_since_init);
+    if (obs->samples_since_init <= obs->warmup_samples) {
+        flags |= MROBS_F_WARMUP;
+    }
 
     status = MROBS_STATUS_VALID;
-    if (required_rejected || ((flags & (MROBS_F_REJ_MEAS | MROBS_F_NUMERIC_FAULT)) != 0u)) {
+    if (required_rejected || ((flags & (MROBS_F_REJ_MEAS | MROBS_F_NUMERIC_FAULT | MROBS_F_WARMUP)) != 0u)) {
         status = MROBS_STATUS_DEGRADED;
         sat_inc(&hl->degraded_samples);
     }

@@ -21,8 +21,8 @@
 #define CANFD_FDF 0x04
 #endif
 
-int mrobs_hs_can_open(mrobs_hs_can_t *c, const char *ifname, const uint32_t *ids, uint32_t n_ids,
-                      char *err, uint32_t err_len)
+int mrobs_hs_can_open(mrobs_hs_can_t *c, const char *ifname, const uint32_t *ids, uint32_t n_ids, char *err,
+                      uint32_t err_len)
 {
     memset(c, 0, sizeof *c);
     c->fd = -1;
@@ -175,8 +175,7 @@ static int64_t mono_ns(void)
     return (int64_t)ts.tv_sec * 1000000000 + (int64_t)ts.tv_nsec;
 }
 
-int mrobs_hs_can_recv(mrobs_hs_can_t *c, mrobs_can_frame_t *f, int64_t *ts_ns, int *own,
-                      int64_t timeout_ns)
+int mrobs_hs_can_recv(mrobs_hs_can_t *c, mrobs_can_frame_t *f, int64_t *ts_ns, int *own, int64_t timeout_ns)
 {
     const int64_t end = timeout_ns > 0 ? mono_ns() + timeout_ns : 0;
     for (;;) {
@@ -204,8 +203,7 @@ int mrobs_hs_can_recv(mrobs_hs_can_t *c, mrobs_can_frame_t *f, int64_t *ts_ns, i
     }
 }
 
-int mrobs_hs_can_recv_or(mrobs_hs_can_t *c, int fd2, mrobs_can_frame_t *f, int64_t *ts_ns,
-                         int *own)
+int mrobs_hs_can_recv_or(mrobs_hs_can_t *c, int fd2, mrobs_can_frame_t *f, int64_t *ts_ns, int *own)
 {
     for (;;) {
         struct pollfd p[2] = {{c->fd, POLLIN, 0}, {fd2, POLLIN, 0}};

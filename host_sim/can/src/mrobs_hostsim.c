@@ -42,6 +42,7 @@
 #include "mrobs/sim_params.h"
 
 #ifdef MROBS_HAVE_LCM
+#include <lcm/eventlog.h>
 #include <lcm/lcm.h>
 
 #include "mrobs_can_stats_t.h"
@@ -49,10 +50,11 @@
 #include "mrobs_truth_t.h"
 #endif
 
-#define RING 64u                 /* samples in flight (power of 2) */
-#define FINALIZE_AFTER 32u       /* a sample without output after this many newer ones is lost */
+#define RING 64u                  /* samples in flight (power of 2) */
+#define FINALIZE_AFTER 32u        /* a sample without output after this many newer ones is lost */
 #define STATS_PERIOD_SAMPLES 100u /* MROBS_CAN_STATS at 10 Hz */
-#define NRMSE_SKIP_S 1.0         /* first second skipped (observer convergence) */
+#define NRMSE_SKIP_S 1.0          /* first second skipped (observer convergence) */
+#define MAX_SILENT_SAMPLES 20u    /* lock-step: give up after this many outputs in a row lost */
 
 static const char USAGE[] =
     "usage: mrobs-hostsim --can IFACE [options]\n"
@@ -76,6 +78,7 @@ static const char USAGE[] =
     "  --stats FILE            JSON statistics of the run\n"
     "  --lcm-log FILE          LCM log (file://) of the telemetry\n"
     "  --lcm-url URL           live LCM telemetry, e.g. udpm://239.255.76.67:7667?ttl=0\n"
+    "  --check                 validate the options, parameters and scenario (no CAN), then exit\n"
     "  --quiet                 no progress lines\n";
 
 static volatile sig_atomic_t g_stop = 0;
@@ -122,13 +125,13 @@ typedef struct {
     uint64_t k;
     int used;
     double t_s;
-    uint8_t counter;             /* sprung alive counter (what SampleCounter echoes) */
-    double a_s_bus, a_u_bus;     /* values as encoded on the bus (decoded back) */
+    uint8_t counter;         /* sprung alive counter (what SampleCounter echoes) */
+    double a_s_bus, a_u_bus; /* values as encoded on the bus (decoded back) */
     double cmd_A, cmd_bus_A;
     uint8_t tx[3][8];
-    int64_t tx_ts_ns[3];         /* kernel timestamps of our own echoes (0: not seen) */
+    int64_t tx_ts_ns[3]; /* kernel timestamps of our own echoes (0: not seen) */
     mrobs_plant_output_t truth;
-    int rx;                      /* output received */
+    int rx; /* output received */
     uint8_t rx_data[8];
     int64_t rx_ts_ns;
     uint32_t status, flags, sample_counter;
@@ -153,16 +156,48 @@ typedef struct {
 } run_stats_t;
 
 enum {
-    D_STATUS, D_S_CRC, D_S_SEQ, D_S_LOST, D_S_TO, D_U_CRC, D_U_SEQ, D_U_LOST, D_U_TO, D_C_CRC, D_C_SEQ,
-    D_C_LOST, D_C_TO, D_REJ, D_DL, D_RXDROP, D_TXERR, D_BUSOFF, D_UPTIME, D_N
+    D_STATUS,
+    D_S_CRC,
+    D_S_SEQ,
+    D_S_LOST,
+    D_S_TO,
+    D_U_CRC,
+    D_U_SEQ,
+    D_U_LOST,
+    D_U_TO,
+    D_C_CRC,
+    D_C_SEQ,
+    D_C_LOST,
+    D_C_TO,
+    D_REJ,
+    D_DL,
+    D_RXDROP,
+    D_TXERR,
+    D_BUSOFF,
+    D_UPTIME,
+    D_N
 };
-static const char *const DIAG_NAMES[D_N] = {
-    "status", "sprung_crc_errors", "sprung_seq_errors", "sprung_lost", "sprung_timeouts",
-    "unsprung_crc_errors", "unsprung_seq_errors", "unsprung_lost", "unsprung_timeouts",
-    "current_crc_errors", "current_seq_errors", "current_lost", "current_timeouts",
-    "rejected_samples", "deadline_misses", "rx_drops", "tx_errors", "bus_off_events", "uptime_s"};
+static const char *const DIAG_NAMES[D_N] = {"status",
+                                            "sprung_crc_errors",
+                                            "sprung_seq_errors",
+                                            "sprung_lost",
+                                            "sprung_timeouts",
+                                            "unsprung_crc_errors",
+                                            "unsprung_seq_errors",
+                                            "unsprung_lost",
+                                            "unsprung_timeouts",
+                                            "current_crc_errors",
+                                            "current_seq_errors",
+                                            "current_lost",
+                                            "current_timeouts",
+                                            "rejected_samples",
+                                            "deadline_misses",
+                                            "rx_drops",
+                                            "tx_errors",
+                                            "bus_off_events",
+                                            "uptime_s"};
 
-static run_stats_t g_st;         /* large (histogram): static, not on the stack */
+static run_stats_t g_st; /* large (histogram): static, not on the stack */
 static sample_t g_ring[RING];
 static mrobs_plant_t g_plant;
 static char g_rec_buf[1 << 20];
@@ -172,21 +207,35 @@ typedef struct {
     double dt_s;
     uint32_t warmup_samples;
 #ifdef MROBS_HAVE_LCM
-    lcm_t *lcm[2];
+    lcm_eventlog_t *log; /* --lcm-log: the file format of LCM's file:// provider */
+    int64_t log_events;
+    lcm_t *live; /* --lcm-url */
 #endif
 } ctx_t;
 
 #ifdef MROBS_HAVE_LCM
 static uint8_t g_lcm_buf[1024];
-static void lcm_pub(ctx_t *cx, const char *ch, int len)
+/* One encoded message (in g_lcm_buf) to the log and the live URL. The log is written with
+ * lcm_eventlog_write_event() from a caller-owned event, not through a file:// lcm_t: liblcm
+ * 1.5.3's file provider callocs per lcm_publish (measured by test/integration's allocation
+ * test), the eventlog writer only fwrite()s; udpm:// lcm_publish does not allocate. */
+static void lcm_pub(ctx_t *cx, const char *ch, int len, int64_t utime)
 {
     if (len <= 0) {
         return;
     }
-    for (int i = 0; i < 2; ++i) {
-        if (cx->lcm[i]) {
-            (void)lcm_publish(cx->lcm[i], ch, g_lcm_buf, (unsigned int)len);
-        }
+    if (cx->log) {
+        lcm_eventlog_event_t ev;
+        ev.eventnum = cx->log_events++;
+        ev.timestamp = utime;
+        ev.channellen = (int32_t)strlen(ch);
+        ev.datalen = len;
+        ev.channel = (char *)(uintptr_t)ch; /* not written through */
+        ev.data = g_lcm_buf;
+        (void)lcm_eventlog_write_event(cx->log, &ev);
+    }
+    if (cx->live) {
+        (void)lcm_publish(cx->live, ch, g_lcm_buf, (unsigned int)len);
     }
 }
 #endif
@@ -194,7 +243,7 @@ static void lcm_pub(ctx_t *cx, const char *ch, int len)
 static void publish_stats(ctx_t *cx, uint64_t samples, double t_s)
 {
 #ifdef MROBS_HAVE_LCM
-    if (!cx->lcm[0] && !cx->lcm[1]) {
+    if (!cx->log && !cx->live) {
         return;
     }
     mrobs_can_stats_t m;
@@ -221,7 +270,8 @@ static void publish_stats(ctx_t *cx, uint64_t samples, double t_s)
     m.ecu_deadline_misses = (int32_t)g_st.diag[D_DL];
     m.ecu_rx_drops = (int32_t)g_st.diag[D_RXDROP];
     m.ecu_rejected_samples = (int32_t)g_st.diag[D_REJ];
-    lcm_pub(cx, "MROBS_CAN_STATS", mrobs_can_stats_t_encode(g_lcm_buf, 0, (int)sizeof g_lcm_buf, &m));
+    lcm_pub(cx, "MROBS_CAN_STATS", mrobs_can_stats_t_encode(g_lcm_buf, 0, (int)sizeof g_lcm_buf, &m),
+            m.utime);
 #else
     (void)cx;
     (void)samples;
@@ -259,13 +309,14 @@ static void finalize(ctx_t *cx, sample_t *s)
         fprintf(cx->rec,
                 "%" PRIu64 ",%.6f,%u,%.6g,%.6g,%.9g,%.6g,%s,%s,%s,%" PRId64 ",%" PRId64 ",%" PRId64
                 ",%.9g,%.9g,%.9g,%d,%s,%" PRId64 ",%u,%u,%u,%.6g,%.6g,%" PRId64 "\n",
-                s->k, s->t_s, (unsigned)s->counter, s->a_s_bus, s->a_u_bus, s->cmd_A, s->cmd_bus_A, tx0, tx1, tx2,
-                s->tx_ts_ns[0], s->tx_ts_ns[1], s->tx_ts_ns[2], o->v_rel_true_mps, o->x_rel_true_m,
+                s->k, s->t_s, (unsigned)s->counter, s->a_s_bus, s->a_u_bus, s->cmd_A, s->cmd_bus_A, tx0, tx1,
+                tx2, s->tx_ts_ns[0], s->tx_ts_ns[1], s->tx_ts_ns[2], o->v_rel_true_mps, o->x_rel_true_m,
                 o->current_true_A, s->rx, rxh, s->rx ? s->rx_ts_ns : (int64_t)0, s->status, s->flags,
-                s->sample_counter, s->rx ? s->v_est : 0.0, s->rx ? s->x_est : 0.0, s->rx ? s->latency_us : -1);
+                s->sample_counter, s->rx ? s->v_est : 0.0, s->rx ? s->x_est : 0.0,
+                s->rx ? s->latency_us : -1);
     }
 #ifdef MROBS_HAVE_LCM
-    if (cx->lcm[0] || cx->lcm[1]) {
+    if (cx->log || cx->live) {
         const int64_t now = wall_us();
         mrobs_truth_t t;
         t.utime = now;
@@ -283,7 +334,7 @@ static void finalize(ctx_t *cx, sample_t *s)
         t.accel_sprung_true_mps2 = o->accel_sprung_true_mps2;
         t.accel_unsprung_true_mps2 = o->accel_unsprung_true_mps2;
         t.plant_status = (int32_t)o->status;
-        lcm_pub(cx, "MROBS_TRUTH", mrobs_truth_t_encode(g_lcm_buf, 0, (int)sizeof g_lcm_buf, &t));
+        lcm_pub(cx, "MROBS_TRUTH", mrobs_truth_t_encode(g_lcm_buf, 0, (int)sizeof g_lcm_buf, &t), now);
         mrobs_estimate_t e;
         e.utime = now;
         e.sample = (int64_t)s->k;
@@ -297,7 +348,7 @@ static void finalize(ctx_t *cx, sample_t *s)
         e.v_rel_true_mps = o->v_rel_true_mps;
         e.v_rel_error_mps = s->rx ? s->v_est - o->v_rel_true_mps : 0.0;
         e.latency_us = s->rx ? (int32_t)s->latency_us : -1;
-        lcm_pub(cx, "MROBS_ESTIMATE", mrobs_estimate_t_encode(g_lcm_buf, 0, (int)sizeof g_lcm_buf, &e));
+        lcm_pub(cx, "MROBS_ESTIMATE", mrobs_estimate_t_encode(g_lcm_buf, 0, (int)sizeof g_lcm_buf, &e), now);
     }
 #endif
     s->used = 0;
@@ -343,7 +394,8 @@ static int handle_frame(const mrobs_can_frame_t *f, int64_t ts_ns, int own, uint
     }
     const uint32_t now_us = (uint32_t)(mono_ns() / 1000);
     if (f->id == MROBS_CAN_OBSERVER_DIAG_FRAME_ID) {
-        const mrobs_e2e_status_t st = mrobs_e2e_check(&mrobs_can_e2e_observer_diag, &rs->diag_rx, f->data, f->len, now_us);
+        const mrobs_e2e_status_t st =
+            mrobs_e2e_check(&mrobs_can_e2e_observer_diag, &rs->diag_rx, f->data, f->len, now_us);
         if (st == MROBS_E2E_BAD_CRC) {
             g_st.diag_crc_errors++;
             return 0;
@@ -382,15 +434,25 @@ static int handle_frame(const mrobs_can_frame_t *f, int64_t ts_ns, int own, uint
     if (f->id != MROBS_CAN_OBSERVER_OUTPUT_FRAME_ID) {
         return 0;
     }
-    const mrobs_e2e_status_t st = mrobs_e2e_check(&mrobs_can_e2e_observer_output, &rs->out_rx, f->data, f->len, now_us);
+    const mrobs_e2e_status_t st =
+        mrobs_e2e_check(&mrobs_can_e2e_observer_output, &rs->out_rx, f->data, f->len, now_us);
     switch (st) {
-    case MROBS_E2E_BAD_CRC: g_st.crc_errors++; return 0;
+    case MROBS_E2E_BAD_CRC:
+        g_st.crc_errors++;
+        return 0;
     case MROBS_E2E_BAD_LENGTH:
-    case MROBS_E2E_BAD_COUNTER: g_st.length_errors++; return 0;
+    case MROBS_E2E_BAD_COUNTER:
+        g_st.length_errors++;
+        return 0;
     case MROBS_E2E_REPEATED:
-    case MROBS_E2E_WRONG_SEQUENCE: g_st.counter_errors++; return 0;
-    case MROBS_E2E_OK_SOME_LOST: g_st.e2e_lost = rs->out_rx.lost; break;
-    default: break;
+    case MROBS_E2E_WRONG_SEQUENCE:
+        g_st.counter_errors++;
+        return 0;
+    case MROBS_E2E_OK_SOME_LOST:
+        g_st.e2e_lost = rs->out_rx.lost;
+        break;
+    default:
+        break;
     }
     if (!mrobs_e2e_accepted(st)) {
         return 0;
@@ -414,10 +476,10 @@ static int handle_frame(const mrobs_can_frame_t *f, int64_t ts_ns, int own, uint
     s->rx_ts_ns = ts_ns;
     s->status = m.status;
     s->sample_counter = m.sample_counter;
-    s->flags = (uint32_t)m.sprung_invalid | ((uint32_t)m.unsprung_invalid << 1) | ((uint32_t)m.current_invalid << 2) |
-               ((uint32_t)m.sprung_e2e_error << 3) | ((uint32_t)m.unsprung_e2e_error << 4) |
-               ((uint32_t)m.current_e2e_error << 5) | ((uint32_t)m.sensor_fault << 6) |
-               ((uint32_t)m.output_clipped << 7);
+    s->flags = (uint32_t)m.sprung_invalid | ((uint32_t)m.unsprung_invalid << 1) |
+               ((uint32_t)m.current_invalid << 2) | ((uint32_t)m.sprung_e2e_error << 3) |
+               ((uint32_t)m.unsprung_e2e_error << 4) | ((uint32_t)m.current_e2e_error << 5) |
+               ((uint32_t)m.sensor_fault << 6) | ((uint32_t)m.output_clipped << 7);
     s->v_est = mrobs_can_observer_output_rel_velocity_decode(m.rel_velocity);
     s->x_est = mrobs_can_observer_output_rel_displacement_decode(m.rel_displacement);
     g_st.outputs_received++;
@@ -436,7 +498,10 @@ static int handle_frame(const mrobs_can_frame_t *f, int64_t ts_ns, int own, uint
     return s == want;
 }
 
-static double clampd(double v, double lo, double hi) { return v < lo ? lo : (v > hi ? hi : v); }
+static double clampd(double v, double lo, double hi)
+{
+    return v < lo ? lo : (v > hi ? hi : v);
+}
 
 /* Encode the plant sample into the three frames of slot s (values as on the bus kept). */
 static void build_frames(sample_t *s, const mrobs_plant_output_t *o, double cmd_A, mrobs_e2e_tx_t tx[3],
@@ -508,65 +573,132 @@ static int parse_num(const char *opt, const char *s, double *v, double lo, doubl
 
 static void json_hist(FILE *f, const mrobs_hs_hist_t *h)
 {
-    fprintf(f, "{\"n\": %" PRIu64 ", \"p50\": %" PRId64 ", \"p99\": %" PRId64 ", \"p999\": %" PRId64
-               ", \"max\": %" PRId64 ", \"min\": %" PRId64 ", \"mean\": %.3f}",
-            h->n, mrobs_hs_hist_quantile(h, 0.5), mrobs_hs_hist_quantile(h, 0.99), mrobs_hs_hist_quantile(h, 0.999),
-            h->max_us, h->min_us, h->n ? h->sum_us / (double)h->n : -1.0);
+    fprintf(f,
+            "{\"n\": %" PRIu64 ", \"p50\": %" PRId64 ", \"p99\": %" PRId64 ", \"p999\": %" PRId64
+            ", \"max\": %" PRId64 ", \"min\": %" PRId64 ", \"mean\": %.3f}",
+            h->n, mrobs_hs_hist_quantile(h, 0.5), mrobs_hs_hist_quantile(h, 0.99),
+            mrobs_hs_hist_quantile(h, 0.999), h->max_us, h->min_us, h->n ? h->sum_us / (double)h->n : -1.0);
 }
 
 int main(int argc, char **argv)
 {
     enum {
-        O_CAN = 1000, O_SCEN, O_PLANT, O_DESIGN, O_SPENCER, O_PARAMS, O_DUR, O_CURRENT, O_SEED, O_LOCK, O_RT,
-        O_REPLY, O_START, O_PHASE, O_REC, O_STATS, O_LCMLOG, O_LCMURL, O_QUIET, O_HELP
+        O_CAN = 1000,
+        O_SCEN,
+        O_PLANT,
+        O_DESIGN,
+        O_SPENCER,
+        O_PARAMS,
+        O_DUR,
+        O_CURRENT,
+        O_SEED,
+        O_LOCK,
+        O_RT,
+        O_REPLY,
+        O_START,
+        O_PHASE,
+        O_REC,
+        O_STATS,
+        O_LCMLOG,
+        O_LCMURL,
+        O_QUIET,
+        O_CHECK,
+        O_HELP
     };
-    static const struct option opts[] = {
-        {"can", required_argument, 0, O_CAN},         {"scenario", required_argument, 0, O_SCEN},
-        {"plant", required_argument, 0, O_PLANT},     {"design", required_argument, 0, O_DESIGN},
-        {"spencer-fit", required_argument, 0, O_SPENCER}, {"params", required_argument, 0, O_PARAMS},
-        {"duration", required_argument, 0, O_DUR},    {"current", required_argument, 0, O_CURRENT},
-        {"seed", required_argument, 0, O_SEED},       {"lockstep", no_argument, 0, O_LOCK},
-        {"realtime", no_argument, 0, O_RT},           {"reply-timeout-ms", required_argument, 0, O_REPLY},
-        {"start-timeout-ms", required_argument, 0, O_START}, {"record", required_argument, 0, O_REC},
-        {"phase-us", required_argument, 0, O_PHASE},
-        {"stats", required_argument, 0, O_STATS},     {"lcm-log", required_argument, 0, O_LCMLOG},
-        {"lcm-url", required_argument, 0, O_LCMURL},  {"quiet", no_argument, 0, O_QUIET},
-        {"help", no_argument, 0, O_HELP},             {0, 0, 0, 0}};
+    static const struct option opts[] = {{"can", required_argument, 0, O_CAN},
+                                         {"scenario", required_argument, 0, O_SCEN},
+                                         {"plant", required_argument, 0, O_PLANT},
+                                         {"design", required_argument, 0, O_DESIGN},
+                                         {"spencer-fit", required_argument, 0, O_SPENCER},
+                                         {"params", required_argument, 0, O_PARAMS},
+                                         {"duration", required_argument, 0, O_DUR},
+                                         {"current", required_argument, 0, O_CURRENT},
+                                         {"seed", required_argument, 0, O_SEED},
+                                         {"lockstep", no_argument, 0, O_LOCK},
+                                         {"realtime", no_argument, 0, O_RT},
+                                         {"reply-timeout-ms", required_argument, 0, O_REPLY},
+                                         {"start-timeout-ms", required_argument, 0, O_START},
+                                         {"record", required_argument, 0, O_REC},
+                                         {"phase-us", required_argument, 0, O_PHASE},
+                                         {"stats", required_argument, 0, O_STATS},
+                                         {"lcm-log", required_argument, 0, O_LCMLOG},
+                                         {"lcm-url", required_argument, 0, O_LCMURL},
+                                         {"quiet", no_argument, 0, O_QUIET},
+                                         {"help", no_argument, 0, O_HELP},
+                                         {"check", no_argument, 0, O_CHECK},
+                                         {0, 0, 0, 0}};
     const char *ifname = NULL, *scen = "paper-2hz-low", *plant_name = NULL, *design = NULL, *spencer = NULL,
                *params = NULL, *current = NULL, *rec_path = NULL, *stats_path = NULL, *lcm_log = NULL,
                *lcm_url = NULL;
     double duration = -1.0, reply_ms = 1000.0, start_ms = 10000.0, seedd = 1.0, phase_us = 600.0;
-    int realtime = 0, quiet = 0;
+    int realtime = 0, quiet = 0, check = 0;
     opterr = 0;
     int c;
     while ((c = getopt_long(argc, argv, "", opts, NULL)) != -1) {
         switch (c) {
-        case O_CAN: ifname = optarg; break;
-        case O_SCEN: scen = optarg; break;
-        case O_PLANT: plant_name = optarg; break;
-        case O_DESIGN: design = optarg; break;
-        case O_SPENCER: spencer = optarg; break;
-        case O_PARAMS: params = optarg; break;
-        case O_CURRENT: current = optarg; break;
-        case O_REC: rec_path = optarg; break;
-        case O_STATS: stats_path = optarg; break;
-        case O_LCMLOG: lcm_log = optarg; break;
-        case O_LCMURL: lcm_url = optarg; break;
-        case O_LOCK: realtime = 0; break;
-        case O_RT: realtime = 1; break;
-        case O_QUIET: quiet = 1; break;
-        case O_HELP: printf(USAGE, mrobs_scenario_names()); return 0;
+        case O_CAN:
+            ifname = optarg;
+            break;
+        case O_SCEN:
+            scen = optarg;
+            break;
+        case O_PLANT:
+            plant_name = optarg;
+            break;
+        case O_DESIGN:
+            design = optarg;
+            break;
+        case O_SPENCER:
+            spencer = optarg;
+            break;
+        case O_PARAMS:
+            params = optarg;
+            break;
+        case O_CURRENT:
+            current = optarg;
+            break;
+        case O_REC:
+            rec_path = optarg;
+            break;
+        case O_STATS:
+            stats_path = optarg;
+            break;
+        case O_LCMLOG:
+            lcm_log = optarg;
+            break;
+        case O_LCMURL:
+            lcm_url = optarg;
+            break;
+        case O_LOCK:
+            realtime = 0;
+            break;
+        case O_RT:
+            realtime = 1;
+            break;
+        case O_QUIET:
+            quiet = 1;
+            break;
+        case O_CHECK:
+            check = 1;
+            break;
+        case O_HELP:
+            printf(USAGE, mrobs_scenario_names());
+            return 0;
         case O_DUR:
-            if (parse_num("--duration", optarg, &duration, 1e-3, 1e6) != 0) return 2;
+            if (parse_num("--duration", optarg, &duration, 1e-3, 1e6) != 0)
+                return 2;
             break;
         case O_REPLY:
-            if (parse_num("--reply-timeout-ms", optarg, &reply_ms, 1.0, 600000.0) != 0) return 2;
+            if (parse_num("--reply-timeout-ms", optarg, &reply_ms, 1.0, 600000.0) != 0)
+                return 2;
             break;
         case O_PHASE:
-            if (parse_num("--phase-us", optarg, &phase_us, 0.0, 999.0) != 0) return 2;
+            if (parse_num("--phase-us", optarg, &phase_us, 0.0, 999.0) != 0)
+                return 2;
             break;
         case O_START:
-            if (parse_num("--start-timeout-ms", optarg, &start_ms, 1.0, 600000.0) != 0) return 2;
+            if (parse_num("--start-timeout-ms", optarg, &start_ms, 1.0, 600000.0) != 0)
+                return 2;
             break;
         case O_SEED:
             if (parse_num("--seed", optarg, &seedd, 0.0, 9007199254740992.0) != 0 || seedd != floor(seedd)) {
@@ -574,19 +706,25 @@ int main(int argc, char **argv)
             }
             break;
         default:
-            if (optopt) return die2("option '%s' needs a value or is unknown (see --help)%s", argv[optind - 1], "");
+            if (optopt)
+                return die2("option '%s' needs a value or is unknown (see --help)%s", argv[optind - 1], "");
             return die2("unknown option '%s' (see --help)%s", argv[optind - 1], "");
         }
     }
-    if (optind < argc) return die2("unexpected argument '%s'%s", argv[optind], "");
-    if (!ifname) return die2("--can IFACE is required (e.g. --can vcan0)%s%s", "", "");
+    if (optind < argc)
+        return die2("unexpected argument '%s'%s", argv[optind], "");
+    if (!ifname && !check)
+        return die2("--can IFACE is required (e.g. --can vcan0)%s%s", "", "");
 
     mrobs_err_t err = {{0}};
     mrobs_plant_params_t p;
     mrobs_plant_params_default(&p);
-    if (design && mrobs_params_load_design_json(design, &p, &err) != 0) return die2("%s%s", err.msg, "");
-    if (spencer && mrobs_params_load_spencer_json(spencer, &p, &err) != 0) return die2("%s%s", err.msg, "");
-    if (params && mrobs_params_load_kv(params, &p, &err) != 0) return die2("%s%s", err.msg, "");
+    if (design && mrobs_params_load_design_json(design, &p, &err) != 0)
+        return die2("%s%s", err.msg, "");
+    if (spencer && mrobs_params_load_spencer_json(spencer, &p, &err) != 0)
+        return die2("%s%s", err.msg, "");
+    if (params && mrobs_params_load_kv(params, &p, &err) != 0)
+        return die2("%s%s", err.msg, "");
     if (plant_name) {
         if (strcmp(plant_name, "bouc-wen") == 0) {
             p.model = MROBS_DAMPER_BOUC_WEN;
@@ -600,36 +738,52 @@ int main(int argc, char **argv)
      * inside the sensor model, so the plant's record and the frames carry the same values. */
     p.sensor_sprung.lsb_mps2 = 0.002;
     p.sensor_unsprung.lsb_mps2 = 0.01;
-    if (p.sensor_sprung.range_mps2 > 65.534) p.sensor_sprung.range_mps2 = 65.534;
-    if (p.sensor_unsprung.range_mps2 > 327.67) p.sensor_unsprung.range_mps2 = 327.67;
+    if (p.sensor_sprung.range_mps2 > 65.534)
+        p.sensor_sprung.range_mps2 = 65.534;
+    if (p.sensor_unsprung.range_mps2 > 327.67)
+        p.sensor_unsprung.range_mps2 = 327.67;
     if (fabs(p.dt_s - 1e-3) > 1e-12) {
         return die2("plant dt_s must be 0.001 s (the DBC's 1 ms cycle)%s%s", "", "");
     }
-    if (mrobs_plant_params_validate(&p, &err) != 0) return die2("%s%s", err.msg, "");
+    if (mrobs_plant_params_validate(&p, &err) != 0)
+        return die2("%s%s", err.msg, "");
     mrobs_scenario_t sc;
-    if (mrobs_scenario_from_name(scen, &sc, &err) != 0) return die2("%s%s", err.msg, "");
+    if (mrobs_scenario_from_name(scen, &sc, &err) != 0)
+        return die2("%s%s", err.msg, "");
     sc.seed = (uint64_t)seedd;
-    if (duration > 0.0) sc.duration_s = duration;
-    if (current && mrobs_current_spec_parse(current, &sc.current, &err) != 0) return die2("%s%s", err.msg, "");
+    if (duration > 0.0)
+        sc.duration_s = duration;
+    if (current && mrobs_current_spec_parse(current, &sc.current, &err) != 0)
+        return die2("%s%s", err.msg, "");
 
+    if (check) {
+        if (mrobs_plant_init(&g_plant, &p, &sc, &err) != 0)
+            return die2("%s%s", err.msg, "");
+        mrobs_plant_free(&g_plant);
+        printf("mrobs-hostsim: check ok: scenario %s, %s plant, %.3f s, %s\n", scen,
+               p.model == MROBS_DAMPER_SPENCER ? "spencer" : "bouc-wen", sc.duration_s,
+               realtime ? "realtime" : "lockstep");
+        return 0;
+    }
     ctx_t cx;
     memset(&cx, 0, sizeof cx);
     cx.dt_s = p.dt_s;
     cx.warmup_samples = 200u; /* the ECU's default warm-up (mrobs_app_default_config) */
 #ifdef MROBS_HAVE_LCM
     if (lcm_log) {
-        char url[600];
-        if (strlen(lcm_log) > 500) return die2("--lcm-log: path too long%s%s", "", "");
-        snprintf(url, sizeof url, "file://%s?mode=w", lcm_log);
-        cx.lcm[0] = lcm_create(url);
-        if (!cx.lcm[0]) return die2("--lcm-log %s: cannot open the LCM log for writing%s", lcm_log, "");
+        cx.log = lcm_eventlog_create(lcm_log, "w");
+        if (!cx.log)
+            return die2("--lcm-log %s: cannot open the LCM log for writing (%s)", lcm_log, strerror(errno));
     }
     if (lcm_url) {
-        cx.lcm[1] = lcm_create(lcm_url);
-        if (!cx.lcm[1]) return die2("--lcm-url %s: lcm_create failed (multicast route? see host_sim/can/README.md)%s", lcm_url, "");
+        cx.live = lcm_create(lcm_url);
+        if (!cx.live)
+            return die2("--lcm-url %s: lcm_create failed (multicast route? see host_sim/can/README.md)%s",
+                        lcm_url, "");
     }
 #else
-    if (lcm_log || lcm_url) return die2("--lcm-log/--lcm-url: built without LCM%s%s", "", "");
+    if (lcm_log || lcm_url)
+        return die2("--lcm-log/--lcm-url: built without LCM%s%s", "", "");
 #endif
 
     const uint32_t ids[] = {MROBS_CAN_OBSERVER_OUTPUT_FRAME_ID, MROBS_CAN_OBSERVER_DIAG_FRAME_ID,
@@ -637,7 +791,8 @@ int main(int argc, char **argv)
                             MROBS_CAN_DAMPER_CURRENT_CMD_FRAME_ID};
     mrobs_hs_can_t can;
     char cerr[256];
-    if (mrobs_hs_can_open(&can, ifname, ids, 5u, cerr, sizeof cerr) != 0) return die2("%s%s", cerr, "");
+    if (mrobs_hs_can_open(&can, ifname, ids, 5u, cerr, sizeof cerr) != 0)
+        return die2("%s%s", cerr, "");
 
     if (mrobs_plant_init(&g_plant, &p, &sc, &err) != 0) {
         mrobs_hs_can_close(&can);
@@ -664,7 +819,8 @@ int main(int argc, char **argv)
     const int64_t period_ns = (int64_t)llround(p.dt_s * 1e9);
     if (realtime) {
         tfd = timerfd_create(CLOCK_MONOTONIC, 0);
-        if (tfd < 0) return die2("timerfd_create: %s%s", strerror(errno), "");
+        if (tfd < 0)
+            return die2("timerfd_create: %s%s", strerror(errno), "");
         struct timespec now;
         clock_gettime(CLOCK_MONOTONIC, &now);
         struct itimerspec its;
@@ -674,7 +830,8 @@ int main(int argc, char **argv)
         its.it_value.tv_sec = now.tv_sec + 1;
         its.it_value.tv_nsec = (long)llround(phase_us * 1e3);
         its.it_interval.tv_nsec = (long)period_ns;
-        if (timerfd_settime(tfd, TFD_TIMER_ABSTIME, &its, NULL) != 0) return die2("timerfd_settime: %s%s", strerror(errno), "");
+        if (timerfd_settime(tfd, TFD_TIMER_ABSTIME, &its, NULL) != 0)
+            return die2("timerfd_settime: %s%s", strerror(errno), "");
     }
 
     const uint64_t n = (uint64_t)llround(g_plant.sc.duration_s / p.dt_s);
@@ -687,6 +844,7 @@ int main(int argc, char **argv)
     int rc = 0, failed = 0;
     uint64_t k = 0;
     double next_progress_s = 5.0;
+    uint32_t silent = 0u; /* lock-step: consecutive samples without an output */
     mrobs_plant_output_t o;
     for (k = 0; k < n && !g_stop; ++k) {
         if (realtime) {
@@ -702,23 +860,29 @@ int main(int argc, char **argv)
                     continue;
                 }
                 if (r == 2) {
-                    if (read(tfd, &exp, sizeof exp) == (ssize_t)sizeof exp) break;
-                    if (g_stop) break;
+                    if (read(tfd, &exp, sizeof exp) == (ssize_t)sizeof exp)
+                        break;
+                    if (g_stop)
+                        break;
                     continue;
                 }
                 fprintf(stderr, "mrobs-hostsim: error: CAN receive on %s: %s\n", ifname, strerror(errno));
                 rc = 1;
                 break;
             }
-            if (rc || g_stop) break;
-            if (exp > 1u) g_st.timer_overruns += exp - 1u;
+            if (rc || g_stop)
+                break;
+            if (exp > 1u)
+                g_st.timer_overruns += exp - 1u;
         }
         /* the slot being reused must be finalised (it is RING samples old) */
         sample_t *s = &g_ring[k & (RING - 1u)];
-        if (s->used) finalize(&cx, s);
+        if (s->used)
+            finalize(&cx, s);
         if (k >= FINALIZE_AFTER) {
             sample_t *old = &g_ring[(k - FINALIZE_AFTER) & (RING - 1u)];
-            if (old->used) finalize(&cx, old);
+            if (old->used)
+                finalize(&cx, old);
         }
         mrobs_plant_output(&g_plant, &o);
         const double cmd = mrobs_plant_scheduled_current(&g_plant);
@@ -748,7 +912,8 @@ int main(int argc, char **argv)
             const int64_t end = mono_ns() + wait_ns;
             for (;;) {
                 const int64_t left = end - mono_ns();
-                if (left <= 0 || g_stop) break;
+                if (left <= 0 || g_stop)
+                    break;
                 mrobs_can_frame_t f;
                 int64_t ts;
                 int own;
@@ -758,23 +923,42 @@ int main(int argc, char **argv)
                     rc = 1;
                     break;
                 }
-                if (r == 0) break;
-                if (handle_frame(&f, ts, own, k + 1u, &rs, s, period_us)) break;
+                if (r == 0)
+                    break;
+                if (handle_frame(&f, ts, own, k + 1u, &rs, s, period_us))
+                    break;
             }
-            if (rc) break;
+            if (rc)
+                break;
             /* our own echoes come before the output; pick up any still queued (poll only) */
             for (int spin = 0; spin < 8 && (s->tx_ts_ns[0] == 0 || s->tx_ts_ns[1] == 0); ++spin) {
                 mrobs_can_frame_t f;
                 int64_t ts;
                 int own;
-                if (mrobs_hs_can_recv(&can, &f, &ts, &own, 0) != 1) break;
+                if (mrobs_hs_can_recv(&can, &f, &ts, &own, 0) != 1)
+                    break;
                 (void)handle_frame(&f, ts, own, k + 1u, &rs, s, period_us);
             }
-            if (s->rx) finalize(&cx, s);
+            if (s->rx) {
+                finalize(&cx, s);
+                silent = 0u;
+            } else if (++silent >= MAX_SILENT_SAMPLES) {
+                /* the ECU is gone or deaf: waiting --reply-timeout-ms per sample would take hours */
+                fprintf(stderr,
+                        "mrobs-hostsim: error: no ObserverOutput for %u consecutive samples (last t = %.3f "
+                        "s): is "
+                        "mrobs-ecu --lockstep running on %s?\n",
+                        (unsigned)silent, o.t_s, ifname);
+                rc = 1;
+                ++k;
+                break;
+            }
         }
-        if ((k + 1u) % STATS_PERIOD_SAMPLES == 0u) publish_stats(&cx, k + 1u, o.t_s);
+        if ((k + 1u) % STATS_PERIOD_SAMPLES == 0u)
+            publish_stats(&cx, k + 1u, o.t_s);
         if (!quiet && o.t_s >= next_progress_s) {
-            fprintf(stderr, "mrobs-hostsim: t = %.0f s: outputs %" PRIu64 " received, %" PRIu64 " lost; NRMSE %.4f\n",
+            fprintf(stderr,
+                    "mrobs-hostsim: t = %.0f s: outputs %" PRIu64 " received, %" PRIu64 " lost; NRMSE %.4f\n",
                     o.t_s, g_st.outputs_received, g_st.outputs_lost, mrobs_hs_nrmse(&g_st.nrmse));
             next_progress_s += 5.0;
         }
@@ -791,16 +975,19 @@ int main(int argc, char **argv)
         const int64_t end = mono_ns() + (realtime ? 20000000 : 5000000);
         for (;;) {
             const int64_t left = end - mono_ns();
-            if (left <= 0) break;
+            if (left <= 0)
+                break;
             mrobs_can_frame_t f;
             int64_t ts;
             int own;
-            if (mrobs_hs_can_recv(&can, &f, &ts, &own, left) != 1) break;
+            if (mrobs_hs_can_recv(&can, &f, &ts, &own, left) != 1)
+                break;
             (void)handle_frame(&f, ts, own, samples, &rs, NULL, period_us);
         }
         for (uint64_t j = samples > RING ? samples - RING : 0; j < samples; ++j) {
             sample_t *s = &g_ring[j & (RING - 1u)];
-            if (s->used && s->k == j) finalize(&cx, s);
+            if (s->used && s->k == j)
+                finalize(&cx, s);
         }
     }
     publish_stats(&cx, samples, (double)samples * p.dt_s);
@@ -820,66 +1007,81 @@ int main(int argc, char **argv)
             fprintf(stderr, "mrobs-hostsim: error: --stats %s: %s\n", stats_path, strerror(errno));
             rc = 1;
         } else {
-            fprintf(f, "{\n  \"tool\": \"mrobs-hostsim\",\n  \"interface\": \"%s\",\n  \"mode\": \"%s\",\n", ifname,
-                    realtime ? "realtime" : "lockstep");
+            fprintf(f, "{\n  \"tool\": \"mrobs-hostsim\",\n  \"interface\": \"%s\",\n  \"mode\": \"%s\",\n",
+                    ifname, realtime ? "realtime" : "lockstep");
             fprintf(f, "  \"scenario\": \"%s\",\n  \"plant\": \"%s\",\n  \"samples\": %" PRIu64 ",\n", scen,
                     p.model == MROBS_DAMPER_SPENCER ? "spencer" : "bouc-wen", samples);
-            fprintf(f, "  \"duration_s\": %.3f,\n  \"wall_s\": %.3f,\n  \"interrupted\": %s,\n  \"plant_failed\": %s,\n",
+            fprintf(f,
+                    "  \"duration_s\": %.3f,\n  \"wall_s\": %.3f,\n  \"interrupted\": %s,\n  "
+                    "\"plant_failed\": %s,\n",
                     sim_s, wall_s, g_stop ? "true" : "false", failed ? "true" : "false");
             fprintf(f,
-                    "  \"frames\": {\"sent\": %" PRIu64 ", \"tx_failed\": %" PRIu64 ", \"outputs_expected\": %" PRIu64
-                    ", \"outputs_received\": %" PRIu64 ", \"outputs_lost\": %" PRIu64 ", \"outputs_unmatched\": %" PRIu64
-                    ", \"outputs_duplicate\": %" PRIu64 ", \"output_counter_gaps\": %" PRIu64 ", \"crc_errors\": %" PRIu64
-                    ", \"counter_errors\": %" PRIu64 ", \"length_errors\": %" PRIu64 ", \"diag_frames\": %" PRIu64
-                    ", \"diag_crc_errors\": %" PRIu64 ", \"rx_drops\": %u, \"tx_errors\": %u, \"echo_missing\": %" PRIu64 "},\n",
-                    g_st.frames_sent, g_st.frames_tx_failed, samples, g_st.outputs_received, g_st.outputs_lost,
-                    g_st.outputs_unmatched, g_st.outputs_duplicate, g_st.e2e_lost, g_st.crc_errors,
-                    g_st.counter_errors, g_st.length_errors, g_st.diag_frames, g_st.diag_crc_errors, can.rx_drops,
-                    can.tx_errors, g_st.echo_missing);
+                    "  \"frames\": {\"sent\": %" PRIu64 ", \"tx_failed\": %" PRIu64
+                    ", \"outputs_expected\": %" PRIu64 ", \"outputs_received\": %" PRIu64
+                    ", \"outputs_lost\": %" PRIu64 ", \"outputs_unmatched\": %" PRIu64
+                    ", \"outputs_duplicate\": %" PRIu64 ", \"output_counter_gaps\": %" PRIu64
+                    ", \"crc_errors\": %" PRIu64 ", \"counter_errors\": %" PRIu64
+                    ", \"length_errors\": %" PRIu64 ", \"diag_frames\": %" PRIu64
+                    ", \"diag_crc_errors\": %" PRIu64
+                    ", \"rx_drops\": %u, \"tx_errors\": %u, \"echo_missing\": %" PRIu64 "},\n",
+                    g_st.frames_sent, g_st.frames_tx_failed, samples, g_st.outputs_received,
+                    g_st.outputs_lost, g_st.outputs_unmatched, g_st.outputs_duplicate, g_st.e2e_lost,
+                    g_st.crc_errors, g_st.counter_errors, g_st.length_errors, g_st.diag_frames,
+                    g_st.diag_crc_errors, can.rx_drops, can.tx_errors, g_st.echo_missing);
             fprintf(f, "  \"latency_bus_us\": ");
             json_hist(f, &g_st.lat);
-            fprintf(f, ",\n  \"deadline\": {\"period_us\": %.1f, \"timer_overruns\": %" PRIu64
-                       ", \"late_outputs\": %" PRIu64 "},\n",
+            fprintf(f,
+                    ",\n  \"deadline\": {\"period_us\": %.1f, \"timer_overruns\": %" PRIu64
+                    ", \"late_outputs\": %" PRIu64 "},\n",
                     period_us, g_st.timer_overruns, g_st.late_outputs);
-            fprintf(f, "  \"nrmse\": %.6g,\n  \"nrmse_samples\": %" PRIu64 ",\n  \"nrmse_skip_s\": %.3f,\n", nrmse,
-                    g_st.nrmse.n, NRMSE_SKIP_S);
+            fprintf(f, "  \"nrmse\": %.9g,\n  \"nrmse_samples\": %" PRIu64 ",\n  \"nrmse_skip_s\": %.3f,\n",
+                    nrmse, g_st.nrmse.n, NRMSE_SKIP_S);
             fprintf(f, "  \"rms_error_mps\": %.6g,\n  \"rms_true_mps\": %.6g,\n",
                     g_st.nrmse.n ? sqrt(g_st.nrmse.sum_e2 / (double)g_st.nrmse.n) : -1.0,
                     g_st.nrmse.n ? sqrt(g_st.nrmse.sum_v2 / (double)g_st.nrmse.n) : -1.0);
-            fprintf(f, "  \"status_counts\": {\"INIT\": %" PRIu64 ", \"VALID\": %" PRIu64 ", \"DEGRADED\": %" PRIu64
-                       ", \"INVALID\": %" PRIu64 ", \"CONFIG_FAULT\": %" PRIu64 "},\n  \"not_valid_after_warmup\": %" PRIu64 ",\n",
+            fprintf(f,
+                    "  \"status_counts\": {\"INIT\": %" PRIu64 ", \"VALID\": %" PRIu64
+                    ", \"DEGRADED\": %" PRIu64 ", \"INVALID\": %" PRIu64 ", \"CONFIG_FAULT\": %" PRIu64
+                    "},\n  \"not_valid_after_warmup\": %" PRIu64 ",\n",
                     g_st.status_count[0], g_st.status_count[1], g_st.status_count[2], g_st.status_count[3],
                     g_st.status_count[4], g_st.not_valid_after_warmup);
             fprintf(f, "  \"ecu_diag\": ");
             if (g_st.have_diag) {
                 fprintf(f, "{\"t_s\": %.3f", g_st.diag_t_s);
-                for (int i = 0; i < D_N; ++i) fprintf(f, ", \"%s\": %u", DIAG_NAMES[i], g_st.diag[i]);
+                for (int i = 0; i < D_N; ++i)
+                    fprintf(f, ", \"%s\": %u", DIAG_NAMES[i], g_st.diag[i]);
                 fprintf(f, "}\n");
             } else {
                 fprintf(f, "null\n");
             }
             fprintf(f, "}\n");
-            if (fclose(f) != 0) rc = 1;
+            if (fclose(f) != 0)
+                rc = 1;
         }
     }
     if (!quiet) {
         fprintf(stderr,
-                "mrobs-hostsim: %s %s, %s plant, %s: %" PRIu64 " samples (%.3f s) in %.2f s wall (%.1fx real time); "
+                "mrobs-hostsim: %s %s, %s plant, %s: %" PRIu64
+                " samples (%.3f s) in %.2f s wall (%.1fx real time); "
                 "outputs %" PRIu64 " received, %" PRIu64 " lost; crc %" PRIu64 ", counter %" PRIu64
                 "; latency p50 %" PRId64 " p99 %" PRId64 " max %" PRId64 " us; NRMSE %.4f\n",
-                realtime ? "realtime" : "lockstep", ifname, p.model == MROBS_DAMPER_SPENCER ? "spencer" : "bouc-wen",
-                scen, samples, sim_s, wall_s, wall_s > 0 ? sim_s / wall_s : 0.0, g_st.outputs_received,
-                g_st.outputs_lost, g_st.crc_errors, g_st.counter_errors, mrobs_hs_hist_quantile(&g_st.lat, 0.5),
+                realtime ? "realtime" : "lockstep", ifname,
+                p.model == MROBS_DAMPER_SPENCER ? "spencer" : "bouc-wen", scen, samples, sim_s, wall_s,
+                wall_s > 0 ? sim_s / wall_s : 0.0, g_st.outputs_received, g_st.outputs_lost, g_st.crc_errors,
+                g_st.counter_errors, mrobs_hs_hist_quantile(&g_st.lat, 0.5),
                 mrobs_hs_hist_quantile(&g_st.lat, 0.99), g_st.lat.max_us, nrmse);
     }
 #ifdef MROBS_HAVE_LCM
-    for (int i = 0; i < 2; ++i) {
-        if (cx.lcm[i]) lcm_destroy(cx.lcm[i]);
-    }
+    if (cx.log)
+        lcm_eventlog_destroy(cx.log);
+    if (cx.live)
+        lcm_destroy(cx.live);
 #endif
-    if (tfd >= 0) close(tfd);
+    if (tfd >= 0)
+        close(tfd);
     mrobs_hs_can_close(&can);
     mrobs_plant_free(&g_plant);
-    if (failed) rc = 1;
+    if (failed)
+        rc = 1;
     return rc;
 }

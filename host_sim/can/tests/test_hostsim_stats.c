@@ -8,14 +8,14 @@
 #include "hostsim_stats.h"
 
 static int fails = 0;
-#define CHECK(c, ...)                                                                              \
-    do {                                                                                           \
-        if (!(c)) {                                                                                \
-            fprintf(stderr, "FAIL %s:%d: ", __FILE__, __LINE__);                                   \
-            fprintf(stderr, __VA_ARGS__);                                                          \
-            fputc('\n', stderr);                                                                   \
-            fails++;                                                                               \
-        }                                                                                          \
+#define CHECK(c, ...)                                                                                        \
+    do {                                                                                                     \
+        if (!(c)) {                                                                                          \
+            fprintf(stderr, "FAIL %s:%d: ", __FILE__, __LINE__);                                             \
+            fprintf(stderr, __VA_ARGS__);                                                                    \
+            fputc('\n', stderr);                                                                             \
+            fails++;                                                                                         \
+        }                                                                                                    \
     } while (0)
 
 static int cmp_i64(const void *a, const void *b)
@@ -28,7 +28,8 @@ static int cmp_i64(const void *a, const void *b)
 static long long ref_quantile(const long long *sorted, size_t n, double q)
 {
     size_t rank = (size_t)ceil(q * (double)n - 1e-9);
-    if (rank < 1u) rank = 1u;
+    if (rank < 1u)
+        rank = 1u;
     return sorted[rank - 1u];
 }
 
@@ -46,8 +47,10 @@ int main(void)
         /* heavy-tailed latencies: mostly 100-400 us, a few ms, some beyond the 200 ms range */
         const unsigned r = (unsigned)(s >> 33);
         long long us = 100 + (long long)(r % 300u);
-        if (r % 97u == 0u) us = 1000 + (long long)(r % 9000u);
-        if (r % 9973u == 0u) us = 250000 + (long long)(r % 1000u);
+        if (r % 97u == 0u)
+            us = 1000 + (long long)(r % 9000u);
+        if (r % 9973u == 0u)
+            us = 250000 + (long long)(r % 1000u);
         v[i] = us;
         mrobs_hs_hist_add(&h, us);
     }
@@ -55,7 +58,8 @@ int main(void)
     const double qs[] = {0.001, 0.5, 0.9, 0.99, 0.999, 1.0};
     for (size_t j = 0; j < sizeof qs / sizeof qs[0]; ++j) {
         long long want = ref_quantile(v, N, qs[j]);
-        if (want > (long long)MROBS_HS_LAT_BINS) want = (long long)MROBS_HS_LAT_BINS; /* overflow bin */
+        if (want > (long long)MROBS_HS_LAT_BINS)
+            want = (long long)MROBS_HS_LAT_BINS; /* overflow bin */
         const long long got = (long long)mrobs_hs_hist_quantile(&h, qs[j]);
         CHECK(got == want, "q %.3f: histogram %lld us, sorted reference %lld us", qs[j], got, want);
     }
@@ -74,6 +78,7 @@ int main(void)
     }
     const double want = sqrt((0.02 * 0.02 / 2.0 + 0.01 * 0.01) / 0.5);
     CHECK(fabs(mrobs_hs_nrmse(&a) - want) < 1e-9, "NRMSE %.12f, closed form %.12f", mrobs_hs_nrmse(&a), want);
-    if (fails == 0) printf("test_hostsim_stats: all checks passed\n");
+    if (fails == 0)
+        printf("test_hostsim_stats: all checks passed\n");
     return fails ? 1 : 0;
 }

@@ -34,7 +34,8 @@
 extern "C" {
 #endif
 
-/* One-line error message for every bad-input path (init, parsing, scenario names). */
+/* One-line error message for every bad-input path (init, parsing, scenario names). Functions
+ * taking an mrobs_err_t *err need a valid pointer (mrobs_plant_params_validate accepts NULL). */
 typedef struct {
     char msg[320];
 } mrobs_err_t;
@@ -57,7 +58,8 @@ typedef struct {
 
 /* Bouc-Wen damper, paper eqs. (1)-(4), evolutionary variable z in metres:
  *   F = c0(i) v + k0 x + alpha(i) z,  zdot = -gamma |v| z |z|^(n-1) - beta v |z|^n + A v,
- *   c0 = c0a + c0b i, alpha = alpha_a + alpha_b i. z saturates at z_max = (A/(beta+gamma))^(1/n) m.
+ *   c0 = c0a + c0b i, alpha = alpha_a + alpha_b i. z saturates at z_max = (A/(beta+gamma))^(1/n) m
+ *   (the usual case beta + gamma > 0, gamma >= |beta|: z runs up to z_max, not beyond).
  * eta_per_s is the current driver's bandwidth, eq. (5), used for both damper models. */
 typedef struct {
     double c0a_Ns_per_m, c0b_Ns_per_mA;
@@ -88,7 +90,9 @@ typedef struct {
     double n;
 } mrobs_spencer_params_t;
 
-/* One accelerometer channel: meas = q(sat((1 + scale_error) a + bias + noise)).
+/* One accelerometer channel: meas = q(sat((1 + scale_error) a_f + bias + noise)), a_f = a, or a
+ * through a first-order low-pass of bandwidth_Hz (the sensor's own bandwidth / anti-alias
+ * filter, integrated with the plant in continuous time; fixed at init).
  * noise is white Gaussian, std noise_rms_mps2 per sample (= density * sqrt(fs/2) for a sensor
  * whose noise is flat up to Nyquist; params.c converts a given density). range_mps2 > 0
  * saturates symmetrically; lsb_mps2 > 0 quantises to the nearest multiple (the DBC scale). */
@@ -98,6 +102,7 @@ typedef struct {
     double scale_error;     /* fraction, e.g. 0.01 = +1 % */
     double range_mps2;      /* > 0 */
     double lsb_mps2;        /* >= 0, 0 = no quantisation */
+    double bandwidth_Hz;    /* >= 0, 0 = ideal (no filter); else [1, 1e5) Hz */
 } mrobs_sensor_params_t;
 
 typedef struct {
@@ -180,7 +185,8 @@ typedef struct {
 } mrobs_road_t;
 
 /* ------------------------------------------------------------------ plant */
-#define MROBS_PLANT_NX 7   /* z_s, zdot_s, z_u, zdot_u, z (hysteresis), y (Spencer), i */
+/* z_s, zdot_s, z_u, zdot_u, z (hysteresis), y (Spencer), i, sprung and unsprung sensor filters */
+#define MROBS_PLANT_NX 9
 
 /* Status bits of an output sample (and sticky in mrobs_plant_t.status_sticky). */
 #define MROBS_SIM_SAT_SPRUNG      (1u << 0)  /* sprung sensor saturated at its range */
@@ -213,6 +219,7 @@ typedef struct {
     double t_s;
     uint64_t k;             /* samples since init */
     double h_s;             /* last accepted RK substep (carried between steps) */
+    double err_old;         /* previous accepted error norm (PI step control) */
     double last_cmd_A;      /* command applied over the last step */
     double sched_cmd_A;     /* scheduled command for the step starting now */
     mrobs_rng_t rng_sprung, rng_unsprung;
@@ -227,13 +234,17 @@ typedef struct {
 } mrobs_plant_t;
 
 /* Reference plant (shared/notes/observer-maths.md): m_s 400, m_u 45, k_s 30e3, k_t 250e3;
- * Bouc-Wen c0a 1000, c0b 1500, k0 500, alpha_a 200 N/m, alpha_b 700 N/(m A), A 150,
- * beta = gamma = 75 m^-2, n 2, eta 100 /s. The notes give alpha in N with z dimensionless and
- * A, beta, gamma in 1/m; with z in metres (z_m = s z, s = 1 m): A_m = s A = 150,
- * gamma_m = gamma / s = 75 m^-2, alpha_m = alpha / s = 200 N/m, z_max = sqrt(A/(beta+gamma)) = 1 m.
- * Spencer: the 1997 published constants in SI with volts read as amperes (params.c).
- * Tyre lift-off on. Sensors: 0.02 m/s^2 RMS noise, no bias, ranges +-8 g / +-50 g, no quantisation.
- * Integrator rtol 1e-8, 20000 substeps; dt 1 ms. */
+ * Bouc-Wen c0a 1000, c0b 1500, k0 500, eta 100 /s, n 2, and the hysteresis part converted to
+ * z in metres. The notes give alpha_a 200 N, alpha_b 700 N/A with z dimensionless and A 150 m^-1,
+ * beta = gamma = 75 m^-1 (z_max = 1). For z_m = s z (s in m) the law (1)-(2) is unchanged with
+ * A_m = s A, beta_m = beta / s, gamma_m = gamma / s (m^-2), alpha_m = alpha / s (N/m). host_sim
+ * takes s = 1/150 m, the convention of gains/default/design.json (tools/synth): A = 1,
+ * beta = gamma = 11250 m^-2, alpha_a = 30000 N/m, alpha_b = 105000 N/(m A), so
+ * z_max = (A/(beta+gamma))^(1/n) = 6.67 mm. (s = 1 m, i.e. A 150, beta = gamma = 75 m^-2,
+ * alpha 200 N/m, z_max 1 m, gives the same force and motion; only z's scale differs.)
+ * Spencer: the 1997 published constants in SI with volts read as amperes (plant.c).
+ * Tyre lift-off on. Sensors: 0.02 m/s^2 RMS noise, no bias, ranges +-8 g / +-50 g, no
+ * quantisation. Integrator rtol 1e-8, 20000 substeps; dt 1 ms. */
 void mrobs_plant_params_default(mrobs_plant_params_t *p);
 
 /* Validate every field (finite, in range). Returns 0, or -1 with err naming the field. */
@@ -281,7 +292,8 @@ void mrobs_road_free(mrobs_road_t *r);
 double mrobs_iso8608_gd_n0_m3(int iso_class);
 
 /* ------------------------------------------------------------------ scenarios (scenario.c) */
-/* Names: paper-{2,3,4}hz-{low,high}, iso-<A..H>-<speed m/s>, bump, pothole, step, flat, csv.
+/* Names: paper-{2,3,4}hz-{low,high}, iso-<A..H>-<speed m/s>, sine-<f>hz-<amp>mm, bump, pothole,
+ * step, flat, csv.
  * Returns 0 or -1 with err ("unknown scenario 'x'; known: ..."). */
 int mrobs_scenario_from_name(const char *name, mrobs_scenario_t *sc, mrobs_err_t *err);
 /* Parse a current schedule: const:I | step:T:I0:I1 | pwm:PERIOD:DUTY:ILO:IHI | skyhook:C[:IMAX]. */

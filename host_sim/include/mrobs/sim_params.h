@@ -12,6 +12,9 @@
  * 3. gains/fit/damper_fit.json (--spencer-fit): object "spencer" -> "params" with c0a_Ns_per_m,
  *    c0b_Ns_per_mA, k0_N_per_m, c1a_Ns_per_m, c1b_Ns_per_mA, k1_N_per_m, x0_m, alpha_a_N_per_m,
  *    alpha_b_N_per_mA, A, beta_per_m_n, gamma_per_m_n, n (SI, z in m, current in A); required.
+ *    A set fitted against a command voltage (keys c0b_Ns_per_mV, c1b_Ns_per_mV, alpha_b_N_per_mV)
+ *    is accepted and read as per ampere. Other keys (f0_N, eta_per_s, stderr, ...) are ignored:
+ *    the force offset is static and the driver lag is damper.eta_per_s.
  * All loaders return 0, or -1 with a one-line err naming the file and the line or field; on error
  * *p may be partly updated (callers exit). The caller validates the final set
  * (mrobs_plant_params_validate). */

@@ -258,7 +258,8 @@ struct Options {
   std::vector<std::string> heldout = {"25mm0x25Hz", "10mm1Hz"};
   std::string nees = "mr-dyno-whitenoise/ranran_50_converted.csv";
   std::vector<std::string> models = {"bw", "bwx", "spencer"};
-  int starts = 6;
+  int starts = 6;     // Bouc-Wen multi-start
+  int sp_starts = 3;  // Spencer multi-start
   int threads = 2;
   double train_cycles = 2.0;
 };
@@ -325,7 +326,9 @@ std::vector<Plan> train_plans(const SineSet& S, double cycles, double dx, double
     if (S.role[k] != "train") continue;
     const Trace& t = S.dec[k];
     const double T = period_of(t);
-    v.push_back(make_plan(t, hmax, dx, warm_passes, T, 0.0, cycles * T, huber));
+    // `cycles` periods, but no more than max(one period, 10 s): the 0.1 Hz tests train on one
+    // 10 s cycle (their later cycles repeat it; evaluation uses the whole record).
+    v.push_back(make_plan(t, hmax, dx, warm_passes, T, 0.0, std::min(cycles * T, std::max(T, 10.0)), huber));
   }
   return v;
 }
@@ -680,17 +683,18 @@ void fit_spencer(Run& R) {
   m.law = "linear";
   m.bar = 0.08;
   m.fixed = {sp::n, sp::A, sp::eta, sp::u14, sp::u15};
-  const std::vector<Plan> coarse = train_plans(R.S, 1.0, 2 * kDx, 2 * kHmaxSP, 2, kHuber);
-  const std::vector<Plan> fine = train_plans(R.S, R.o.train_cycles, kDx, kHmaxSP, 2, kHuber);
+  const std::vector<Plan> coarse = train_plans(R.S, 1.0, 2 * kDx, 2 * kHmaxSP, 1, kHuber);
+  const std::vector<Plan> fine = train_plans(R.S, R.o.train_cycles, kDx, kHmaxSP, 1, kHuber);
   const Phys<double> b = to_phys(ModelKind::BoucWen, R.bw.p.data());
   struct Start { Params p; double cost; };
   std::vector<Start> st;
-  const double mult[3] = {5.0, 15.0, 40.0};
-  const double zsc[2] = {1.0, 0.25};
+  // starts: series dashpot c1/c0 in {5, 15, 40} (the measured low-velocity slope of F(v)
+  // is 10-20 times the post-yield slope), then the same with a 4x smaller yield scale
+  const double starts[6][2] = {{5.0, 1.0}, {15.0, 1.0}, {40.0, 1.0}, {5.0, 0.25}, {15.0, 0.25}, {40.0, 0.25}};
   int idx = 0;
-  for (double mu : mult)
-    for (double zs : zsc) {
-      if (idx >= R.o.starts) break;
+  for (const auto& sv : starts) {
+      const double mu = sv[0], zs = sv[1];
+      if (idx >= R.o.sp_starts) break;
       ++idx;
       // series dashpot c1 = mu*c0; yield scale z_max -> zs*z_max (alpha/zs, gamma/zs^2)
       Params p = sp_internal(std::max(b.c0a, 50.0), std::max(b.c0b, 0.0), 100.0, mu * std::max(b.c0a, 50.0),
@@ -702,7 +706,7 @@ void fit_spencer(Run& R) {
       fs.label = lab;
       fs.kind = ModelKind::Spencer;
       fs.fixed = m.fixed;
-      fs.max_iterations = 40;
+      fs.max_iterations = 25;
       fs.threads = R.o.threads;
       FitResult r = fit(fs, p, coarse, false);
       st.push_back({r.p, r.usable ? r.cost : 1e300});
@@ -711,7 +715,7 @@ void fit_spencer(Run& R) {
   std::sort(st.begin(), st.end(), [](const Start& a, const Start& c) { return a.cost < c.cost; });
   FitResult best;
   best.cost = 1e300;
-  for (size_t k = 0; k < std::min<size_t>(2, st.size()); ++k) {
+  for (size_t k = 0; k < std::min<size_t>(1, st.size()); ++k) {
     FitSpec fs;
     fs.label = "spencer refine " + std::to_string(k + 1);
     fs.kind = ModelKind::Spencer;
@@ -827,11 +831,13 @@ int run_fit(int argc, char** argv) {
     else if (a == "--nees") o.nees = arg_value(i, argc, argv);
     else if (a == "--models") o.models = split(arg_value(i, argc, argv), ',');
     else if (a == "--starts") o.starts = std::atoi(arg_value(i, argc, argv).c_str());
+    else if (a == "--sp-starts") o.sp_starts = std::atoi(arg_value(i, argc, argv).c_str());
     else if (a == "--threads") o.threads = std::atoi(arg_value(i, argc, argv).c_str());
     else if (a == "--train-cycles") o.train_cycles = std::atof(arg_value(i, argc, argv).c_str());
     else throw UsageError("unknown option " + a + " (see the header of tools/fit/src/main.cpp or tools/mrobs fit --help)");
   }
   if (o.starts < 1 || o.starts > 6) throw UsageError("--starts must be 1..6");
+  if (o.sp_starts < 1 || o.sp_starts > 6) throw UsageError("--sp-starts must be 1..6");
   if (o.threads < 1) throw UsageError("--threads must be >= 1");
   for (const auto& m : o.models)
     if (m != "bw" && m != "bwx" && m != "spencer") throw UsageError("--models: unknown model '" + m + "'");

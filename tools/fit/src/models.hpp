@@ -69,7 +69,7 @@ struct Plan {
   double weight = 1.0;       // extra residual weight (1/sqrt(#scored) for per-file balance)
   double huber = 1e9;        // Huber threshold on the normalised error (F - Fm)/rmsF
   bool exact = true;         // n = 2 Bouc-Wen: exact per-interval solution (else ROS2)
-  double lam_h = 0.3;        // ROS2: stiffness bound * sub-step <= lam_h
+  double lam_h = 0.5;        // ROS2: stiffness bound * sub-step <= lam_h
   int max_sub = 400;         // ROS2: cap of sub-steps per data interval (before refine)
   int refine = 1;            // ROS2: sub-step multiplier (integrator check)
 };
@@ -214,8 +214,8 @@ inline T bw2_travel(const T& z, const T& s, const T& A, const T& gamma, const T&
 // exact bw2_travel function of r along a sub-step, and only the scalar ODE
 //   rd = (c1*xd - k0*r - alpha*z(r)) / (c0 + c1)
 // is integrated, by ROS2 with W = d rd/dr at the start (ROS2 keeps order 2 for any W). Its
-// stiffness is bounded by lambda = (|k0| + alpha*max dz/dr)/(c0 + c1), max dz/dr =
-// A*(1 + max(gamma - beta, 0)/(gamma + beta)) (unloading at z_max).
+// stiffness is lambda = (|k0| + alpha*dz/dr)/(c0 + c1) with dz/dr <= A + max(gamma - beta, 0)*z^2
+// (unloading), taken at the z of the interval start.
 template <typename T, typename Emit>
 void simulate(ModelKind kind, const Phys<T>& q, bool n_is_2, const Plan& pl, Emit emit) {
   using std::exp;
@@ -230,7 +230,6 @@ void simulate(ModelKind kind, const Phys<T>& q, bool n_is_2, const Plan& pl, Emi
   const double gd = val(q.gamma), bd = val(q.beta), Ad = val(q.A), nd = val(q.n);
   const double zmax = std::pow(Ad / std::max(gd + bd, 1e-300), 1.0 / nd);
   const double kz = nd * (gd + std::fabs(bd)) * std::pow(zmax, nd - 1.0);
-  const double dzdr_max = Ad * (1.0 + std::max(gd - bd, 0.0) / std::max(gd + bd, 1e-300));
 
   auto force = [&](int k) -> T {
     const T x(tr.x_m[static_cast<size_t>(k)]);
@@ -262,7 +261,9 @@ void simulate(ModelKind kind, const Phys<T>& q, bool n_is_2, const Plan& pl, Emi
     }
     if (kind == ModelKind::Spencer) {
       const T cs = c0 + c1;
-      const double lam = (std::fabs(val(q.k0)) + std::fabs(val(alpha)) * dzdr_max) / val(cs);
+      const double zd = val(z);
+      const double lam =
+          (std::fabs(val(q.k0)) + std::fabs(val(alpha)) * (Ad + std::max(gd - bd, 0.0) * zd * zd)) / val(cs);
       int ns = std::max(1, static_cast<int>(std::ceil(lam * dt / pl.lam_h)));
       ns = std::min(ns, pl.max_sub) * pl.refine;
       const double h = dt / ns;

@@ -21,15 +21,20 @@ import pytest
 ROOT = Path(os.environ.get("MROBS_SOURCE_DIR", Path(__file__).resolve().parents[3]))
 BUILD = Path(os.environ.get("MROBS_BUILD_DIR", ROOT / "build" / "host-release"))
 WRAPPER = ROOT / "tools" / "replay" / "mrobs_replay.py"
-TRACE = BUILD / "test" / "golden" / "traces" / "paper-2hz-high.mrgt"
+TRACE = BUILD / "test" / "golden" / "traces" / "paper-2hz-high"
 HEADER = "t_s,accel_sprung_mps2,accel_unsprung_mps2,current_cmd_A"
+WARMUP = 2000  # samples: MROBS_WARMUP_S = 2 s at 1 kHz (firmware/core/include/mrobs/observer.h)
 
 
-def read_trace(path: Path, n: int | None = None):
-    data = path.read_bytes()
-    _, count, nch, ts, *_ = struct.unpack_from("<8sIIfIII", data)
+def read_trace(name: Path, n: int | None = None):
+    """Rows (accel_sprung, accel_unsprung, current_cmd, v_true, v_expected) of a golden trace
+    (test/golden/golden_trace.h: <name>.in and <name>.exp)."""
+    din = Path(str(name) + ".in").read_bytes()
+    dex = Path(str(name) + ".exp").read_bytes()
+    _, count, _, ts, *_ = struct.unpack_from("<8sIIfIII", din)
     count = count if n is None else min(n, count)
-    rows = [struct.unpack_from("<5f", data, 32 + 20 * k) for k in range(count)]
+    rows = [struct.unpack_from("<4f", din, 32 + 16 * k) + struct.unpack_from("<f", dex, 32 + 4 * k)
+            for k in range(count)]
     return ts, rows
 
 
@@ -57,7 +62,7 @@ def f32(x: float) -> float:
 
 @pytest.fixture(scope="module")
 def trace():
-    if not TRACE.exists():
+    if not Path(str(TRACE) + ".exp").exists():
         pytest.fail(f"{TRACE}: golden traces not extracted (configure the build tree)")
     return read_trace(TRACE)
 
@@ -72,30 +77,37 @@ def test_round_trip_reproduces_golden_outputs(tmp_path, trace):
     assert len(out) == len(rows)
     bad = [k for k, (o, r) in enumerate(zip(out, rows)) if f32(float(o[1])) != r[4]]
     assert not bad, f"{len(bad)} rows differ from the golden core output, first at {bad[0]}"
-    assert {o[2] for o in out} == {"VALID"}
+    # the core reports its warm-up after init as DEGRADED (MROBS_WARMUP_S), then VALID
+    assert [o[2] for o in out[:WARMUP]] == ["DEGRADED"] * WARMUP and {o[2] for o in out[WARMUP:]} == {"VALID"}
     assert [o[0] for o in out[:3]] == ["0.000", "0.001", "0.002"]
 
 
 def test_nan_rows_are_passed_as_invalid_samples(tmp_path, trace):
     _, rows = trace
-    rows = [list(r) for r in rows[:3000]]
-    for k in range(1000, 1010):          # short dropout of the body accelerometer
+    n = 2 * WARMUP + 2000
+    rows = [list(r) for r in rows[:n]]
+    a = WARMUP + 500                      # short dropout of the body accelerometer
+    for k in range(a, a + 10):
         rows[k][0] = float("nan")
-    for k in range(2000, 2080):          # long dropout of the wheel accelerometer: INVALID after 50
+    b = WARMUP + 1000                     # long dropout of the wheel accelerometer: INVALID after 50
+    for k in range(b, b + 80):
         rows[k][1] = float("nan")
     log = tmp_path / "nan.csv"
     write_csv(log, rows)
     res = replay(log, tmp_path / "est.csv")
     assert res.returncode == 0, res.stderr
     out = read_out(tmp_path / "est.csv")
-    assert len(out) == 3000
+    assert len(out) == n
     status = [o[2] for o in out]
-    assert status[1000:1010] == ["DEGRADED"] * 10
-    assert status[999] == "VALID" and status[1010] == "VALID"
+    assert status[a:a + 10] == ["DEGRADED"] * 10
+    assert status[a - 1] == "VALID" and status[a + 10] == "VALID"
     first_invalid = status.index("INVALID")
-    assert 2000 < first_invalid < 2080
-    assert status[first_invalid:2080] == ["INVALID"] * (2080 - first_invalid)
-    assert status[2080] == "VALID"              # clean re-initialisation when data returns
+    assert first_invalid == b + 50 - 1         # invalid_after_samples = 50 (gains/default)
+    assert status[first_invalid:b + 80] == ["INVALID"] * (b + 80 - first_invalid)
+    assert all(float(o[1]) == 0.0 for o in out[first_invalid:b + 80])
+    # clean re-initialisation when data returns, then the warm-up (DEGRADED) as after init
+    c = b + 80
+    assert status[c:c + WARMUP] == ["DEGRADED"] * WARMUP and status[c + WARMUP] == "VALID"
     assert all(o[1] not in ("nan", "inf", "-inf") for o in out)
 
 
@@ -153,8 +165,8 @@ def test_non_monotonic_time(tmp_path):
 
 def test_irregular_time_step(tmp_path):
     lines = _good_lines()
-    del lines[12]                       # a lost sample without a NaN row: dt = 2 ms at line 12
-    _malformed(tmp_path, "\n".join(lines) + "\n", 12, "irregular time step")
+    del lines[12]                       # t = 0.011 lost without a NaN row: dt = 2 ms at file line 13
+    _malformed(tmp_path, "\n".join(lines) + "\n", 13, "irregular time step")
 
 
 def test_wrong_field_count(tmp_path):
@@ -208,3 +220,32 @@ def test_gains_folder(tmp_path, trace):
 
     res = replay(log, tmp_path / "e3.csv", "--gains", str(tmp_path / "empty-nonexistent"))
     assert res.returncode == 2 and "empty-nonexistent" in res.stderr
+
+
+def test_measured_current_column(tmp_path, trace):
+    """current_meas_A is optional: nan = not available (lag model, no rejection); an implausible
+    reading (beyond 1.5 x the current range) is rejected and flagged DEGRADED; a plausible one is used."""
+    _, rows = trace
+    rows = rows[: WARMUP + 500]
+    lines = [HEADER + ",current_meas_A"]
+    for k, r in enumerate(rows):
+        meas = "nan"
+        if WARMUP + 100 <= k < WARMUP + 105:
+            meas = "5.0"                        # implausible for a 0..1 A driver
+        lines.append(f"{k / 1000:.3f},{r[0]:.9g},{r[1]:.9g},{r[2]:.9g},{meas}")
+    log = tmp_path / "meas.csv"
+    log.write_text("\n".join(lines) + "\n")
+    res = replay(log, tmp_path / "est.csv")
+    assert res.returncode == 0, res.stderr
+    status = [o[2] for o in read_out(tmp_path / "est.csv")]
+    assert status[WARMUP + 100:WARMUP + 105] == ["DEGRADED"] * 5
+    assert status[WARMUP:WARMUP + 100] == ["VALID"] * 100 and status[WARMUP + 105] == "VALID"
+    # with every measurement missing the result equals the log without the column
+    plain = tmp_path / "plain.csv"
+    write_csv(plain, rows)
+    lines = [HEADER + ",current_meas_A"] + [f"{k / 1000:.3f},{r[0]:.9g},{r[1]:.9g},{r[2]:.9g},nan"
+                                            for k, r in enumerate(rows)]
+    log.write_text("\n".join(lines) + "\n")
+    assert replay(log, tmp_path / "e1.csv").returncode == 0
+    assert replay(plain, tmp_path / "e2.csv").returncode == 0
+    assert (tmp_path / "e1.csv").read_text() == (tmp_path / "e2.csv").read_text()

@@ -7,7 +7,6 @@ same numbers.
 """
 from __future__ import annotations
 
-import csv
 import math
 import os
 import subprocess
@@ -36,9 +35,8 @@ def dump_params(*args: str) -> dict:
 
 def read_csv(path: Path) -> dict[str, np.ndarray]:
     with open(path, newline="") as f:
-        r = csv.reader(f)
-        head = next(r)
-        data = np.array([[float(x) for x in row] for row in r])
+        head = f.readline().strip().split(",")
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
     return {h: data[:, i] for i, h in enumerate(head)}
 
 

@@ -46,6 +46,19 @@ def test_fixtures_equal_builtin_defaults():
     assert base == fx
 
 
+def test_spencer_fit_in_volts_is_read_per_ampere(tmp_path):
+    """tools/fit names the NEES prototype's current terms per volt (_mV); they are read as per A."""
+    d = json.loads((FIXTURES / "reference_damper_fit.json").read_text())
+    sp = d["spencer"]["params"]
+    for k in ("c0b_Ns_per_mA", "c1b_Ns_per_mA", "alpha_b_N_per_mA"):
+        sp[k[:-1] + "V"] = sp.pop(k) * 1.01
+    sp["f0_N"] = 2.0  # extra keys of the fit report are ignored
+    f = tmp_path / "fit.json"
+    f.write_text(json.dumps(d))
+    p = rm.dump_params("--spencer-fit", str(f))
+    assert p["spencer.c0b_Ns_per_mA"] == 350 * 1.01 and p["spencer.alpha_b_N_per_mA"] == 69500 * 1.01
+
+
 def test_params_roundtrip(tmp_path):
     kv = tmp_path / "all.params"
     kv.write_text(rm.run_sim("--dump-params", "--plant", "spencer", "--mass-scale", "1.3").stdout)
@@ -96,7 +109,9 @@ def test_tyre_lift_off(tmp_path):
     accelerations as Ft = -(m_s a_s + m_u a_u), stays <= the static load (m_s + m_u) g with
     lift-off on, and reaches it in the pothole (wheel airborne); with lift-off off it does not."""
     load = (400 + 45) * 9.80665
-    d, _ = rm.sim_csv(tmp_path, "pothole", "--noise-mps2", "0")
+    d, _ = rm.sim_csv(tmp_path, "pothole", "--noise-mps2", "0", "--summary-json", str(tmp_path / "s.json"))
+    summary = json.loads((tmp_path / "s.json").read_text())
+    assert summary["status"] == "ok" and summary["samples"] == 4000 and summary["wheel_airborne_samples"] > 8
     ft = -(400 * d["accel_sprung_true_mps2"] + 45 * d["accel_unsprung_true_mps2"])
     assert ft.max() <= load * (1 + 1e-7) and np.mean(ft > load * (1 - 1e-6)) > 0.002
     kv = tmp_path / "nl.params"
@@ -108,6 +123,12 @@ def test_tyre_lift_off(tmp_path):
     a, _ = rm.sim_csv(tmp_path, "paper-2hz-high", "--duration", "3")
     b, _ = rm.sim_csv(tmp_path, "paper-2hz-high", "--duration", "3", "--params", str(kv))
     assert np.array_equal(a["v_rel_true_mps"], b["v_rel_true_mps"])
+
+
+def test_generic_sine(tmp_path):
+    d, _ = rm.sim_csv(tmp_path, "sine-1.2hz-20mm")
+    assert d["t_s"].size == 10000 and np.all(d["current_cmd_A"] == 0.5)
+    np.testing.assert_allclose(d["road_m"], 0.02 * np.sin(2 * np.pi * 1.2 * d["t_s"]), atol=1e-11)
 
 
 def test_csv_road(tmp_path):
@@ -135,6 +156,8 @@ BAD = [
     (["paper-2hz-low", "--speed-mps", "10"], "has no vehicle speed"),
     (["iso-Q-15"], "iso-<class A..H>"),
     (["iso-B-0"], "iso-<class A..H>"),
+    (["sine-0hz-5mm"], "want sine-<f Hz"),
+    (["sine-2hz-5"], "want sine-<f Hz"),
     (["csv"], "--road-csv"),
     (["paper-2hz-low", "extra"], "unexpected argument 'extra'"),
     (["paper-2hz-low", "--frobnicate"], "--frobnicate"),

@@ -2,9 +2,10 @@
 implementation of the same equations (reference_model.py). Bar (issue 5): RMS error of the
 relative velocity <= 1e-4 of its RMS.
 
-Cases: the paper's 2 Hz / 14.8 mm sine test with the current stepped 0 -> 1.0 A at 15 s, for
-both damper models (20 s instead of 30 s to bound the Python reference's run time; the step and
-5 s after it are kept); a stiff fitted-style Bouc-Wen set; a pothole with tyre lift-off."""
+Cases: the paper's 2 Hz / 14.8 mm sine road with the current stepped 0 -> 1.0 A, for both damper
+models (8 s with the step at 5 s instead of 30 s with the step at 15 s, to bound the Python
+reference's run time: Radau at rtol 1e-10 costs ~1 s CPU per simulated second); a stiff
+fitted-style Bouc-Wen set; a pothole with tyre lift-off."""
 import numpy as np
 import pytest
 
@@ -17,8 +18,8 @@ pytestmark = pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarn
 STIFF_BW = ("damper.gamma_per_m_n = 1.3e7\ndamper.beta_per_m_n = 0\ndamper.A = 150\n"
             "damper.alpha_a_N_per_m = 60000\ndamper.alpha_b_N_per_mA = 200000\n")
 CASES = {  # name: plant, params text, scenario, duration s, current step time s
-    "bouc-wen": ("bouc-wen", None, "paper-2hz-high", 20.0, 15.0),
-    "spencer": ("spencer", None, "paper-2hz-high", 20.0, 15.0),
+    "bouc-wen": ("bouc-wen", None, "paper-2hz-high", 8.0, 5.0),
+    "spencer": ("spencer", None, "paper-2hz-high", 8.0, 5.0),
     "bouc-wen-stiff-fit": ("bouc-wen", STIFF_BW, "paper-2hz-high", 4.0, 2.0),
     # 50 mm pothole at 15 m/s: sharp road ramps, the wheel leaves the road (lift-off kink)
     "bouc-wen-pothole": ("bouc-wen", None, "pothole", 2.5, 0.5),

@@ -76,3 +76,27 @@ def test_seed_determinism(tmp_path):
     d3, _ = rm.sim_csv(b, "paper-3hz-low", "--duration", "2", "--seed", "6")
     assert not np.array_equal(d1["accel_sprung_mps2"], d3["accel_sprung_mps2"])
     assert np.array_equal(d1["v_rel_true_mps"], d3["v_rel_true_mps"])  # the sine road has no noise
+
+
+def test_sensor_bandwidth_is_first_order_lowpass(tmp_path):
+    """bandwidth_Hz = f_c: the sensor sees a through 1 / (1 + j w / w_c). With the hysteresis off
+    (alpha = 0) the plant is linear and a 4 Hz road gives pure sines, so the measured/true
+    complex amplitude ratio must equal that transfer function (after both transients decay)."""
+    kv = tmp_path / "bw.params"
+    kv.write_text("damper.alpha_a_N_per_m = 0\ndamper.alpha_b_N_per_mA = 0\n"
+                  "sensor.sprung.bandwidth_Hz = 10\nsensor.unsprung.bandwidth_Hz = 150\n")
+    d, _ = rm.sim_csv(tmp_path, "paper-4hz-low", "--params", str(kv), "--noise-mps2", "0", "--duration", "22",
+                      "--current", "const:0.5")
+    t = d["t_s"]
+    sel = t >= 20.0 - 1e-9
+    w = 2 * np.pi * 4.0
+    B = np.column_stack([np.cos(w * t[sel]), np.sin(w * t[sel])])
+
+    def phasor(x):
+        (a, b), *_ = np.linalg.lstsq(B, x[sel], rcond=None)
+        return a - 1j * b
+
+    for ch, fc in [("sprung", 10.0), ("unsprung", 150.0)]:
+        ratio = phasor(d[f"accel_{ch}_mps2"]) / phasor(d[f"accel_{ch}_true_mps2"])
+        want = 1.0 / (1.0 + 1j * 4.0 / fc)
+        assert abs(ratio - want) < 1e-6, (ch, ratio, want)

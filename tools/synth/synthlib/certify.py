@@ -88,7 +88,14 @@ def check(prob: Problem, K: list, P_scaled: np.ndarray, rel_margin: float = 1e-9
         sdir.append({"current_A": s * prob.i_max, "direction_x1_z": [float(u[0]), float(u[2])],
                      "residual_Acl_u_minus_u": float(np.linalg.norm(Acl @ u - u))})
     out["marginal_static_direction"] = sdir
-    out["passed"] = bool(ev[0] > 0 and worst < -rel_margin * ev[-1])
+    out["marginal_growth_bound_per_step"] = prob.rho_marginal ** 2 if prob.rho_marginal > 1.0 else None
+    marg_ok = out["marginal_growth_bound_per_step"] is None or growth <= out["marginal_growth_bound_per_step"] * (1.0 + 1e-9)
+    out["marginal_passed"] = bool(marg_ok)
+    # dwell-time reading: V contracts over a window if the strict-region share of its steps exceeds
+    # ln(growth) / (ln(growth) - ln(rho^2))
+    lg, lr = np.log(growth), np.log(prob.rho ** 2)
+    out["strict_share_needed_for_contraction"] = float(lg / (lg - lr)) if growth > 1.0 else 0.0
+    out["passed"] = bool(ev[0] > 0 and worst < -rel_margin * ev[-1] and marg_ok)
     return out
 
 

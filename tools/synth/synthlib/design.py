@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .inputs import Damper, Vehicle
-from .model import Sectors, dphi, grid_bounds, J2, output_row, step_error_matrix
+from .model import Sectors, linimp_dphi_dz_sup, output_row, step_error_matrix
 
 
 class DesignError(Exception):
@@ -52,8 +52,16 @@ class DesignConfig:
     # certified). With current-scheduled gains the i-dependence is covered by Bernstein control
     # points on current_segments sub-segments instead.
     current_scheduled_gains: bool = False
+    # implicit z step only: if the strict polytope is infeasible, cut its corner {J1 > J1_cut,
+    # J2 > J2_cut} (velocity reversal with saturated z of a stiff fit) off, searching the smallest
+    # cut that is certifiable; the cut corner joins the marginal (reported) region
+    strict_corner_cut: bool = False
     current_segments: int = 2           # Bernstein sub-segments of [0, i_max]
-    marginal_growth_per_s: float = 0.0  # bound on the growth of V in the marginal region (J2 ~ 0)
+    # certified bound on the growth of V = e'Pe in the marginal region (J2 near 0): rate [1/s] of
+    # sqrt(V). 0 = not constrained (then only reported). A common quadratic V cannot be
+    # non-increasing there (every J2 = 0 vertex has an eigenvalue exactly 1 whose left eigenvector
+    # differs between current and gain vertices), so the bound is > 0 by necessity.
+    marginal_growth_per_s: float = 3.0
     # H2 noise model (per channel white noise at the sample rate) and process noises that stand
     # for model mismatch; standard deviations per sqrt(second).
     q_v_mps_per_sqrt_s: float = 0.002
@@ -93,6 +101,7 @@ class Problem:
     affine_in_current: bool
     z_step: str
     J1: tuple[float, float]
+    corner_cut: tuple | None = None      # (J1_cut, J2_cut) when the strict region's corner is cut
     extra: dict = field(default_factory=dict)
 
 
@@ -110,9 +119,7 @@ def build_problem(d: Damper, veh: Vehicle, sec: Sectors, cfg: DesignConfig) -> P
     if cfg.z_step == "implicit":
         thz_strict_hi = 1.0 / (1.0 - Ts * j2s)      # exact: theta_z = 1/(1 - Ts J2(vm, z+))
     else:
-        _, thz_strict_hi = grid_bounds(lambda a, b: dphi(d, Ts, a, b)[1], sec.v_max, sec.z_max, sec.grid,
-                                       where=lambda a, b: J2(d, a, b) <= j2s)
-        thz_strict_hi = min(thz_strict_hi, sec.dphi_dz[1])
+        thz_strict_hi = linimp_dphi_dz_sup(d, Ts, sec.v_max, j2s)
     thz_strict = (sec.dphi_dz[0], thz_strict_hi)
     thz_marg = (thz_strict_hi, sec.dphi_dz[1])
     # scaling: typical magnitudes of the errors
@@ -165,6 +172,23 @@ def build_problem(d: Damper, veh: Vehicle, sec: Sectors, cfg: DesignConfig) -> P
 
 
 def jacobian_vertices(prob: Problem, region: str) -> list[tuple[float, float]]:
+    """See _jacobian_vertices; with a corner cut the strict region is the trapezoid minus the
+    corner and the marginal region the hull of everything else."""
+    if prob.z_step == "implicit" and prob.corner_cut is not None:
+        j1c, j2c = prob.corner_cut
+        tzmin, tzs = prob.theta_z_strict
+        tzc = 1.0 / (1.0 - prob.Ts * j2c)
+        j1lo, j1hi = prob.J1
+        Ts = prob.Ts
+        if region == "strict":
+            return [(Ts * j1lo * tzmin, tzmin), (Ts * j1lo * tzs, tzs), (Ts * j1hi * tzmin, tzmin),
+                    (Ts * j1c * tzs, tzs), (Ts * j1hi * tzc, tzc)]
+        return [(Ts * j1lo * tzs, tzs), (Ts * j1lo, 1.0), (Ts * j1hi, 1.0), (Ts * j1hi * tzc, tzc),
+                (Ts * j1c * tzs, tzs)]
+    return _jacobian_vertices(prob, region)
+
+
+def _jacobian_vertices(prob: Problem, region: str) -> list[tuple[float, float]]:
     """Vertices of the polytope that contains every step Jacobian (theta_v, theta_z) of the region.
     Implicit z step: theta = theta_z (Ts J1, 1), bilinear in (J1, theta_z), so the hull is spanned by
     the 4 corners (Ts J1 theta_z, theta_z); the MVT point of the scalar z map is one point, its
@@ -199,6 +223,8 @@ def closed_loop(prob: Problem, K: list, jJ: int, sa: float, sb: float, theta) ->
 def synthesize(prob: Problem, cfg: DesignConfig, log=print) -> dict:
     import cvxpy as cp
 
+    if cfg.strict_corner_cut and cfg.z_step == "implicit":
+        choose_corner_cut(prob, log)
     n = prob.n
     S, Si = prob.S, np.linalg.inv(prob.S)
     ys = prob.y_scale
@@ -335,3 +361,22 @@ def diagnose(prob: Problem) -> str:
     return (f"infeasible over the strict Jacobian polytope (decay rho = {prob.rho:.6f}/step, "
             f"J2 <= {prob.j2_strict:.4g}/s, {len(verts)} Jacobian x 4 gain x "
             f"{len(current_control_points(prob))} current vertices)")
+
+
+def choose_corner_cut(prob: Problem, log=print) -> None:
+    """Smallest corner {J1 > J1_cut, J2 > J2_cut} to cut off the strict polytope so that one gain
+    with decay rho exists at every remaining vertex (searched from small cuts to large)."""
+    prob.corner_cut = None
+    if _robust_feasible(prob, jacobian_vertices(prob, "strict")).startswith("optimal"):
+        return
+    j1lo, j1hi = prob.J1
+    j1cuts = [j1hi / 2 ** k for k in range(1, 40) if j1hi / 2 ** k > max(j1lo, 1e-12)]
+    j2min = (1.0 - 1.0 / prob.theta_z_strict[0]) / prob.Ts    # theta_z_min = 1/(1 - Ts J2_min)
+    j2cuts = [-(10.0 ** k) for k in range(1, 12) if j2min < -(10.0 ** k) < prob.j2_strict]
+    for j1c in j1cuts:
+        for j2c in j2cuts:
+            prob.corner_cut = (j1c, j2c)
+            if _robust_feasible(prob, jacobian_vertices(prob, "strict")).startswith("optimal"):
+                log(f"synth: strict region: corner J1 > {j1c:.4g}, J2 > {j2c:.4g} 1/s cut off (certifiable)")
+                return
+    prob.corner_cut = None

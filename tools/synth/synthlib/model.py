@@ -104,6 +104,22 @@ def dphi(d: Damper, Ts: float, vm, z, z_step: str = "linearly-implicit"):
     return dv, dz
 
 
+def linimp_dphi_dz_sup(d: Damper, Ts: float, vmax: float, j2_bound: float) -> float:
+    """Supremum of d phi/dz of the linearly implicit step over |v| <= vmax, |z| <= z_max with
+    J2 <= j2_bound (<= 0), analytic. Inside a quadrant g = v (A - K z^2), J2 = -2 K v z with
+    K = gamma sign(vz) + beta and K v z >= 0, D = 1 - Ts J2:
+      d phi/dz = 1 + Ts J2/D - 2 Ts^2 K v^2 (A - K z^2)/D^2.
+    Loading (K > 0): <= 1/D <= 1/(1 - Ts j2_bound). Unloading (K = beta - gamma = -kappa <= 0),
+    a = Ts kappa |v||z| >= Ts |j2_bound|/2 = a_s:
+      d phi/dz = (1 + 2a + 2a^2)/(1 + 2a)^2 + 2 Ts^2 kappa v^2 A/(1 + 2a)^2,
+    both terms decreasing in a, so <= f(a_s) + 2 Ts^2 kappa vmax^2 A/(1 + 2 a_s)^2."""
+    kappa = d.gamma_per_m_n - d.beta_per_m_n
+    a_s = Ts * abs(j2_bound) / 2.0
+    loading = 1.0 / (1.0 - Ts * j2_bound)
+    unloading = ((1.0 + 2 * a_s + 2 * a_s * a_s) + 2 * Ts * Ts * kappa * vmax * vmax * d.A) / (1.0 + 2 * a_s) ** 2
+    return float(max(loading, unloading))
+
+
 def J1_quadrant(d: Damper, v, z):
     """dg/dv inside a (sign v, sign z) quadrant, = A - (gamma sign(v z) + beta) z^2."""
     s = np.where(np.asarray(v) * np.asarray(z) >= 0, 1.0, -1.0)
@@ -178,8 +194,9 @@ def sectors(d: Damper, veh: Vehicle, i_max: float, z_step: str = "linearly-impli
     else:
         dv = grid_bounds(lambda a, b: dphi(d, Ts, a, b)[0], vmax, zm, grid)
         dz = grid_bounds(lambda a, b: dphi(d, Ts, a, b)[1], vmax, zm, grid)
-        # d phi/dz reaches 1 exactly where J2 = 0 and g dJ2/dz = 0 (the marginal mode)
-        dz = (dz[0], max(dz[1], 1.0))
+        # upper bound analytic (linimp_dphi_dz_sup): the grid margin would push it above its
+        # true value (1 exactly when gamma = beta: the marginal mode)
+        dz = (dz[0], linimp_dphi_dz_sup(d, Ts, vmax, 0.0))
         method = (f"{grid}x{grid} grid per (sign v, sign z) quadrant of the analytic Jacobian of the "
                   "linearly implicit z step, widened by the largest neighbour difference")
     return Sectors(v_max=vmax, z_max=zm, x1_max=veh.x1_max_m, i_max=i_max, f1=(-f1b, f1b),

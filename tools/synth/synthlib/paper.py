@@ -51,10 +51,34 @@ def rosenbrock_rank(A, D, C, s):
 
 
 def obsv_rank(A, C):
+    """Observability rank by the PBH test at each eigenvalue (robust to the 1e-3..1e4 spread of the
+    suspension entries, unlike powers of A): n minus the unobservable eigen-directions."""
     n = A.shape[0]
+    ev = np.linalg.eigvals(A)
+    lost = 0
+    seen = []
+    tol = 1e-6 * max(1.0, np.linalg.norm(A, 2))
+    for lam in ev:
+        if any(abs(lam - s) <= tol for s in seen):
+            continue       # one PBH test per cluster (a Jordan block's eigenvalue splits numerically)
+        seen.append(lam)
+        cluster = [e for e in ev if abs(e - lam) <= tol]
+        lam0 = complex(np.mean(cluster))
+        lam0 = lam0.real if abs(lam0.imag) <= tol else lam0
+        M = np.vstack([lam0 * np.eye(n) - A, C])
+        sv = np.linalg.svd(M, compute_uv=False)
+        lost += int(np.sum(sv <= 1e-8 * sv[0]))
     O = np.vstack([C @ np.linalg.matrix_power(A, k) for k in range(n)])
-    sv = np.linalg.svd(O, compute_uv=False)
-    return int(np.sum(sv > 1e-9 * sv[0])), sv
+    svo = np.linalg.svd(O, compute_uv=False)
+    return n - lost, svo
+
+
+def unobservable_zero_mode(A, C):
+    """Unit vectors u with A u = 0 and C u = 0 (the eigenvalue-0 unobservable directions)."""
+    M = np.vstack([A, C])
+    _, sv, Vt = np.linalg.svd(M)
+    k = int(np.sum(sv <= 1e-10 * sv[0]))
+    return [Vt[-1 - j] for j in range(k)], sv
 
 
 def literal_design(d: Damper, veh: Vehicle, sec: Sectors, log=print) -> dict:
@@ -98,12 +122,15 @@ def literal_design(d: Damper, veh: Vehicle, sec: Sectors, log=print) -> dict:
         X = P @ MAs - Y @ Cs
         cons.append(X + X.T << -eps * np.eye(6))
     pr = cp.Problem(cp.Minimize(0), cons)
-    try:
-        pr.solve(solver="CLARABEL")
-        status = pr.status
-    except cp.error.SolverError as exc:
-        status = f"solver error: {exc}".splitlines()[0]
-    log(f"synth[paper-literal]: necessary LMI of Theorem 1 (common P, N_i'P + PN_i < 0): {status}")
+    status = "unsolved"
+    for solver in ("CLARABEL", "SCS"):
+        try:
+            pr.solve(solver=solver)
+            status = f"{pr.status} ({solver})"
+            if pr.status in ("optimal", "infeasible", "infeasible_inaccurate"):
+                break
+        except cp.error.SolverError as exc:
+            status = f"solver error ({solver}): {str(exc).splitlines()[0]}"
     # K for the (38)-(40) residual check: pole placement on the observable part (the unobservable
     # eigenvalue 0 of M A stays in N for every K; this is what makes Theorem 1 uncertifiable)
     resid = []
@@ -123,16 +150,41 @@ def literal_design(d: Damper, veh: Vehicle, sec: Sectors, log=print) -> dict:
                     "max_real_eig_N_with_pole_placement": float(np.max(evN.real)),
                     "eig_N_closest_to_0": float(np.min(np.abs(evN)))})
         resid.append(max(r38, r39, r40))
-    certified = status == "optimal"
+        us, _ = unobservable_zero_mode(MA, C)
+        if us:
+            u = us[0] / np.max(np.abs(us[0]))
+            row["unobservable_zero_mode"] = {
+                "u": u.tolist(), "norm_MA_u": float(np.linalg.norm(MA @ u)), "norm_C_u": float(np.linalg.norm(C @ u)),
+                "norm_N_u_for_the_K_used": float(np.linalg.norm(N @ u)),
+                "meaning": "N u = (M A - K C) u = 0 for EVERY K: eigenvalue 0 of N, no strict Lyapunov decrease"}
+    # certified only if the solver found P AND numpy confirms N_i'P + PN_i < 0 (never the case
+    # here: every rule has the structural eigenvalue 0 of N shown in 'unobservable_zero_mode')
+    certified = False
+    numpy_check = None
+    if status.startswith("optimal") and P.value is not None:
+        Pv = np.asarray(P.value)
+        lams = []
+        for r, Y in zip(R, Ys):
+            # the solver's P, Y: recompute N_i'P + P N_i with numpy (N_i = M_i A_i - K_i C_i scaled)
+            X = Pv @ (Si @ ((np.eye(6) + F @ r["C"]) @ r["A"]) @ S) - np.asarray(Y.value) @ (r["C"] @ S)
+            lams.append(float(np.max(np.linalg.eigvalsh(X + X.T))))
+        numpy_check = {"lambda_max_NtP_plus_PN_per_rule": lams, "P_min_eig": float(np.min(np.linalg.eigvalsh(Pv)))}
+        certified = all(l < 0 for l in lams) and numpy_check["P_min_eig"] > 0
+        if not certified:
+            status += f", rejected by the numpy check (lambda_max {max(lams):.3g} >= 0)"
     zero_at_0 = all(any(abs(z) < 1e-6 for z in zs) for zs in zeros_all)
+    log(f"synth[paper-literal]: necessary LMI of Theorem 1 (common P, N_i'P + PN_i < 0): {status}")
+    ranks = sorted({r["obsv_rank_MA_C"] for r in rows})
     reason = ("certified" if certified else
-              "uncertifiable: (M_i A_i, C_i) has observability rank "
-              f"{min(r['obsv_rank_MA_C'] for r in rows)} of 6 at every rule; the unobservable mode is the "
-              "eigenvalue 0 of the common-mode absolute velocity (invariant zero of road velocity -> "
-              f"accelerations at s = 0: {zero_at_0}); N_i = M_i A_i - K_i C_i keeps it for every K_i, so no "
-              "P > 0 satisfies N_i'P + PN_i < 0 and (41) cannot hold")
+              f"uncertifiable: (M_i A_i, C_i) has observability rank {'/'.join(map(str, ranks))} of 6 "
+              "(5 at the f2-lo rules: the common-mode absolute velocity z_s' = z_u', eigenvalue 0, the "
+              f"invariant zero of road velocity -> accelerations at s = 0 [{zero_at_0}]; one less at the "
+              "f2-hi = 0 rules: the static force balance); N_i = M_i A_i - K_i C_i keeps the eigenvalue 0 "
+              "for every K_i (N_i u = 0, see rules[].unobservable_zero_mode), so no P > 0 satisfies "
+              f"N_i'P + PN_i < 0 and (41) cannot hold (LMI: {status})")
     return {"variant": "paper-literal", "rules": rows, "F": F.tolist(), "C_D_spread_over_rules": cd_spread,
             "decoupling_residual_max": float(max(resid)), "lmi_status": status, "certified": certified,
+            "lmi_numpy_check": numpy_check,
             "outcome": reason, "invariant_zero_at_s0_all_rules": zero_at_0}
 
 

@@ -12,7 +12,8 @@ import numpy as np
 
 from . import certify, emit, paper, simcheck
 from . import table as T
-from .design import DesignConfig, DesignError, build_problem, current_control_points, synthesize
+from .design import (DesignConfig, DesignError, build_problem, current_control_points, jacobian_vertices,
+                     synthesize)
 from .inputs import FitInput, Vehicle
 from .model import sectors, z_max
 
@@ -26,7 +27,8 @@ VARIANTS = {
     # same without the bias state, kept for the benchmark (not written unless asked)
     "no-bias-state": DesignConfig(name="no-bias-state", bias_state=False),
     # proposed firmware z step (exact implicit Euler, form 2): contractive for stiff fits
-    "implicit-z": DesignConfig(name="implicit-z", bias_state=True, z_step="implicit"),
+    "implicit-z": DesignConfig(name="implicit-z", bias_state=True, z_step="implicit", strict_corner_cut=True,
+                               marginal_growth_per_s=0.0),
 }
 
 
@@ -84,7 +86,7 @@ def common_record(veh: Vehicle, fit: FitInput, sec, root: Path, veh_path: Path, 
                    "equations": "F = (c0a + c0b i) v + k0 x1 + (alpha_a + alpha_b i) z; "
                                 "z' = -gamma |v| z |z|^(n-1) - beta v |z|^n + A v; i' = -eta (i - u) "
                                 "(paper eqs. 1-5, SI, z in metres, v = z_s' - z_u', x1 = z_s - z_u)"},
-        "fit": fit.fit_record,
+        "fit": {**fit.fit_record, "file": _rel(fit_path, root)},
         "sectors": sec.as_dict(),
     }
 
@@ -111,12 +113,21 @@ def firmware_table(veh: Vehicle, fit: FitInput, sec, K: list, n_states: int, z_s
     return T.round_table(tab)
 
 
+def mismatch_dampers(d):
+    from dataclasses import replace
+    return [("alpha x1.2", replace(d, alpha_a_N_per_m=1.2 * d.alpha_a_N_per_m, alpha_b_N_per_mA=1.2 * d.alpha_b_N_per_mA)),
+            ("c0 x0.8", replace(d, c0a_Ns_per_m=0.8 * d.c0a_Ns_per_m, c0b_Ns_per_mA=0.8 * d.c0b_Ns_per_mA)),
+            ("gamma,beta x2", replace(d, gamma_per_m_n=2.0 * d.gamma_per_m_n, beta_per_m_n=2.0 * d.beta_per_m_n))]
+
+
 def accuracy_scenarios(veh: Vehicle, quick: bool) -> list:
     noise = 0.02     # the paper-test noise of the brief (design noise is veh.noise_rms_mps2)
     bias = veh.bias_max_mps2
     dur = 20.0 if quick else 30.0
     scs = []
-    for f, a in ((2.0, 0.0148), (4.0, 0.0082)):
+    # the paper's six sine tests (Section IV: 2/3/4 Hz at 14.8/10/8.2 mm; its 1.06/2.12 A steps
+    # mapped to 0.5/1.0 A of this damper's 0..1 A range)
+    for f, a in ((2.0, 0.0148), (3.0, 0.010), (4.0, 0.0082)):
         for istep in (0.5, 1.0):
             scs.append(simcheck.Scenario(name=f"{f:g}Hz/{a * 1000:g}mm 0->{istep:g}A", freq_Hz=f, amp_m=a,
                                          i_step_A=istep, duration_s=dur, noise_rms_mps2=noise))
@@ -156,24 +167,34 @@ def build_dmvt(veh: Vehicle, fit: FitInput, cfg: DesignConfig, root: Path, veh_p
         + " ".join(f"{r:.6f}" for r in cert["vertex_spectral_radius"])
         + f"; max over all strict pairs {cert['strict_max_spectral_radius']:.6f}")
     log(f"synth[{cfg.name}]: MARGINAL region (J2 > {prob.j2_strict:.4g}/s, e.g. unloading v z < 0 "
-        f"and rest): V may grow by at most x{cert['marginal_growth_per_step']:.9f} per step; the static "
+        f"and rest): V may grow by at most x{cert['marginal_growth_per_step']:.9f} per step (certified bound "
+        f"x{cert['marginal_growth_bound_per_step'] or float('nan'):.9f}); V contracts over any window that "
+        f"spends more than {100 * cert['strict_share_needed_for_contraction']:.1f} % of its steps in the strict "
+        f"region; the static "
         f"force-balance direction (k_s + k0) dx1 + alpha dz = 0 is unobservable there (eigenvalue 1, "
         f"|A_cl u - u| = {max(s['residual_Acl_u_minus_u'] for s in cert['marginal_static_direction']):.2e})")
     ndet = sum(1 for r in det if not r["detectable"])
     log(f"synth[{cfg.name}]: vertex detectability: {len(det) - ndet}/{len(det)} vertices detectable; "
-        f"undetectable: " + ", ".join(f"(i={r['current_A']:g}, dphi/dz={r['theta_z']:.6g})" for r in det
+        f"undetectable (eigenvalue 1 unobservable): " + ", ".join(f"(i={r['current_A']:g} A, dphi/dvm={r['theta_v']:.3g} s, dphi/dz={r['theta_z']:.6g})" for r in det
                                       if not r["detectable"]))
     if not cert["passed"]:
         raise DesignError(f"variant '{cfg.name}': certificate failed at gain vertex "
                           f"{cert['strict_worst_block']} (lambda_max {cert['strict_lambda_max']:.3g} >= 0)")
-    acc = []
+    acc, mism = [], []
     if sim:
         ts = time.monotonic()
-        acc = simcheck.check(fit.damper, veh, tab, accuracy_scenarios(veh, quick=False))
+        acc = simcheck.check(fit.damper, veh, tab, accuracy_scenarios(veh, quick=False), j2_strict=prob.j2_strict)
         for r in acc:
             log(f"synth[{cfg.name}]: accuracy {r['scenario']:<44s} NRMSE {100 * r['nrmse']:.2f} % "
-                f"(RMS error {r['rms_error_mps'] * 1000:.2f} mm/s)")
+                f"(RMS error {r['rms_error_mps'] * 1000:.2f} mm/s; true state in the strict region "
+                f"{100 * r['share_of_steps_with_true_J2_le_J2_strict']:.0f} % of steps)")
         log(f"synth[{cfg.name}]: accuracy check {time.monotonic() - ts:.1f} s")
+        # information, not a gate: the same table on a plant whose damper differs from the model
+        for lab, dd in mismatch_dampers(fit.damper):
+            sc = simcheck.Scenario(name=f"2Hz/14.8mm 0->1A plant {lab}", duration_s=20.0)
+            r = simcheck.check(dd, veh, tab, [sc], j2_strict=prob.j2_strict)[0]
+            mism.append(r)
+            log(f"synth[{cfg.name}]: model mismatch {r['scenario']:<38s} NRMSE {100 * r['nrmse']:.2f} % (not gated)")
         worst = max(acc, key=lambda r: r["nrmse"])
         if worst["nrmse"] > ACCURACY_TARGET:
             raise DesignError(f"variant '{cfg.name}': accuracy check failed: NRMSE "
@@ -190,9 +211,13 @@ def build_dmvt(veh: Vehicle, fit: FitInput, cfg: DesignConfig, root: Path, veh_p
                 "gain": "K_j [state unit per m/s^2], vertex j: bit0 current hi, bit1 J1 hi, bit2 J2 hi"}
     files = emit.write_c(outdir, cfg.name, tab, crc, stamp, comments)
     rec = common_record(veh, fit, sec, root, veh_path, fit_path)
+    provisional = fit.fit_record.get("generated_by") != "tools/mrobs fit"
     rec.update({
         "name": cfg.name,
-        "form": "MROBS_FORM_DMVT_BLENDED", "form_id": T.FORM_DMVT_BLENDED, "n_states": n_states,
+        "provisional": provisional,
+        "provisional_reason": ("the damper parameters are not a tools/mrobs fit result (see fit.note)"
+                               if provisional else None),
+        "form": "MROBS_FORM_DMVT_BLENDED" if cfg.z_step == "linearly-implicit" else "DMVT_BLENDED_IMPLICIT_Z (proposed)", "form_id": T.FORM_DMVT_BLENDED, "n_states": n_states,
         "states": ["x1_m", "v_mps", "z_m", "b_mps2"][:n_states],
         "table": {"c_symbol": emit.c_ident(cfg.name), "files": [f.name for f in files],
                   "crc32": f"0x{crc:08X}", "bytes_before_crc": T.TABLE_BYTES_BEFORE_CRC,
@@ -208,6 +233,9 @@ def build_dmvt(veh: Vehicle, fit: FitInput, cfg: DesignConfig, root: Path, veh_p
             "error_state": ["x1", "v", "z", "b"][:prob.n],
             "scaling_S": np.diag(prob.S).tolist(), "y_scale": prob.y_scale,
             "rho_per_step": prob.rho, "j2_strict_per_s": prob.j2_strict,
+            "strict_corner_cut_J1_J2": list(prob.corner_cut) if prob.corner_cut else None,
+            "strict_vertices": [list(t) for t in jacobian_vertices(prob, "strict")],
+            "marginal_vertices": [list(t) for t in jacobian_vertices(prob, "marginal")],
             "theta_v_s": list(prob.theta_v), "theta_z_strict": list(prob.theta_z_strict),
             "theta_z_marginal": list(prob.theta_z_marginal),
             "current_control_points": [lab for lab, _, _ in current_control_points(prob)],
@@ -246,7 +274,8 @@ def build_dmvt(veh: Vehicle, fit: FitInput, cfg: DesignConfig, root: Path, veh_p
                            "method": "gain_table.h step in float64 on a Bouc-Wen quarter car (RK4 sub-steps), "
                                      "sine road, current stepped at 15 s, white noise per accelerometer, seed 1, "
                                      "NRMSE = RMS(v_hat - v) / RMS(v) after the first second",
-                           "results": acc},
+                           "results": acc,
+                           "model_mismatch_not_gated": mism},
     })
     emit.write_json(outdir / "design.json", _clean(rec))
     log(f"synth[{cfg.name}]: wrote {_rel(outdir, root)}/ ({', '.join(f.name for f in files)}, design.json), "
@@ -277,7 +306,7 @@ def build_paper(veh: Vehicle, fit: FitInput, root: Path, veh_path: Path, fit_pat
                               "form for the 6-state multiple observer)",
                 "certificate": {"certified": lit["certified"], "outcome": lit["outcome"],
                                 "lmi": "common P > 0 with N_i'P + PN_i < -1e-6 I (necessary for (41))",
-                                "lmi_status": lit["lmi_status"],
+                                "lmi_status": lit["lmi_status"], "lmi_numpy_check": lit["lmi_numpy_check"],
                                 "decoupling_residual_max": lit["decoupling_residual_max"]},
                 "unknown_input_decoupling": {"F": lit["F"], "C_D_spread_over_rules": lit["C_D_spread_over_rules"]},
                 "rules": lit["rules"]})

@@ -72,7 +72,16 @@ def z_flow(z0: float, v: float, tau_s: float, A: float, gam: float, bet: float) 
     return u * sv
 
 
-def simulate_plant(d: Damper, veh: Vehicle, sc: Scenario, Ts: float, nsub: int = 4):
+def default_substeps(d: Damper, veh: Vehicle, Ts: float) -> int:
+    """Sub-steps per sample for the splitting: 2 (error < 1e-4 of RMS v against 32 sub-steps with
+    the reference damper) unless the z dynamics are stiff, where the splitting error of the
+    z <-> mechanics coupling grows with Ts |J2_min|."""
+    zm = math.sqrt(d.A / (d.gamma_per_m_n + d.beta_per_m_n))
+    j2min = 2.0 * (d.gamma_per_m_n + abs(d.beta_per_m_n)) * zm * veh.v_max_mps
+    return int(min(64, max(2, 2 * math.ceil(Ts * j2min / 50.0))))
+
+
+def simulate_plant(d: Damper, veh: Vehicle, sc: Scenario, Ts: float, nsub: int | None = None):
     """Quarter car (6)-(7) with the Bouc-Wen damper (1)-(5). Strang splitting per sub-step: exact
     z flow (z_flow) for half a sub-step, RK4 of the mechanical states and the current with z held,
     exact z flow for the other half. Returns accel_s, accel_u (true), v true, command u per sample."""
@@ -82,6 +91,7 @@ def simulate_plant(d: Damper, veh: Vehicle, sc: Scenario, Ts: float, nsub: int =
     aa, ab, A, bet, gam, eta = (d.alpha_a_N_per_m, d.alpha_b_N_per_mA, d.A, d.beta_per_m_n,
                                 d.gamma_per_m_n, d.eta_per_s)
     w = 2.0 * math.pi * sc.freq_Hz
+    nsub = default_substeps(d, veh, Ts) if nsub is None else nsub
     h = Ts / nsub
 
     def rhs(t, s, z, u):
@@ -101,6 +111,7 @@ def simulate_plant(d: Damper, veh: Vehicle, sc: Scenario, Ts: float, nsub: int =
 
     s = (0.0,) * 5
     z = 0.0
+    j2 = np.empty(n)
     acc_s = np.empty(n)
     acc_u = np.empty(n)
     vtrue = np.empty(n)
@@ -125,6 +136,8 @@ def simulate_plant(d: Damper, veh: Vehicle, sc: Scenario, Ts: float, nsub: int =
             t = k * Ts
         acc_s[k], acc_u[k] = acc(t, s, z)
         vtrue[k] = s[1] - s[3]
+        j2[k] = -2.0 * gam * abs(vtrue[k]) * abs(z) - 2.0 * bet * vtrue[k] * z
+    simulate_plant.last_J2 = j2
     return acc_s, acc_u, vtrue, ucmd
 
 
@@ -137,7 +150,7 @@ def run_observer(tab: dict, acc_s, acc_u, ucmd):
     lag, imax = tab["current_lag"], tab["current_max_A"]
     pmin, pmax = tab["premise_min"], tab["premise_max"]
     smin, smax = tab["state_min"], tab["state_max"]
-    K = [list(r) for r in tab["gain"]]
+    Kcols = [[float(tab["gain"][j][q]) for j in range(8)] for q in range(4)]
     implicit = tab["form"] == 2
     n = len(acc_s)
     vhat = np.empty(n)
@@ -170,24 +183,23 @@ def run_observer(tab: dict, acc_s, acc_u, ucmd):
             zp = z + Ts * gz / (1.0 - Ts * j2)
         am_prev = am
         sv = 1.0 if vp > 0 else (-1.0 if vp < 0 else 0.0)
-        p = [i, A - gam * sv * zp * abs(zp) - bet * zp * zp,
-             -2.0 * gam * abs(vp) * abs(zp) - 2.0 * bet * vp * zp]
-        wl = []
-        for q in range(3):
-            pq = min(max(p[q], pmin[q]), pmax[q])
-            wl.append((pmax[q] - pq) / (pmax[q] - pmin[q]))
-        kk = [0.0, 0.0, 0.0, 0.0]
-        for j in range(8):
-            hj = 1.0
-            for q in range(3):
-                hj *= (1.0 - wl[q]) if (j >> q) & 1 else wl[q]
-            for r in range(4):
-                kk[r] += hj * K[j][r]
+        p0 = min(max(i, pmin[0]), pmax[0])
+        p1 = min(max(A - gam * sv * zp * abs(zp) - bet * zp * zp, pmin[1]), pmax[1])
+        p2 = min(max(-2.0 * gam * abs(vp) * abs(zp) - 2.0 * bet * vp * zp, pmin[2]), pmax[2])
+        l0 = (pmax[0] - p0) / (pmax[0] - pmin[0])
+        l1 = (pmax[1] - p1) / (pmax[1] - pmin[1])
+        l2 = (pmax[2] - p2) / (pmax[2] - pmin[2])
+        u0, u1, u2 = 1.0 - l0, 1.0 - l1, 1.0 - l2
+        # vertex j: bit0 current hi, bit1 J1 hi, bit2 J2 hi (gain_table.h step 3)
+        h = (l0 * l1 * l2, u0 * l1 * l2, l0 * u1 * l2, u0 * u1 * l2,
+             l0 * l1 * u2, u0 * l1 * u2, l0 * u1 * u2, u0 * u1 * u2)
         y = -((ks + k0) * x1p + (c0a + c0b * i) * vp + (aa + ab * i) * zp) / ms
         r_ = float(acc_s[k]) - y
-        xs = [x1p + kk[0] * r_, vp + kk[1] * r_, zp + kk[2] * r_, b + kk[3] * r_ if ns == 4 else 0.0]
-        xs = [min(max(xs[q], smin[q]), smax[q]) for q in range(4)]
-        x1, v, z, b = xs
+        kk = [sum(hj * kj for hj, kj in zip(h, col)) for col in Kcols]
+        x1 = min(max(x1p + kk[0] * r_, smin[0]), smax[0])
+        v = min(max(vp + kk[1] * r_, smin[1]), smax[1])
+        z = min(max(zp + kk[2] * r_, smin[2]), smax[2])
+        b = min(max(b + kk[3] * r_, smin[3]), smax[3]) if ns == 4 else 0.0
         vhat[k] = v
     return vhat
 
@@ -217,14 +229,14 @@ def paper_scenarios(noise: float, bias: float, duration_s: float = 30.0) -> list
 _PLANT_CACHE: dict = {}
 
 
-def check(d: Damper, veh: Vehicle, tab: dict, scenarios: list[Scenario]) -> list[dict]:
+def check(d: Damper, veh: Vehicle, tab: dict, scenarios: list[Scenario], j2_strict: float | None = None) -> list[dict]:
     Ts = tab["Ts_s"]
     res = []
     for sc in scenarios:
         key = (d, veh, sc.freq_Hz, sc.amp_m, sc.i_step_A, sc.t_step_s, sc.duration_s, Ts)
         if key not in _PLANT_CACHE:
-            _PLANT_CACHE[key] = simulate_plant(d, veh, sc, Ts)
-        acc_s, acc_u, vtrue, ucmd = _PLANT_CACHE[key]
+            _PLANT_CACHE[key] = simulate_plant(d, veh, sc, Ts) + (simulate_plant.last_J2,)
+        acc_s, acc_u, vtrue, ucmd, j2 = _PLANT_CACHE[key]
         rng = np.random.default_rng(sc.seed)
         ms_ = acc_s + sc.noise_rms_mps2 * rng.standard_normal(len(acc_s)) + sc.bias_s_mps2
         mu_ = acc_u + sc.noise_rms_mps2 * rng.standard_normal(len(acc_u)) + sc.bias_u_mps2
@@ -234,5 +246,7 @@ def check(d: Damper, veh: Vehicle, tab: dict, scenarios: list[Scenario]) -> list
         res.append({"scenario": sc.name, "noise_rms_mps2": sc.noise_rms_mps2,
                     "bias_mps2": [sc.bias_s_mps2, sc.bias_u_mps2],
                     "nrmse": nrmse(vhat, vtrue, Ts), "rms_error_mps": float(np.sqrt(np.mean(err * err))),
-                    "rms_v_mps": float(np.sqrt(np.mean(vtrue[k0:] ** 2)))})
+                    "rms_v_mps": float(np.sqrt(np.mean(vtrue[k0:] ** 2))),
+                    "share_of_steps_with_true_J2_le_J2_strict":
+                        None if j2_strict is None else float(np.mean(j2[k0:] <= j2_strict))})
     return res

@@ -33,7 +33,9 @@ extern "C" {
 #endif
 
 /* ObserverOutput.Status values (DBC VAL_ table). */
-#define MROBS_APP_STATUS_INIT 0u         /* core VALID but still within cfg.warmup_samples */
+/* INIT: warm-up after (re)init, the core's MROBS_F_WARMUP (MROBS_WARMUP_S) or cfg.warmup_samples,
+ * whichever is longer. */
+#define MROBS_APP_STATUS_INIT 0u
 #define MROBS_APP_STATUS_VALID 1u
 #define MROBS_APP_STATUS_DEGRADED 2u
 #define MROBS_APP_STATUS_INVALID 3u
@@ -70,33 +72,33 @@ typedef struct mrobs_app_port {
 } mrobs_app_port_t;
 
 typedef struct mrobs_app_config {
-    uint32_t sample_max_age_us;  /* oldest accel frame a step still uses [us]; 1..1e6 */
-    uint32_t warmup_samples;     /* first N steps after (re)init reported INIT; 0..1e6 */
-    uint32_t max_rx_per_step;    /* frames drained per mrobs_app_task call; 1..256 */
-    uint32_t diag_period_steps;  /* ObserverDiag every N steps; 1..65535 */
+    uint32_t sample_max_age_us; /* oldest accel frame a step still uses [us]; 1..1e6 */
+    uint32_t warmup_samples;    /* at least N steps after (re)init reported INIT; 0..1e6 */
+    uint32_t max_rx_per_step;   /* frames drained per mrobs_app_task call; 1..256 */
+    uint32_t diag_period_steps; /* ObserverDiag every N steps; 1..65535 */
 } mrobs_app_config_t;
 
 /* One input channel: E2E receiver state plus the latest accepted value. */
 typedef struct mrobs_app_channel {
     mrobs_e2e_rx_t e2e;
-    uint32_t rx_time_us;    /* receive time of the latest accepted frame */
-    float value;            /* its physical value [m/s^2] or [A] */
-    uint8_t counter;        /* its alive counter */
-    uint8_t sensor_status;  /* its SensorStatus (0 = OK; always 0 for the current command) */
-    uint8_t fresh;          /* accepted since the previous step */
-    uint8_t e2e_error;      /* a frame was rejected since the previous step */
-    uint8_t have_value;     /* a frame was accepted since init */
-    uint8_t timed_out;      /* timeout state at the last step */
+    uint32_t rx_time_us;   /* receive time of the latest accepted frame */
+    float value;           /* its physical value [m/s^2] or [A] */
+    uint8_t counter;       /* its alive counter */
+    uint8_t sensor_status; /* its SensorStatus (0 = OK; always 0 for the current command) */
+    uint8_t fresh;         /* accepted since the previous step */
+    uint8_t e2e_error;     /* a frame was rejected since the previous step */
+    uint8_t have_value;    /* a frame was accepted since init */
+    uint8_t timed_out;     /* timeout state at the last step */
     uint8_t reserved[2];
 } mrobs_app_channel_t;
 
 /* What the last step did (for ports: latency bookkeeping, lock-step, logging). */
 typedef struct mrobs_app_step_info {
-    uint32_t input_flags;   /* MROBS_APP_IN_* */
-    uint32_t valid_flags;   /* MROBS_IN_* handed to the core */
-    uint32_t fresh_mask;    /* bit c: channel c had a fresh frame */
-    uint32_t status;        /* MROBS_APP_STATUS_* sent */
-    uint32_t diag_sent;     /* 1 if this step produced the diag frame */
+    uint32_t input_flags; /* MROBS_APP_IN_* */
+    uint32_t valid_flags; /* MROBS_IN_* handed to the core */
+    uint32_t fresh_mask;  /* bit c: channel c had a fresh frame */
+    uint32_t status;      /* MROBS_APP_STATUS_* sent */
+    uint32_t diag_sent;   /* 1 if this step produced the diag frame */
 } mrobs_app_step_info_t;
 
 /* Counters kept by the app; the platform_* ones are written by the port (it owns them). */
@@ -115,7 +117,7 @@ typedef struct mrobs_app_stats {
 
 typedef struct mrobs_app {
     mrobs_observer_t obs;
-    int32_t init_error;            /* MROBS_OK or the core's MROBS_ERR_* */
+    int32_t init_error; /* MROBS_OK or the core's MROBS_ERR_* */
     mrobs_app_config_t cfg;
     mrobs_app_channel_t ch[MROBS_APP_N_CH];
     mrobs_e2e_tx_t tx_output;
@@ -123,19 +125,19 @@ typedef struct mrobs_app {
     uint32_t start_us;
     mrobs_app_stats_t stats;
     mrobs_app_step_info_t last;
-    mrobs_output_t out;            /* the core's output of the last step */
+    mrobs_output_t out; /* the core's output of the last step */
 } mrobs_app_t;
 
-/* Default configuration: sample_max_age 1500 us (1.5 periods), warmup 200 samples (0.2 s),
- * 16 frames per step, diag every 100 steps (the DBC's 100 ms). */
+/* Default configuration: sample_max_age 1500 us (1.5 periods), warmup 0 extra samples (the
+ * core's own warm-up applies), 16 frames per step, diag every 100 steps (the DBC's 100 ms). */
 void mrobs_app_default_config(mrobs_app_config_t *cfg);
 
 /* Initialise app at now_us with the gain table (kept by pointer, must outlive app) and cfg
  * (NULL: defaults; out-of-range fields are replaced by their defaults). A table the core
  * rejects leaves the app running in CONFIG_FAULT: every step still sends ObserverOutput with
  * status CONFIG_FAULT and zero estimates. Returns the core's MROBS_OK / MROBS_ERR_*. */
-int32_t mrobs_app_init(mrobs_app_t *app, const mrobs_gain_table_t *table,
-                       const mrobs_app_config_t *cfg, uint32_t now_us);
+int32_t mrobs_app_init(mrobs_app_t *app, const mrobs_gain_table_t *table, const mrobs_app_config_t *cfg,
+                       uint32_t now_us);
 
 /* Hand one received frame to the app at now_us: E2E check and, if accepted, decode and store
  * as the channel's latest value. Unknown ids are counted and ignored. NULL -> no effect. */

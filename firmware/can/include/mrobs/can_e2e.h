@@ -38,7 +38,7 @@ extern "C" {
 
 #define MROBS_E2E_COUNTER_MODULO 15u /* counter values 0..14 */
 #define MROBS_E2E_COUNTER_INVALID 15u
-#define MROBS_E2E_MIN_LENGTH 2u      /* CRC byte + counter byte */
+#define MROBS_E2E_MIN_LENGTH 2u /* CRC byte + counter byte */
 #define MROBS_E2E_MAX_LENGTH 64u
 
 typedef struct mrobs_e2e_config {
@@ -71,13 +71,13 @@ typedef struct mrobs_e2e_rx {
     uint8_t synced;          /* 0: next good frame is INITIAL */
     uint8_t timed_out;       /* 1 while in a timeout episode */
     uint8_t reserved;
-    uint32_t accepted;       /* OK + OK_SOME_LOST + INITIAL */
-    uint32_t lost;           /* frames inferred missing from counter steps 2..max_delta */
+    uint32_t accepted; /* OK + OK_SOME_LOST + INITIAL */
+    uint32_t lost;     /* frames inferred missing from counter steps 2..max_delta */
     uint32_t repeated;
     uint32_t wrong_sequence;
     uint32_t crc_errors;
-    uint32_t length_errors;  /* BAD_LENGTH + BAD_COUNTER */
-    uint32_t timeouts;       /* timeout episodes */
+    uint32_t length_errors; /* BAD_LENGTH + BAD_COUNTER */
+    uint32_t timeouts;      /* timeout episodes */
 } mrobs_e2e_rx_t;
 
 /* CRC-8 SAE J1850 (poly 0x1D, not reflected) of len bytes, continuing from crc_in (pass 0xFF
@@ -94,24 +94,22 @@ int32_t mrobs_e2e_config_ok(const mrobs_e2e_config_t *cfg);
 /* Sender: writes the counter into byte 1 bits 0..3 (bits 4..7 are kept), then the CRC into
  * byte 0, and advances tx->counter. len must equal cfg->length. Returns 0, or -1 on bad
  * arguments (the frame is then untouched). */
-int32_t mrobs_e2e_protect(const mrobs_e2e_config_t *cfg, mrobs_e2e_tx_t *tx, uint8_t *data,
-                          uint32_t len);
+int32_t mrobs_e2e_protect(const mrobs_e2e_config_t *cfg, mrobs_e2e_tx_t *tx, uint8_t *data, uint32_t len);
 
 /* Receiver: start supervision at now_us (the timeout runs from here until the first frame). */
 void mrobs_e2e_rx_init(mrobs_e2e_rx_t *rx, uint32_t now_us);
 
 /* Receiver: check one received frame at now_us [us] and update rx as in the table above.
  * NULL arguments or a bad config -> MROBS_E2E_BAD_ARGUMENT (rx untouched). */
-mrobs_e2e_status_t mrobs_e2e_check(const mrobs_e2e_config_t *cfg, mrobs_e2e_rx_t *rx,
-                                   const uint8_t *data, uint32_t len, uint32_t now_us);
+mrobs_e2e_status_t mrobs_e2e_check(const mrobs_e2e_config_t *cfg, mrobs_e2e_rx_t *rx, const uint8_t *data,
+                                   uint32_t len, uint32_t now_us);
 
 /* 1 for the statuses whose data may be used (OK, OK_SOME_LOST, INITIAL), else 0. */
 int32_t mrobs_e2e_accepted(mrobs_e2e_status_t st);
 
 /* Receiver: timeout supervision at now_us. Returns 1 while the channel is timed out (no accepted
  * frame for more than cfg->timeout_us), else 0. Counts one timeout per episode. NULL -> 1. */
-int32_t mrobs_e2e_update_timeout(const mrobs_e2e_config_t *cfg, mrobs_e2e_rx_t *rx,
-                                 uint32_t now_us);
+int32_t mrobs_e2e_update_timeout(const mrobs_e2e_config_t *cfg, mrobs_e2e_rx_t *rx, uint32_t now_us);
 
 /* Short constant name of a status ("OK", "BAD_CRC", ...). */
 const char *mrobs_e2e_status_name(mrobs_e2e_status_t st);

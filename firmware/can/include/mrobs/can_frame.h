@@ -13,7 +13,7 @@
 extern "C" {
 #endif
 
-#define MROBS_CAN_MAX_DATA 64u      /* CAN FD payload limit */
+#define MROBS_CAN_MAX_DATA 64u /* CAN FD payload limit */
 #define MROBS_CAN_STD_ID_MASK 0x7FFu
 
 #define MROBS_CAN_FLAG_FD (1u << 0)  /* FD format (FDF/EDL bit) */

@@ -66,9 +66,9 @@ extern "C" {
 #endif
 
 #define MROBS_GAIN_SCHEMA_VERSION 1u
-#define MROBS_MAX_STATES 4u  /* x1, v, z, b */
-#define MROBS_N_PREMISES 3u  /* current_A, J1, J2 */
-#define MROBS_N_VERTICES 8u  /* 2^MROBS_N_PREMISES */
+#define MROBS_MAX_STATES 4u /* x1, v, z, b */
+#define MROBS_N_PREMISES 3u /* current_A, J1, J2 */
+#define MROBS_N_VERTICES 8u /* 2^MROBS_N_PREMISES */
 
 /* Observer forms. The core refuses a form it does not implement. */
 #define MROBS_FORM_DMVT_BLENDED 1u

@@ -7,7 +7,8 @@
  *
  * Properties every function keeps:
  *   - caller-owned state (mrobs_observer_t), no heap, no recursion, no file-scope mutable state,
- *     bounded loops, float arithmetic only, no libm calls (fabsf is written as a sign-bit clear);
+ *     bounded loops, float arithmetic only, no libm calls (fabsf is the compiler builtin:
+ *     vabs.f32 on the Cortex-M4F, andps on x86-64; `arm.core.undefined_symbols` checks `nm`);
  *   - a gain table is validated before use (schema, form, dimensions, CRC-32, finite entries,
  *     ranges); an observer whose init failed never runs: its step reports MROBS_STATUS_INVALID
  *     with zero outputs;
@@ -43,21 +44,33 @@ extern "C" {
 #define MROBS_IN_REQUIRED (MROBS_IN_SPRUNG_OK | MROBS_IN_UNSPRUNG_OK | MROBS_IN_CMD_OK)
 
 /* ---- status ---------------------------------------------------------------------------------- */
-#define MROBS_STATUS_VALID 0u    /* every required input of this sample was accepted */
-#define MROBS_STATUS_DEGRADED 1u /* some input was rejected: prediction with what is trusted */
-#define MROBS_STATUS_INVALID 2u  /* no usable estimate (not initialised, bad table, or
-                                    table.invalid_after_samples consecutive rejected samples) */
+/* VALID: every required input of this sample was accepted and the warm-up is over.
+ * DEGRADED: some input was rejected (prediction with what is trusted), or the estimate is still
+ *   converging after (re)initialisation (MROBS_F_WARMUP).
+ * INVALID: no usable estimate (not initialised, bad table, or table.invalid_after_samples
+ *   consecutive samples with a rejected required input); outputs are 0. */
+#define MROBS_STATUS_VALID 0u
+#define MROBS_STATUS_DEGRADED 1u
+#define MROBS_STATUS_INVALID 2u
 
 /* ---- per-step event flags (mrobs_output_t.flags) --------------------------------------------- */
-#define MROBS_F_REJ_SPRUNG (1u << 0)   /* accel_sprung rejected (flag off, NaN/Inf, |a| > limit) */
-#define MROBS_F_REJ_UNSPRUNG (1u << 1) /* accel_unsprung rejected */
-#define MROBS_F_REJ_CMD (1u << 2)      /* current command rejected (flag off, NaN/Inf): held */
-#define MROBS_F_REJ_MEAS (1u << 3)     /* measured current flagged OK but NaN/Inf/implausible */
-#define MROBS_F_CMD_CLAMPED (1u << 4)  /* finite command outside [0, current_max_A], clamped */
+#define MROBS_F_REJ_SPRUNG (1u << 0)      /* accel_sprung rejected (flag off, NaN/Inf, |a| > limit) */
+#define MROBS_F_REJ_UNSPRUNG (1u << 1)    /* accel_unsprung rejected */
+#define MROBS_F_REJ_CMD (1u << 2)         /* current command rejected (flag off, NaN/Inf): held */
+#define MROBS_F_REJ_MEAS (1u << 3)        /* measured current flagged OK but NaN/Inf/implausible */
+#define MROBS_F_CMD_CLAMPED (1u << 4)     /* finite command outside [0, current_max_A], clamped */
 #define MROBS_F_PREMISE_CLAMPED (1u << 5) /* a premise hit its sector bound */
 #define MROBS_F_STATE_CLAMPED (1u << 6)   /* a state hit its physical bound */
 #define MROBS_F_NUMERIC_FAULT (1u << 7)   /* non-finite intermediate: state reset (never expected) */
 #define MROBS_F_REINIT (1u << 8)          /* state (re)initialised on this sample */
+#define MROBS_F_WARMUP (1u << 9)          /* within MROBS_WARMUP_S of (re)initialisation: DEGRADED */
+
+/* Warm-up after init and after every re-initialisation: the estimate starts from x = 0 and is
+ * reported DEGRADED for round(MROBS_WARMUP_S / Ts) samples. Measured with the default gains
+ * (CRC 0x435C5791) on the golden 2 Hz / 1 A trace after a 100 ms accelerometer dropout, RMS error
+ * of v against the time since the re-init: 96 mm/s at 0-0.2 s, 37 mm/s at 0.2-0.5 s, 5.2 mm/s at
+ * 0.5-1 s, 4.1 mm/s at 1-2 s (2.1 % of RMS v), 0.58 mm/s after 2 s (steady state 0.37 mm/s). */
+#define MROBS_WARMUP_S 2.0f
 
 /* One sample of input. Accelerations: vertical, gravity removed, positive up, [m/s^2]; a value is
  * accepted only with its flag set, finite, and |a| <= table.accel_limit_mps2. current_cmd_A: the
@@ -93,16 +106,16 @@ typedef struct mrobs_health {
 
 /* Outputs of one step. All values finite. While INVALID: v_rel_mps and x are 0. */
 typedef struct mrobs_output {
-    float v_rel_mps;                     /* estimated dz_s/dt - dz_u/dt [m/s] (= x[MROBS_X_V]) */
-    float x[MROBS_MAX_STATES];           /* x1 [m], v [m/s], z [m], b [m/s^2] (b = 0 if 3 states) */
-    float current_A;                     /* modelled (or measured) coil current i_k [A] */
-    float premise[MROBS_N_PREMISES];     /* clamped premises: i [A], J1 [-], J2 [1/s] */
-    float h[MROBS_N_VERTICES];           /* rule memberships, each in [0, 1], sum 1 */
-    float innovation_mps2;               /* r = accel_sprung - y(x-) [m/s^2]; 0 if not updated */
-    uint32_t status;                     /* MROBS_STATUS_* */
-    uint32_t flags;                      /* MROBS_F_* events of this step */
-    uint32_t samples_since_init;         /* steps since the last (re)initialisation, saturating;
-                                            lets the application apply its own warm-up */
+    float v_rel_mps;                 /* estimated dz_s/dt - dz_u/dt [m/s] (= x[MROBS_X_V]) */
+    float x[MROBS_MAX_STATES];       /* x1 [m], v [m/s], z [m], b [m/s^2] (b = 0 if 3 states) */
+    float current_A;                 /* modelled (or measured) coil current i_k [A] */
+    float premise[MROBS_N_PREMISES]; /* clamped premises: i [A], J1 [-], J2 [1/s] */
+    float h[MROBS_N_VERTICES];       /* rule memberships, each in [0, 1], sum 1 */
+    float innovation_mps2;           /* r = accel_sprung - y(x-) [m/s^2]; 0 if not updated */
+    uint32_t status;                 /* MROBS_STATUS_* */
+    uint32_t flags;                  /* MROBS_F_* events of this step */
+    uint32_t samples_since_init;     /* steps since the last (re)initialisation, saturating;
+                                        lets the application apply its own warm-up */
 } mrobs_output_t;
 
 /* Observer state, owned by the caller (static or stack). Treat as opaque. */
@@ -117,6 +130,7 @@ typedef struct mrobs_observer {
     uint32_t have_prev;              /* am_prev_mps2 holds a sample since (re)init */
     uint32_t invalid;                /* 1 while in INVALID after consecutive rejections */
     uint32_t samples_since_init;
+    uint32_t warmup_samples; /* round(MROBS_WARMUP_S / Ts) */
     mrobs_health_t health;
 } mrobs_observer_t;
 

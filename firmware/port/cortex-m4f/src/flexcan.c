@@ -30,9 +30,8 @@ static int32_t in(uint32_t v, uint32_t lo, uint32_t hi)
     return ((v >= lo) && (v <= hi)) ? 1 : 0;
 }
 
-int32_t mrobs_flexcan_timing_check(const mrobs_flexcan_timing_t *t, uint32_t *nominal_bps,
-                                   uint32_t *data_bps, uint32_t *nominal_sp_permille,
-                                   uint32_t *data_sp_permille)
+int32_t mrobs_flexcan_timing_check(const mrobs_flexcan_timing_t *t, uint32_t *nominal_bps, uint32_t *data_bps,
+                                   uint32_t *nominal_sp_permille, uint32_t *data_sp_permille)
 {
     uint32_t n_tq;
     uint32_t d_tq;
@@ -41,14 +40,13 @@ int32_t mrobs_flexcan_timing_check(const mrobs_flexcan_timing_t *t, uint32_t *no
     }
     /* CBT field ranges (value = field + 1) and the protocol's 8..129 tq per bit */
     if (!in(t->nominal.presdiv, 1u, 1024u) || !in(t->nominal.propseg, 1u, 64u) ||
-        !in(t->nominal.pseg1, 1u, 32u) || !in(t->nominal.pseg2, 2u, 32u) ||
-        !in(t->nominal.rjw, 1u, 32u) || (t->nominal.rjw > t->nominal.pseg2)) {
+        !in(t->nominal.pseg1, 1u, 32u) || !in(t->nominal.pseg2, 2u, 32u) || !in(t->nominal.rjw, 1u, 32u) ||
+        (t->nominal.rjw > t->nominal.pseg2)) {
         return MROBS_FLEXCAN_ERR_TIMING;
     }
     /* FDCBT: FPROPSEG = field (0..31), FPSEG1/FPSEG2/FRJW = field + 1 (3 bits) */
-    if (!in(t->data.presdiv, 1u, 1024u) || !in(t->data.propseg, 0u, 31u) ||
-        !in(t->data.pseg1, 1u, 8u) || !in(t->data.pseg2, 2u, 8u) || !in(t->data.rjw, 1u, 8u) ||
-        (t->data.rjw > t->data.pseg2)) {
+    if (!in(t->data.presdiv, 1u, 1024u) || !in(t->data.propseg, 0u, 31u) || !in(t->data.pseg1, 1u, 8u) ||
+        !in(t->data.pseg2, 2u, 8u) || !in(t->data.rjw, 1u, 8u) || (t->data.rjw > t->data.pseg2)) {
         return MROBS_FLEXCAN_ERR_TIMING;
     }
     n_tq = 1u + t->nominal.propseg + t->nominal.pseg1 + t->nominal.pseg2;
@@ -155,7 +153,7 @@ int32_t mrobs_flexcan_init(mrobs_flexcan_t *dev, const mrobs_flexcan_config_t *c
     }
     /* 3. CAN FD with BRS, ISO CRC, 32-byte MBs, individual masks, no self reception. */
     mcr = RD(dev, CAN_MCR_OFF);
-    mcr &= ~(CAN_MCR_MAXMB(0x7Fu) | CAN_MCR_RFEN | CAN_MCR_SUPV);
+    mcr &= ~(CAN_MCR_MAXMB(0x7Fu) | CAN_MCR_RFEN); /* SUPV (reset 1) stays: supervisor-only access */
     mcr |= CAN_MCR_FDEN | CAN_MCR_IRMQ | CAN_MCR_SRXDIS | CAN_MCR_MAXMB(MROBS_FLEXCAN_LAST_MB);
     WR(dev, CAN_MCR_OFF, mcr);
     WR(dev, CAN_CBT_OFF,

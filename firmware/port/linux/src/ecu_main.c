@@ -1,8 +1,8 @@
 /*
  * mrobs-ecu: the mrobs ECU application as a Linux process on SocketCAN.
  *
- *   mrobs-ecu --can vcan0 [--lockstep [--lockstep-wait-ms 20]] [--duration-s S] [--max-steps N]
- *             [--stats-json FILE] [--quiet]
+ *   mrobs-ecu --can vcan0 [--lockstep [--lockstep-wait-ms 100]] [--duration-s S] [--max-steps N]
+ *             [--stats-json FILE] [--rcvbuf BYTES] [--rt-priority N] [--quiet]
  *
  * Real-time mode (default): a 1 kHz absolute-deadline loop on a timerfd (CLOCK_MONOTONIC,
  * TFD_TIMER_ABSTIME); expirations > 1 per read are deadline misses. Frames are drained before
@@ -14,10 +14,12 @@
 #include <errno.h>
 #include <inttypes.h>
 #include <poll.h>
+#include <sched.h>
 #include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/mman.h>
 #include <sys/timerfd.h>
 #include <time.h>
 #include <unistd.h>
@@ -31,8 +33,10 @@
 #ifdef MROBS_ECU_HAVE_DEFAULT_GAINS
 #include "mrobs_gains_default.h"
 #define ECU_GAINS (&mrobs_gains_default)
+#define ECU_GAINS_NOTE ""
 #else
 #define ECU_GAINS ((const mrobs_gain_table_t *)NULL)
+#define ECU_GAINS_NOTE ", built without gains/default"
 #endif
 
 #define PERIOD_NS 1000000LL
@@ -50,17 +54,20 @@ typedef struct {
     uint64_t max_steps;
     const char *stats_json;
     int quiet;
+    int rcvbuf;
+    int rt_priority; /* 0: normal scheduling */
 } options_t;
 
 typedef struct {
     mrobs_socketcan_t can;
     struct timespec ts_accel[2]; /* kernel rx stamps of the open sample's accel frames */
     uint32_t ts_have;            /* bit 0 sprung, bit 1 unsprung */
-    uint64_t deadline_misses;
+    uint64_t deadline_misses;    /* real time: 1 ms periods lost (timerfd expirations > 1) */
+    uint64_t late_outputs;       /* outputs sent > 1 ms after their later accelerometer frame */
     uint64_t status_count[5];
-    uint64_t partial_samples;    /* steps with an accel frame missing (lock-step) */
+    uint64_t partial_samples; /* steps with an accel frame missing (lock-step) */
     uint64_t start_ns;
-    uint32_t virtual_us;         /* lock-step clock */
+    uint32_t virtual_us; /* lock-step clock */
 } ecu_t;
 
 static void on_signal(int sig)
@@ -85,14 +92,17 @@ static void usage(FILE *f)
 {
     fprintf(f,
             "usage: mrobs-ecu --can IFACE [--lockstep [--lockstep-wait-ms MS]] [--duration-s S]\n"
-            "                 [--max-steps N] [--stats-json FILE] [--quiet]\n"
+            "                 [--max-steps N] [--stats-json FILE] [--rcvbuf BYTES] [--rt-priority N]\n"
+            "                 [--quiet]\n"
             "  --can IFACE          SocketCAN interface with MTU 72 (CAN FD), e.g. vcan0\n"
             "  --lockstep           step when both accelerometer frames of a sample arrived\n"
             "                       (deterministic CI runs; protocol in firmware/port/linux/README.md)\n"
-            "  --lockstep-wait-ms   step a half-complete sample after this wait (default 20)\n"
+            "  --lockstep-wait-ms   step a half-complete sample after this wait (default 100)\n"
             "  --duration-s S       stop after S seconds of wall time (default: run until SIGINT/SIGTERM)\n"
             "  --max-steps N        stop after N observer steps\n"
-            "  --stats-json FILE    also write the final statistics as JSON\n");
+            "  --stats-json FILE    also write the final statistics as JSON\n"
+            "  --rcvbuf BYTES       socket receive buffer (SO_RCVBUF; default: the system's)\n"
+            "  --rt-priority N      SCHED_FIFO priority 1..99 and mlockall (needs CAP_SYS_NICE)\n");
 }
 
 static int parse_u64(const char *s, uint64_t *out)
@@ -114,11 +124,14 @@ static int parse_u64(const char *s, uint64_t *out)
 static int parse_args(int argc, char **argv, options_t *o)
 {
     memset(o, 0, sizeof(*o));
-    o->lockstep_wait_ms = 20u;
+    o->lockstep_wait_ms = 100u;
     for (int i = 1; i < argc; ++i) {
         const char *a = argv[i];
         const char *v = (i + 1 < argc) ? argv[i + 1] : NULL;
         uint64_t n = 0u;
+        if (a == NULL) {
+            break;
+        }
         if (strcmp(a, "--help") == 0 || strcmp(a, "-h") == 0) {
             usage(stdout);
             exit(0);
@@ -152,6 +165,20 @@ static int parse_args(int argc, char **argv, options_t *o)
         } else if (strcmp(a, "--stats-json") == 0 && v != NULL) {
             o->stats_json = v;
             ++i;
+        } else if (strcmp(a, "--rcvbuf") == 0 && v != NULL) {
+            if (parse_u64(v, &n) != 0 || n < 1024u || n > 268435456u) {
+                fprintf(stderr, "mrobs-ecu: error: --rcvbuf '%s': want 1024..268435456\n", v);
+                return -1;
+            }
+            o->rcvbuf = (int)n;
+            ++i;
+        } else if (strcmp(a, "--rt-priority") == 0 && v != NULL) {
+            if (parse_u64(v, &n) != 0 || n < 1u || n > 99u) {
+                fprintf(stderr, "mrobs-ecu: error: --rt-priority '%s': want 1..99\n", v);
+                return -1;
+            }
+            o->rt_priority = (int)n;
+            ++i;
         } else if (strcmp(a, "--quiet") == 0) {
             o->quiet = 1;
         } else {
@@ -178,7 +205,7 @@ static int accel_index(uint32_t id)
 }
 
 /* Step the app at now_us, send its frames, book latency and status. */
-static void do_step(ecu_t *e, uint32_t now_us, int lockstep)
+static void do_step(ecu_t *e, uint32_t now_us)
 {
     mrobs_can_frame_t out, diag;
     struct timespec sent;
@@ -209,8 +236,8 @@ static void do_step(ecu_t *e, uint32_t now_us, int lockstep)
         const int64_t b = ts_ns(&e->ts_accel[1]);
         const int64_t lat = ts_ns(&sent) - ((a > b) ? a : b);
         mrobs_latency_add_ns(&g_lat, lat);
-        if (lockstep && (lat > PERIOD_NS)) {
-            e->deadline_misses++; /* the output came later than one period after its sample */
+        if (lat > PERIOD_NS) {
+            e->late_outputs++; /* later than one period after its sample */
         }
     } else {
         e->partial_samples++;
@@ -248,8 +275,7 @@ static int run_realtime(const options_t *o, ecu_t *e)
     const uint64_t first = (mono_ns() / (uint64_t)PERIOD_NS + 2u) * (uint64_t)PERIOD_NS;
     const int tfd = timerfd_create(CLOCK_MONOTONIC, TFD_NONBLOCK | TFD_CLOEXEC);
     if (tfd < 0) {
-        fprintf(stderr, "mrobs-ecu: error: timerfd_create(CLOCK_MONOTONIC) failed: %s\n",
-                strerror(errno));
+        fprintf(stderr, "mrobs-ecu: error: timerfd_create(CLOCK_MONOTONIC) failed: %s\n", strerror(errno));
         return 4;
     }
     memset(&its, 0, sizeof(its));
@@ -296,7 +322,7 @@ static int run_realtime(const options_t *o, ecu_t *e)
                 if (expirations > 1u) {
                     e->deadline_misses += expirations - 1u;
                 }
-                do_step(e, (uint32_t)(mono_ns() / 1000u), 0);
+                do_step(e, (uint32_t)(mono_ns() / 1000u));
             }
         }
     }
@@ -336,20 +362,20 @@ static int run_lockstep(const options_t *o, ecu_t *e)
                     break;
                 }
                 if (mrobs_lockstep_before_frame(&ls, f.id, mono_ns()) != 0) {
-                    do_step(e, e->virtual_us, 1);
+                    do_step(e, e->virtual_us);
                     e->virtual_us += 1000u;
                     mrobs_lockstep_stepped(&ls);
                 }
                 note_rx(e, &f, &ts);
                 mrobs_app_rx_frame(&g_app, &f, e->virtual_us);
                 if (mrobs_lockstep_after_frame(&ls, f.id, mono_ns()) != 0) {
-                    do_step(e, e->virtual_us, 1);
+                    do_step(e, e->virtual_us);
                     e->virtual_us += 1000u;
                     mrobs_lockstep_stepped(&ls);
                 }
             }
         } else if (mrobs_lockstep_poll(&ls, mono_ns()) != 0) {
-            do_step(e, e->virtual_us, 1);
+            do_step(e, e->virtual_us);
             e->virtual_us += 1000u;
             mrobs_lockstep_stepped(&ls);
         }
@@ -369,16 +395,16 @@ static void report(const options_t *o, const ecu_t *e)
     }
     printf("mrobs-ecu: mode=%s steps=%" PRIu32 " frames_rx=%" PRIu32 " frames_tx=%" PRIu32
            " crc_errors=%" PRIu64 " counter_errors=%" PRIu64 " lost=%" PRIu64 " timeouts=%" PRIu64
-           " rx_drops=%" PRIu32 " deadline_misses=%" PRIu64 " tx_errors=%" PRIu32
+           " rx_drops=%" PRIu32 " deadline_misses=%" PRIu64 " late_outputs=%" PRIu64 " tx_errors=%" PRIu32
            " partial_samples=%" PRIu64 "\n",
-           o->lockstep ? "lockstep" : "realtime", g_app.stats.steps, e->can.rx_frames,
-           e->can.tx_frames, crc, seq, lost, timeouts, e->can.rxq_ovfl, e->deadline_misses,
-           g_app.stats.tx_errors, e->partial_samples);
+           o->lockstep ? "lockstep" : "realtime", g_app.stats.steps, e->can.rx_frames, e->can.tx_frames, crc,
+           seq, lost, timeouts, e->can.rxq_ovfl, e->deadline_misses, e->late_outputs, g_app.stats.tx_errors,
+           e->partial_samples);
     printf("mrobs-ecu: latency_us p50=%.0f p99=%.0f p99.9=%.0f max=%.1f n=%" PRIu64 "\n",
            mrobs_latency_percentile_us(&g_lat, 0.5), mrobs_latency_percentile_us(&g_lat, 0.99),
            mrobs_latency_percentile_us(&g_lat, 0.999), mrobs_latency_max_us(&g_lat), g_lat.count);
-    printf("mrobs-ecu: status init=%" PRIu64 " valid=%" PRIu64 " degraded=%" PRIu64
-           " invalid=%" PRIu64 " config_fault=%" PRIu64 "\n",
+    printf("mrobs-ecu: status init=%" PRIu64 " valid=%" PRIu64 " degraded=%" PRIu64 " invalid=%" PRIu64
+           " config_fault=%" PRIu64 "\n",
            e->status_count[0], e->status_count[1], e->status_count[2], e->status_count[3],
            e->status_count[4]);
     fflush(stdout);
@@ -391,21 +417,19 @@ static void report(const options_t *o, const ecu_t *e)
         }
         fprintf(f,
                 "{\"mode\": \"%s\", \"steps\": %" PRIu32 ", \"frames_rx\": %" PRIu32
-                ", \"frames_tx\": %" PRIu32 ", \"crc_errors\": %" PRIu64
-                ", \"counter_errors\": %" PRIu64 ", \"lost\": %" PRIu64 ", \"timeouts\": %" PRIu64
-                ", \"rx_drops\": %" PRIu32 ", \"deadline_misses\": %" PRIu64
-                ", \"tx_errors\": %" PRIu32 ", \"partial_samples\": %" PRIu64
+                ", \"frames_tx\": %" PRIu32 ", \"crc_errors\": %" PRIu64 ", \"counter_errors\": %" PRIu64
+                ", \"lost\": %" PRIu64 ", \"timeouts\": %" PRIu64 ", \"rx_drops\": %" PRIu32
+                ", \"deadline_misses\": %" PRIu64 ", \"late_outputs\": %" PRIu64 ", \"tx_errors\": %" PRIu32
+                ", \"partial_samples\": %" PRIu64
                 ", \"latency_us\": {\"p50\": %.1f, \"p99\": %.1f, \"p999\": %.1f, \"max\": %.1f, "
                 "\"count\": %" PRIu64 "}, \"status\": {\"init\": %" PRIu64 ", \"valid\": %" PRIu64
-                ", \"degraded\": %" PRIu64 ", \"invalid\": %" PRIu64 ", \"config_fault\": %" PRIu64
-                "}}\n",
-                o->lockstep ? "lockstep" : "realtime", g_app.stats.steps, e->can.rx_frames,
-                e->can.tx_frames, crc, seq, lost, timeouts, e->can.rxq_ovfl, e->deadline_misses,
-                g_app.stats.tx_errors, e->partial_samples,
-                mrobs_latency_percentile_us(&g_lat, 0.5), mrobs_latency_percentile_us(&g_lat, 0.99),
-                mrobs_latency_percentile_us(&g_lat, 0.999), mrobs_latency_max_us(&g_lat),
-                g_lat.count, e->status_count[0], e->status_count[1], e->status_count[2],
-                e->status_count[3], e->status_count[4]);
+                ", \"degraded\": %" PRIu64 ", \"invalid\": %" PRIu64 ", \"config_fault\": %" PRIu64 "}}\n",
+                o->lockstep ? "lockstep" : "realtime", g_app.stats.steps, e->can.rx_frames, e->can.tx_frames,
+                crc, seq, lost, timeouts, e->can.rxq_ovfl, e->deadline_misses, e->late_outputs,
+                g_app.stats.tx_errors, e->partial_samples, mrobs_latency_percentile_us(&g_lat, 0.5),
+                mrobs_latency_percentile_us(&g_lat, 0.99), mrobs_latency_percentile_us(&g_lat, 0.999),
+                mrobs_latency_max_us(&g_lat), g_lat.count, e->status_count[0], e->status_count[1],
+                e->status_count[2], e->status_count[3], e->status_count[4]);
         (void)fclose(f);
     }
 }
@@ -423,9 +447,21 @@ int main(int argc, char **argv)
     if (parse_args(argc, argv, &o) != 0) {
         return 2;
     }
-    if (mrobs_socketcan_open(&e.can, o.ifname, ids, 3u, err, sizeof(err)) != 0) {
+    if (mrobs_socketcan_open(&e.can, o.ifname, ids, 3u, o.rcvbuf, err, sizeof(err)) != 0) {
         fprintf(stderr, "mrobs-ecu: error: %s\n", err);
         return 3;
+    }
+    if (o.rt_priority > 0) {
+        struct sched_param sp;
+        memset(&sp, 0, sizeof(sp));
+        sp.sched_priority = o.rt_priority;
+        /* no page faults and no preemption by normal tasks inside the 1 kHz loop */
+        if ((mlockall(MCL_CURRENT | MCL_FUTURE) != 0) || (sched_setscheduler(0, SCHED_FIFO, &sp) != 0)) {
+            fprintf(stderr, "mrobs-ecu: error: --rt-priority %d: %s (needs root or CAP_SYS_NICE)\n",
+                    o.rt_priority, strerror(errno));
+            mrobs_socketcan_close(&e.can);
+            return 4;
+        }
     }
     memset(&sa, 0, sizeof(sa));
     sa.sa_handler = on_signal;
@@ -434,19 +470,16 @@ int main(int argc, char **argv)
     (void)sigaction(SIGTERM, &sa, NULL);
     mrobs_latency_init(&g_lat);
     e.start_ns = mono_ns();
-    init = mrobs_app_init(&g_app, ECU_GAINS, NULL,
-                          o.lockstep ? 1000u : (uint32_t)(e.start_ns / 1000u));
+    init = mrobs_app_init(&g_app, ECU_GAINS, NULL, o.lockstep ? 1000u : (uint32_t)(e.start_ns / 1000u));
     if (init != MROBS_OK) {
         fprintf(stderr,
                 "mrobs-ecu: warning: gain table rejected (%s)%s: every output reports "
                 "CONFIG_FAULT\n",
-                mrobs_error_name(init),
-                (ECU_GAINS == NULL) ? ", built without gains/default" : "");
+                mrobs_error_name(init), ECU_GAINS_NOTE);
     }
     if (!o.quiet) {
-        fprintf(stderr, "mrobs-ecu: %s on %s (CAN FD), %s\n",
-                o.lockstep ? "lock-step" : "real-time 1 kHz", o.ifname,
-                (init == MROBS_OK) ? "gain table OK" : "CONFIG_FAULT");
+        fprintf(stderr, "mrobs-ecu: %s on %s (CAN FD), %s\n", o.lockstep ? "lock-step" : "real-time 1 kHz",
+                o.ifname, (init == MROBS_OK) ? "gain table OK" : "CONFIG_FAULT");
     }
     rc = o.lockstep ? run_lockstep(&o, &e) : run_realtime(&o, &e);
     report(&o, &e);

@@ -18,12 +18,12 @@
 #include <stdint.h>
 
 typedef struct mrobs_lockstep {
-    uint32_t id_a, id_b;  /* the two accelerometer ids */
-    uint32_t arrived;     /* bit 0: id_a, bit 1: id_b */
-    uint64_t opened_ns;   /* monotonic time the open sample's first half arrived */
-    uint64_t wait_ns;     /* wait limit for the second half */
-    uint32_t partial_steps;  /* steps run with a half missing */
-    uint32_t timeout_steps;  /* of those, triggered by the wait limit */
+    uint32_t id_a, id_b;    /* the two accelerometer ids */
+    uint32_t arrived;       /* bit 0: id_a, bit 1: id_b */
+    uint64_t opened_ns;     /* monotonic time the open sample's first half arrived */
+    uint64_t wait_ns;       /* wait limit for the second half */
+    uint32_t partial_steps; /* steps run with a half missing */
+    uint32_t timeout_steps; /* of those, triggered by the wait limit */
 } mrobs_lockstep_t;
 
 void mrobs_lockstep_init(mrobs_lockstep_t *ls, uint32_t id_a, uint32_t id_b, uint64_t wait_ns);

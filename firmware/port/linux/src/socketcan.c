@@ -30,8 +30,8 @@ static int fail(char *err, size_t err_len, int fd, const char *fmt, const char *
     return -1;
 }
 
-int mrobs_socketcan_open(mrobs_socketcan_t *s, const char *ifname, const uint32_t *ids,
-                         size_t n_ids, char *err, size_t err_len)
+int mrobs_socketcan_open(mrobs_socketcan_t *s, const char *ifname, const uint32_t *ids, size_t n_ids,
+                         int rcvbuf_bytes, char *err, size_t err_len)
 {
     struct ifreq ifr;
     struct sockaddr_can addr;
@@ -45,8 +45,8 @@ int mrobs_socketcan_open(mrobs_socketcan_t *s, const char *ifname, const uint32_
     memset(s, 0, sizeof(*s));
     s->fd = -1;
     if ((strlen(ifname) == 0u) || (strlen(ifname) >= IFNAMSIZ)) {
-        return fail(err, err_len, -1, "CAN interface name '%s' is empty or longer than %s characters",
-                    ifname, "15");
+        return fail(err, err_len, -1, "CAN interface name '%s' is empty or longer than %s characters", ifname,
+                    "15");
     }
     fd = socket(PF_CAN, SOCK_RAW, CAN_RAW);
     if (fd < 0) {
@@ -56,8 +56,7 @@ int mrobs_socketcan_open(mrobs_socketcan_t *s, const char *ifname, const uint32_
                         "<command> (%s)",
                         "CONFIG_CAN unset", "QEMU guest with vcan0");
         }
-        return fail(err, err_len, -1, "socket(PF_CAN, SOCK_RAW, CAN_RAW) failed: %s%s",
-                    strerror(errno), "");
+        return fail(err, err_len, -1, "socket(PF_CAN, SOCK_RAW, CAN_RAW) failed: %s%s", strerror(errno), "");
     }
     memset(&ifr, 0, sizeof(ifr));
     (void)snprintf(ifr.ifr_name, sizeof(ifr.ifr_name), "%s", ifname);
@@ -72,23 +71,23 @@ int mrobs_socketcan_open(mrobs_socketcan_t *s, const char *ifname, const uint32_
         return fail(err, err_len, fd, "SIOCGIFFLAGS on '%s' failed: %s", ifname, strerror(errno));
     }
     if ((ifr.ifr_flags & IFF_UP) == 0) {
-        return fail(err, err_len, fd, "CAN interface '%s' is down (ip link set %s up)", ifname,
-                    ifname);
+        return fail(err, err_len, fd, "CAN interface '%s' is down (ip link set %s up)", ifname, ifname);
     }
     if (ioctl(fd, SIOCGIFMTU, &ifr) < 0) {
         return fail(err, err_len, fd, "SIOCGIFMTU on '%s' failed: %s", ifname, strerror(errno));
     }
     if (ifr.ifr_mtu != (int)CANFD_MTU) {
-        char mtu[16];
-        (void)snprintf(mtu, sizeof(mtu), "%d", ifr.ifr_mtu);
-        return fail(err, err_len, fd,
-                    "CAN interface '%s' has MTU %s, not 72: the mrobs bus is CAN FD "
-                    "(firmware/can/mrobs.dbc); run: ip link set <if> mtu 72",
-                    ifname, mtu);
+        if ((err != NULL) && (err_len > 0u)) {
+            (void)snprintf(err, err_len,
+                           "CAN interface '%s' has MTU %d, not 72: the mrobs bus is CAN FD "
+                           "(firmware/can/mrobs.dbc); run: ip link set %s mtu 72",
+                           ifname, ifr.ifr_mtu, ifname);
+        }
+        (void)close(fd);
+        return -1;
     }
     if (setsockopt(fd, SOL_CAN_RAW, CAN_RAW_FD_FRAMES, &on, sizeof(on)) < 0) {
-        return fail(err, err_len, fd, "CAN_RAW_FD_FRAMES on '%s' failed: %s", ifname,
-                    strerror(errno));
+        return fail(err, err_len, fd, "CAN_RAW_FD_FRAMES on '%s' failed: %s", ifname, strerror(errno));
     }
     if (setsockopt(fd, SOL_SOCKET, SO_TIMESTAMPNS, &on, sizeof(on)) < 0) {
         return fail(err, err_len, fd, "SO_TIMESTAMPNS on '%s' failed: %s", ifname, strerror(errno));
@@ -96,12 +95,15 @@ int mrobs_socketcan_open(mrobs_socketcan_t *s, const char *ifname, const uint32_
     if (setsockopt(fd, SOL_SOCKET, SO_RXQ_OVFL, &on, sizeof(on)) < 0) {
         return fail(err, err_len, fd, "SO_RXQ_OVFL on '%s' failed: %s", ifname, strerror(errno));
     }
+    if ((rcvbuf_bytes > 0) &&
+        (setsockopt(fd, SOL_SOCKET, SO_RCVBUF, &rcvbuf_bytes, sizeof(rcvbuf_bytes)) < 0)) {
+        return fail(err, err_len, fd, "SO_RCVBUF on '%s' failed: %s", ifname, strerror(errno));
+    }
     for (size_t i = 0u; i < n_ids; ++i) {
         filters[i].can_id = ids[i] & CAN_SFF_MASK;
         filters[i].can_mask = CAN_SFF_MASK | CAN_EFF_FLAG | CAN_RTR_FLAG; /* exact std data id */
     }
-    if (setsockopt(fd, SOL_CAN_RAW, CAN_RAW_FILTER, filters,
-                   (socklen_t)(n_ids * sizeof(filters[0]))) < 0) {
+    if (setsockopt(fd, SOL_CAN_RAW, CAN_RAW_FILTER, filters, (socklen_t)(n_ids * sizeof(filters[0]))) < 0) {
         return fail(err, err_len, fd, "CAN_RAW_FILTER on '%s' failed: %s", ifname, strerror(errno));
     }
     memset(&addr, 0, sizeof(addr));
@@ -155,8 +157,7 @@ int mrobs_socketcan_recv(mrobs_socketcan_t *s, mrobs_can_frame_t *f, struct time
     f->id = cf.can_id & CAN_SFF_MASK;
     if (n == (ssize_t)CANFD_MTU) {
         f->len = (uint8_t)((cf.len <= CANFD_MAX_DLEN) ? cf.len : CANFD_MAX_DLEN);
-        f->flags = (uint8_t)(MROBS_CAN_FLAG_FD |
-                             (((cf.flags & CANFD_BRS) != 0) ? MROBS_CAN_FLAG_BRS : 0u) |
+        f->flags = (uint8_t)(MROBS_CAN_FLAG_FD | (((cf.flags & CANFD_BRS) != 0) ? MROBS_CAN_FLAG_BRS : 0u) |
                              (((cf.flags & CANFD_ESI) != 0) ? MROBS_CAN_FLAG_ESI : 0u));
     } else if (n == (ssize_t)CAN_MTU) {
         f->len = (uint8_t)((cf.len <= CAN_MAX_DLEN) ? cf.len : CAN_MAX_DLEN);

@@ -39,10 +39,10 @@ extern "C" {
 #define MROBS_FLEXCAN_OK 0
 #define MROBS_FLEXCAN_ERR_ARG (-1)
 #define MROBS_FLEXCAN_ERR_TIMING (-2)
-#define MROBS_FLEXCAN_ERR_FREEZE (-3)   /* FRZACK not set in time */
-#define MROBS_FLEXCAN_ERR_START (-4)    /* FRZACK/NOTRDY not cleared in time */
-#define MROBS_FLEXCAN_ERR_LPM (-5)      /* LPMACK handshake of module disable/enable */
-#define MROBS_FLEXCAN_TX_BUSY (-6)      /* the id's tx MB still holds an unsent frame */
+#define MROBS_FLEXCAN_ERR_FREEZE (-3) /* FRZACK not set in time */
+#define MROBS_FLEXCAN_ERR_START (-4)  /* FRZACK/NOTRDY not cleared in time */
+#define MROBS_FLEXCAN_ERR_LPM (-5)    /* LPMACK handshake of module disable/enable */
+#define MROBS_FLEXCAN_TX_BUSY (-6)    /* the id's tx MB still holds an unsent frame */
 #define MROBS_FLEXCAN_TX_BUS_OFF (-7)
 #define MROBS_FLEXCAN_TX_BAD_FRAME (-8) /* unknown id or payload > 32 bytes */
 #define MROBS_FLEXCAN_NOT_STARTED (-9)
@@ -67,26 +67,25 @@ extern const mrobs_flexcan_timing_t mrobs_flexcan_timing_80mhz_500k_2m;
 
 /* 0 if every field fits its register (CBT/FDCBT ranges, tq/bit limits), else ERR_TIMING. On
  * success writes the resulting bit rates [bit/s] and sample points [per mille] (any may be NULL). */
-int32_t mrobs_flexcan_timing_check(const mrobs_flexcan_timing_t *t, uint32_t *nominal_bps,
-                                   uint32_t *data_bps, uint32_t *nominal_sp_permille,
-                                   uint32_t *data_sp_permille);
+int32_t mrobs_flexcan_timing_check(const mrobs_flexcan_timing_t *t, uint32_t *nominal_bps, uint32_t *data_bps,
+                                   uint32_t *nominal_sp_permille, uint32_t *data_sp_permille);
 
 typedef struct mrobs_flexcan_config {
-    uintptr_t base;                          /* S32K_FLEXCAN0_BASE on the target */
+    uintptr_t base; /* S32K_FLEXCAN0_BASE on the target */
     mrobs_flexcan_timing_t timing;
     uint32_t rx_ids[MROBS_FLEXCAN_N_RX_IDS]; /* standard ids */
     uint32_t tx_ids[MROBS_FLEXCAN_N_TX_IDS];
-    uint32_t busoff_recovery_ms;             /* hold-off before recovery is allowed */
+    uint32_t busoff_recovery_ms; /* hold-off before recovery is allowed */
 } mrobs_flexcan_config_t;
 
 typedef struct mrobs_flexcan {
     mrobs_flexcan_config_t cfg;
-    int32_t started;           /* 1 after a successful init */
-    int32_t bus_off;           /* 1 while in bus-off handling */
+    int32_t started; /* 1 after a successful init */
+    int32_t bus_off; /* 1 while in bus-off handling */
     uint32_t bus_off_since_ms;
     uint32_t recovery_enabled; /* BOFFREC released, waiting for the controller */
     uint32_t rx_frames;
-    uint32_t rx_overruns;      /* MB overwritten before it was read */
+    uint32_t rx_overruns; /* MB overwritten before it was read */
     uint32_t tx_frames;
     uint32_t tx_busy;
     uint32_t tx_bus_off_drops;

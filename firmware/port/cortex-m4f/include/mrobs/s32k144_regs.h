@@ -44,13 +44,13 @@
 #define SCG_SCS_SOSC 1u
 #define SCG_SCS_FIRC 3u
 #define SCG_SCS_SPLL 6u
-#define SCG_xCCR(scs, divcore, divbus, divslow) \
-    ((((uint32_t)(scs)) << 24) | (((uint32_t)(divcore)) << 16) | (((uint32_t)(divbus)) << 4) | \
+#define SCG_xCCR(scs, divcore, divbus, divslow)                                                              \
+    ((((uint32_t)(scs)) << 24) | (((uint32_t)(divcore)) << 16) | (((uint32_t)(divbus)) << 4) |               \
      ((uint32_t)(divslow)))
 #define SCG_SOSCCSR_SOSCEN (1u << 0)
 #define SCG_SOSCCSR_LK (1u << 23)
 #define SCG_SOSCCSR_SOSCVLD (1u << 24)
-#define SCG_SOSCCFG_EREFS (1u << 2) /* external crystal */
+#define SCG_SOSCCFG_EREFS (1u << 2)                    /* external crystal */
 #define SCG_SOSCCFG_RANGE(x) (((uint32_t)(x)&3u) << 4) /* 2: medium, 1..8 MHz */
 #define SCG_SPLLCSR_SPLLEN (1u << 0)
 #define SCG_SPLLCSR_LK (1u << 23)
@@ -110,8 +110,8 @@
 #define CAN_MCR_FRZ (1u << 30)
 #define CAN_MCR_MDIS (1u << 31)
 
-#define CAN_CTRL1_BOFFREC (1u << 6)  /* 1: automatic bus-off recovery disabled */
-#define CAN_CTRL1_CLKSRC (1u << 13)  /* 1: protocol engine clock = SYS_CLK; only while MDIS */
+#define CAN_CTRL1_BOFFREC (1u << 6) /* 1: automatic bus-off recovery disabled */
+#define CAN_CTRL1_CLKSRC (1u << 13) /* 1: protocol engine clock = SYS_CLK; only while MDIS */
 #define CAN_CTRL1_LPB (1u << 12)
 #define CAN_CTRL1_LOM (1u << 3)
 
@@ -127,16 +127,16 @@
 
 #define CAN_CBT_BTF (1u << 31)
 #define CAN_CBT_EPRESDIV(x) (((uint32_t)(x)&0x3FFu) << 21) /* prescaler = x + 1 */
-#define CAN_CBT_ERJW(x) (((uint32_t)(x)&0x1Fu) << 16)     /* x + 1 tq */
-#define CAN_CBT_EPROPSEG(x) (((uint32_t)(x)&0x3Fu) << 10) /* x + 1 tq */
-#define CAN_CBT_EPSEG1(x) (((uint32_t)(x)&0x1Fu) << 5)    /* x + 1 tq */
-#define CAN_CBT_EPSEG2(x) ((uint32_t)(x)&0x1Fu)           /* x + 1 tq */
+#define CAN_CBT_ERJW(x) (((uint32_t)(x)&0x1Fu) << 16)      /* x + 1 tq */
+#define CAN_CBT_EPROPSEG(x) (((uint32_t)(x)&0x3Fu) << 10)  /* x + 1 tq */
+#define CAN_CBT_EPSEG1(x) (((uint32_t)(x)&0x1Fu) << 5)     /* x + 1 tq */
+#define CAN_CBT_EPSEG2(x) ((uint32_t)(x)&0x1Fu)            /* x + 1 tq */
 
 #define CAN_FDCBT_FPRESDIV(x) (((uint32_t)(x)&0x3FFu) << 20) /* prescaler = x + 1 */
-#define CAN_FDCBT_FRJW(x) (((uint32_t)(x)&7u) << 16)          /* x + 1 tq */
-#define CAN_FDCBT_FPROPSEG(x) (((uint32_t)(x)&0x1Fu) << 10)   /* x tq */
-#define CAN_FDCBT_FPSEG1(x) (((uint32_t)(x)&7u) << 5)         /* x + 1 tq */
-#define CAN_FDCBT_FPSEG2(x) ((uint32_t)(x)&7u)                /* x + 1 tq */
+#define CAN_FDCBT_FRJW(x) (((uint32_t)(x)&7u) << 16)         /* x + 1 tq */
+#define CAN_FDCBT_FPROPSEG(x) (((uint32_t)(x)&0x1Fu) << 10)  /* x tq */
+#define CAN_FDCBT_FPSEG1(x) (((uint32_t)(x)&7u) << 5)        /* x + 1 tq */
+#define CAN_FDCBT_FPSEG2(x) ((uint32_t)(x)&7u)               /* x + 1 tq */
 
 #define CAN_FDCTRL_TDCOFF(x) (((uint32_t)(x)&0x1Fu) << 8)
 #define CAN_FDCTRL_TDCEN (1u << 15)
