@@ -147,8 +147,8 @@ def test_missing_build_is_one_line_exit_2(tmp_path):
                           str(tmp_path / "out")], capture_output=True, text=True, env=env)
     assert res.returncode == 2
     lines = res.stderr.strip().splitlines()
-    assert lines and "mrobs-sim" in lines[-1] and "missing" in lines[-1]
-    assert all(not ln.startswith("mrobs bench matrix: error") for ln in lines[:-1])
+    assert lines[-1].startswith("mrobs bench matrix: error: ") and "mrobs-sim" in lines[-1]
+    assert "missing" in lines[-1]
 
 
 def test_markdown_section_from_result(quick):

@@ -21,6 +21,14 @@ if(EXISTS ${_in_archive} AND EXISTS ${_exp_archive})
   file(ARCHIVE_EXTRACT INPUT ${_exp_archive} DESTINATION ${_traces_dir})
 endif()
 
+# Missing traces or default gains must not look green: a failing placeholder test says what to do.
+if(NOT _archive OR NOT TARGET mrobs_gains_default)
+  set(_why "${CMAKE_CURRENT_BINARY_DIR}/golden_missing.cmake")
+  file(WRITE ${_why} "message(FATAL_ERROR \"golden tests not registered: need test/golden/data/"
+       "golden_{inputs,expected}.tar.gz (test/golden/regenerate.py) and gains/default (tools/mrobs synth)\")\n")
+  mrobs_add_test(NAME golden.missing COMMAND ${CMAKE_COMMAND} -P ${_why} LABELS golden)
+endif()
+
 add_library(mrobs_golden_io STATIC golden_trace.c)
 target_include_directories(mrobs_golden_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(mrobs_golden_io PUBLIC mrobs_core mrobs_test_tables)

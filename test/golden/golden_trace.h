@@ -6,7 +6,8 @@
  *     header 32 bytes: char magic[8] "MRGI0001", uint32 n_samples, uint32 n_channels (= 4),
  *                      float32 Ts_s, uint32 reserved[3] (0)
  *     n_samples rows of 4 float32: accel_sprung_mps2, accel_unsprung_mps2, current_cmd_A
- *                                  (the observer inputs, noisy sensors), v_rel_true_mps (truth)
+ *                                  (the observer inputs exactly: noisy sensors, and the command in
+ *                                  effect over (t_{k-1}, t_k] = host_sim's row k-1), v_rel_true_mps
  *   <name>.exp  (data/golden_expected.tar.gz; changes with the gains or the core)
  *     header 32 bytes: char magic[8] "MRGE0001", uint32 n_samples, uint32 n_channels (= 1),
  *                      float32 Ts_s, uint32 gains_crc32 (crc32 field of the table used),

@@ -8,7 +8,8 @@
 Each trace: host_sim (build/host-release/host_sim/mrobs-sim) runs the scenario paper-<f>-<lvl> with
 the plant parameters of gains/default/design.json (perfect plant model: the plant is the model the
 gains were designed on), accelerometer noise 0.02 m/s^2 RMS per channel, seed fixed per trace; the
-sensor columns become the observer inputs (float32) and v_rel_true the accuracy reference
+sensor columns become the observer inputs (float32; the command column shifted by one row, see
+current_cmd_A in observer.h) and v_rel_true the accuracy reference
 (<name>.in, golden_inputs.tar.gz), and the host build of the core (test/golden/mrobs_golden_check
 --emit) writes the expected outputs (<name>.exp, golden_expected.tar.gz, with manifest.json). A
 seventh trace, paper-2hz-high-faults, is paper-2hz-high with the deterministic sensor faults of
@@ -76,6 +77,7 @@ def sim_to_trace(sim: Path, design: Path, name: str, seed: int, out: Path) -> li
         fail(f"{' '.join(cmd)}: exit {res.returncode}: {res.stderr.strip().splitlines()[-1:]}")
     rows = bytearray()
     n = 0
+    prev_issued = 0.0
     with open(csv_path, newline="") as fh:
         rd = csv.reader(fh)
         head = next(rd)
@@ -88,6 +90,11 @@ def sim_to_trace(sim: Path, design: Path, name: str, seed: int, out: Path) -> li
             if abs(t - n * 1e-3) > 1e-6:
                 fail(f"{csv_path}:{line_no}: t_s {t} is not sample {n} at 1 kHz")
             vals = [float(rec[i]) for i in idx[:4]]
+            # observer input timing (observer.h current_cmd_A): the command in effect over
+            # (t_{k-1}, t_k] is the one host_sim issued at t_{k-1}
+            issued = vals[2]
+            vals[2] = issued if n == 0 else prev_issued
+            prev_issued = issued
             rows += b"".join(f32(v) for v in vals)
             n += 1
     csv_path.unlink()

@@ -197,9 +197,14 @@ def run_metrics(sim: dict, v_est: np.ndarray) -> dict:
 
 # ----------------------------------------------------------------------------- runs
 
+_progress_open = False  # a progress line without its newline is on stderr
+
+
 def _progress(i: int, n: int, label: str, t0: float) -> None:
+    global _progress_open
     if not sys.stderr.isatty() and os.environ.get("MROBS_PROGRESS", "1") == "0":
         return
+    _progress_open = i < n
     w = 30
     done = int(w * i / n)
     el = time.monotonic() - t0
@@ -337,6 +342,7 @@ def _fig_paper(road: str, sim: dict, ests: dict, out_dir: Path, fig_no: int) -> 
 
 
 def _fig_bars(acc: list[dict], out_dir: Path) -> list[Path]:
+    """One figure per sensor set: a row of grouped bars (roads x estimators) per plant."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -345,25 +351,29 @@ def _fig_bars(acc: list[dict], out_dir: Path) -> list[Path]:
         rows = [a for a in acc if a["sensors"] == sensors]
         if not rows:
             continue
-        keys = sorted({(a["plant"], a["scenario"]) for a in rows},
-                      key=lambda k: (list(PLANTS).index(k[0]), ROADS.index(k[1])))
+        plants = [p for p in PLANTS if any(a["plant"] == p for a in rows)]
         val = {(a["plant"], a["scenario"], a["estimator"]): a["nrmse"] for a in rows}
-        x = np.arange(len(keys))
-        fig, ax = plt.subplots(figsize=(max(8, 0.32 * len(keys) * 3), 5), constrained_layout=True)
+        fig, axes = plt.subplots(len(plants), 1, figsize=(14, 3.2 * len(plants)), constrained_layout=True,
+                                 squeeze=False)
         w = 0.8 / len(ESTIMATORS)
-        for j, e in enumerate(ESTIMATORS):
-            ax.bar(x + (j - (len(ESTIMATORS) - 1) / 2) * w, [100 * val.get((p, s, e), np.nan) for p, s in keys], w,
-                   label=e)
-        ax.set_yscale("log")
-        ax.axhline(2.0, color="k", lw=0.6, ls="--")
-        ax.axhline(5.0, color="r", lw=0.6, ls="--")
-        ax.set_xticks(x)
-        ax.set_xticklabels([f"{s}\n{p}" for p, s in keys], rotation=90, fontsize=7)
-        ax.set_ylabel("NRMSE [%] (log)")
-        ax.set_title(f"NRMSE per scenario and estimator, {sensors} sensors (dashed: 2 % and 5 % bars)")
-        ax.legend()
+        for ax, plant in zip(axes[:, 0], plants):
+            roads = [r for r in ROADS if any((plant, r, e) in val for e in ESTIMATORS)]
+            x = np.arange(len(roads))
+            for j, e in enumerate(ESTIMATORS):
+                ax.bar(x + (j - (len(ESTIMATORS) - 1) / 2) * w, [100 * val.get((plant, r, e), np.nan) for r in roads],
+                       w, label=e)
+            ax.set_yscale("log")
+            ax.axhline(2.0, color="k", lw=0.6, ls="--")
+            ax.axhline(5.0, color="r", lw=0.6, ls="--")
+            ax.set_xticks(x)
+            ax.set_xticklabels(roads, fontsize=8)
+            ax.set_ylabel("NRMSE [%] (log)")
+            ax.set_title(f"plant {plant}, {sensors} sensors", fontsize=10)
+            ax.grid(axis="y", which="both", lw=0.3, alpha=0.5)
+        axes[0, 0].legend(ncol=len(ESTIMATORS), loc="upper left")
+        fig.suptitle("NRMSE per scenario and estimator (dashed: the 2 % and 5 % bars)")
         p = out_dir / f"nrmse_bars_{sensors}.png"
-        fig.savefig(p, dpi=110)
+        fig.savefig(p, dpi=100)
         plt.close(fig)
         paths.append(p)
     return paths
@@ -607,6 +617,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         res = run_matrix(ns.quick, json_path, ns.out_dir, figures=not ns.no_figures, mcu=not ns.no_mcu)
     except MatrixError as e:
+        if _progress_open:
+            sys.stderr.write("\n")
         print(f"mrobs bench matrix: error: {e}", file=sys.stderr)
         return 2
     print(format_table(res))

@@ -63,6 +63,29 @@ def archive_size(size_tool: str, lib: Path) -> dict:
             "flash": int(total[0]) + int(total[1])}
 
 
+def linked_bytes(map_file: Path, archives: tuple[str, ...]) -> dict:
+    """Flash bytes (.text*/.rodata*/.data* input sections kept by --gc-sections) that each archive
+    contributes to a linked image, from the GNU ld map file."""
+    out = {a: 0 for a in archives}
+    text = map_file.read_text()
+    text = text[text.find("Linker script and memory map"):]
+    pending = None
+    for line in text.splitlines():
+        m = re.match(r"^ (\.\S+)?\s+0x([0-9a-f]+)\s+0x([0-9a-f]+)\s+(\S+)$", line)
+        if m is None:
+            m1 = re.match(r"^ (\.\S+)\s*$", line)
+            pending = m1.group(1) if m1 else None
+            continue
+        name = m.group(1) or pending
+        pending = None
+        if not name or not re.match(r"\.(text|rodata|data)", name):
+            continue
+        for a in archives:
+            if f"{a}(" in m.group(4):
+                out[a] += int(m.group(3), 16)
+    return out
+
+
 def main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(prog="tools/mrobs bench", description=__doc__.split("\n\n")[0],
                                  epilog="\n\n".join(__doc__.split("\n\n")[1:]),
@@ -163,6 +186,10 @@ def core_figures(ns: argparse.Namespace) -> int:
     gains_sz = archive_size("arm-none-eabi-size", gains_libs[0]) if gains_libs else {"flash": fig["table_bytes"]}
     fig["flash_bytes"] = {"core": core_sz["flash"], "default_gains": gains_sz["flash"],
                           "total": core_sz["flash"] + gains_sz["flash"], "core_bss": core_sz["bss"]}
+    linked = linked_bytes(need(arm_golden / "mrobs_golden_check_arm.map", "map file of the golden image"),
+                          ("libmrobs_core.a", "libmrobs_gains_default.a"))
+    fig["flash_linked_bytes"] = {"core": linked["libmrobs_core.a"], "default_gains": linked["libmrobs_gains_default.a"],
+                                 "total": sum(linked.values()), "image": "mrobs_golden_check_arm.elf"}
     su = need(ARM / "firmware" / "core" / "CMakeFiles" / "mrobs_core.dir" / "src" / "observer.c.su",
               "-fstack-usage output of mrobs_core")
     m = re.search(r":mrobs_observer_step\s+(\d+)\s+(\w+)", su.read_text())
@@ -211,7 +238,9 @@ def core_figures(ns: argparse.Namespace) -> int:
           f"{check(f['median'] <= BUDGET['insn_median'] and f['max'] <= BUDGET['insn_max'], 'instructions (faults)')}")
     fb = fig["flash_bytes"]
     print(f"flash: core {fb['core']} B + default gains {fb['default_gains']} B = {fb['total']} B   "
-          f"{check(fb['total'] <= BUDGET['flash_bytes'], 'flash')} (<= 8192 B; archive text+data, an upper bound)")
+          f"{check(fb['total'] <= BUDGET['flash_bytes'], 'flash')} (<= 8192 B; archive text+data, an upper bound); "
+          f"linked into the golden image: {fig['flash_linked_bytes']['core']} + "
+          f"{fig['flash_linked_bytes']['default_gains']} = {fig['flash_linked_bytes']['total']} B")
     print(f"RAM: observer state sizeof(mrobs_observer_t) = {fig['state_bytes']} B on the target, core .bss/.data "
           f"{core_sz['bss']}/{core_sz['data']} B   {check(fig['state_bytes'] <= BUDGET['state_bytes'], 'RAM')} (<= 1024 B)")
     s = fig["stack_su_bytes"]

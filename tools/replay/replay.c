@@ -1,7 +1,7 @@
 /*
  * mrobs-replay: run the observer core (host build) over a logged drive.
  *
- *   mrobs-replay --in LOG.csv --out EST.csv [--table FILE.bin]
+ *   mrobs-replay --in LOG.csv --out EST.csv [--table FILE.bin] [--cmd-applied]
  *
  * Input: a header row naming at least t_s, accel_sprung_mps2, accel_unsprung_mps2, current_cmd_A
  * (any order; other columns ignored; optional current_meas_A is used when present), then one
@@ -9,6 +9,10 @@
  * t_s strictly increasing with |dt - Ts| <= 10 % Ts (a lost sample is a row of NaN, not a gap).
  * A sensor field may be nan/inf: the row is passed to the core with that channel flagged
  * invalid, so the status column shows it; nothing is dropped.
+ * Command timing: by default row k's current_cmd_A is the command ISSUED at t_k (held over
+ * [t_k, t_k+1), as host_sim writes it and an ECU logs it), so step k gets row k-1's command (row 0
+ * its own) = the command in effect while row k's accelerations built up (observer.h).
+ * --cmd-applied: the column already holds the command in effect over the interval ending at t_k.
  * Output: header t_s,v_rel_est_mps,status and one row per input row in the same order (t_s as
  * written in the input, v with 9 significant digits, status VALID/DEGRADED/INVALID), written to
  * EST.csv.tmp and renamed on success (a malformed file leaves no partial output).
@@ -38,7 +42,7 @@ static const char *const COL_NAMES[N_COLS] = {"t_s", "accel_sprung_mps2", "accel
 
 static int usage(void)
 {
-    fprintf(stderr, "usage: mrobs-replay --in LOG.csv --out EST.csv [--table FILE.bin]\n");
+    fprintf(stderr, "usage: mrobs-replay --in LOG.csv --out EST.csv [--table FILE.bin] [--cmd-applied]\n");
     return 2;
 }
 
@@ -115,6 +119,8 @@ int main(int argc, char **argv)
     int nhead, i, err;
     double t_prev = 0.0;
     unsigned long blank_line = 0;
+    int cmd_applied = 0;
+    double cmd_prev = 0.0;
 
     for (i = 1; i < argc; ++i) {
         if (strcmp(argv[i], "--in") == 0 && i + 1 < argc) {
@@ -123,6 +129,8 @@ int main(int argc, char **argv)
             out_path = argv[++i];
         } else if (strcmp(argv[i], "--table") == 0 && i + 1 < argc) {
             table_path = argv[++i];
+        } else if (strcmp(argv[i], "--cmd-applied") == 0) {
+            cmd_applied = 1;
         } else {
             return usage();
         }
@@ -254,6 +262,14 @@ int main(int argc, char **argv)
             }
         }
         t_prev = v[COL_T];
+        {
+            /* the command in effect over (t_{k-1}, t_k]: the previous row's issued command */
+            const double issued = v[COL_CMD];
+            if (!cmd_applied) {
+                v[COL_CMD] = (rows == 0) ? issued : cmd_prev;
+            }
+            cmd_prev = issued;
+        }
         s.accel_sprung_mps2 = (float)v[COL_AS];
         s.accel_unsprung_mps2 = (float)v[COL_AU];
         s.current_cmd_A = (float)v[COL_CMD];

@@ -88,8 +88,23 @@ mount -t devtmpfs devtmpfs /host/dev || fail "mount /dev in the chroot"
 mkdir -p /host/dev/pts /host/dev/shm
 mount -t devpts devpts /host/dev/pts
 mount -t tmpfs -o mode=1777 tmpfs /host/dev/shm
+# Paths under /tmp, /run or /var/tmp that must stay visible (the caller's checkout, ../shared,
+# its working directory: CI may clone into /tmp): bind them aside before the tmpfs hides them.
+i=0
+for k in $MROBS_KEEP; do
+  mkdir -p /keep/$i && mount --bind /host$k /keep/$i || fail "cannot keep $k visible"
+  i=$((i+1))
+done
 for d in /tmp /run /var/tmp; do
   [ -d /host$d ] && mount -t tmpfs -o mode=1777 tmpfs /host$d
+done
+i=0
+for k in $MROBS_KEEP; do
+  mkdir -p /host$k && mount --bind /keep/$i /host$k || fail "cannot re-expose $k"
+  i=$((i+1))
+done
+for l in $MROBS_LINKS; do
+  mkdir -p /host$(dirname ${l%%:*}) && ln -s ${l#*:} /host${l%%:*}
 done
 for w in $MROBS_WRITABLE; do
   tag=${w%%:*}; path=${w#*:}
@@ -598,6 +613,36 @@ def _run_host(mode: str, cmd: Sequence[str], run_dir: Path, cwd: Path, env: dict
 
 # ============================================================================ guest transport
 
+HIDDEN_IN_GUEST = ("/tmp", "/run", "/var/tmp")  # fresh tmpfs in the guest
+
+
+def _keep_paths(cwd: Path) -> list[str]:
+    """Host paths under a guest tmpfs that must stay visible: this checkout, ../shared beside it
+    and the working directory (read-only, like the rest of the host root)."""
+    root = Path(__file__).resolve().parents[2]
+    keep = []
+    for p in (root, root.parent / "shared", Path(cwd).resolve()):
+        if p.is_symlink():
+            continue  # recreated in the guest by _keep_links
+        p = p.resolve()
+        if p.is_dir() and any(str(p).startswith(d + "/") for d in HIDDEN_IN_GUEST) and " " not in str(p):
+            if not any(str(p) == k or str(p).startswith(k + "/") for k in keep):
+                keep.append(str(p))
+    return keep
+
+
+def _keep_links() -> list[str]:
+    """Symlinks under a guest tmpfs beside this checkout (e.g. ../shared -> elsewhere): 'link:target'."""
+    root = Path(__file__).resolve().parents[2]
+    out = []
+    for p in (root.parent / "shared",):
+        if p.is_symlink() and any(str(p).startswith(d + "/") for d in HIDDEN_IN_GUEST):
+            t = str(p.resolve())
+            if " " not in t and ":" not in t + str(p):
+                out.append(f"{p}:{t}")
+    return out
+
+
 def _qemu_cmd(gdir: Path, man: dict, run_dir: Path, writable: Sequence[Path], accel: str, smp: int, mem_mb: int) -> list[str]:
     sm = "passthrough" if os.geteuid() == 0 else "none"
     cmd = ["qemu-system-x86_64", *os.environ.get("MROBS_VCAN_QEMU_EXTRA", "").split(), "-accel", accel, "-cpu", "host" if accel == "kvm" else "max",
@@ -719,7 +764,9 @@ def _run_guest(cmd: Sequence[str], run_dir: Path, cwd: Path, env: dict[str, str]
     _write_run_sh(ctl, cmd, cwd, env, timeout)
     (ctl / "guest.conf").write_text(
         f"MROBS_RESULTS={shlex.quote(str(run_dir))}\n"
-        f"MROBS_WRITABLE={shlex.quote(' '.join(f'w{i}:{w}' for i, w in enumerate(wlist)))}\n")
+        f"MROBS_WRITABLE={shlex.quote(' '.join(f'w{i}:{w}' for i, w in enumerate(wlist)))}\n"
+        f"MROBS_KEEP={shlex.quote(' '.join(_keep_paths(cwd)))}\n"
+        f"MROBS_LINKS={shlex.quote(' '.join(_keep_links()))}\n")
     accels = ["kvm", "tcg"] if accel == "kvm" else [accel]
     for a in accels:
         say(f"transport: {transport}; accel {a}, {smp} vCPU, {mem_mb} MiB")
@@ -786,11 +833,7 @@ def run_in_vcan(cmd: Sequence[str], *, timeout: float = 600.0, out_dir: str | os
                     host_env[n.split("=", 1)[0]] = n.split("=", 1)[1]
             res = _run_host(mode, cmd, run_dir, cwdp, host_env, timeout, stream)
         else:
-            hidden = [d for d in ("/tmp", "/run", "/var/tmp") if str(cwdp) == d or str(cwdp).startswith(d + "/")]
-            inside = [w for w in [run_dir, *map(Path, writable)] if cwdp == Path(w).resolve() or Path(w).resolve() in cwdp.parents]
-            if hidden and not inside:
-                raise VcanHarnessError(f"working directory {cwdp} is under {hidden[0]}, a fresh tmpfs in the guest: "
-                                       "run from the source/build tree, or pass it with --out/--writable")
+            # A cwd under /tmp etc. stays visible in the guest: see _keep_paths.
             res = _run_guest(cmd, run_dir, cwdp, full_env, timeout, stream, writable, accel, smp, memory_mb,
                              boot_timeout)
         summary = dataclasses.asdict(res)

@@ -358,7 +358,7 @@ void score(ModelReport& m, ModelKind kind, bool n2, const SineSet& S, const std:
   m.integ_check = 0;
   for (size_t k = 0; k < S.full.size(); ++k) {
     FileScore f;
-    f.file = S.full[k].name;
+    f.file = "mr-dyno-sine/" + S.full[k].name;  // as in data.train / data.heldout
     f.current_A = S.full[k].current_A;
     f.role = S.role[k];
     f.F = predict(kind, n2, m.p, ev[k]);
@@ -641,24 +641,28 @@ void fit_bw_linear(Run& R) {
   print_model(m, "Bouc-Wen, paper eqs. (1)-(5), n = 2");
 }
 
+// Extended current law (cubic in i for alpha and c0), n = 2 (the exact integrator), started
+// from the linear-law optimum and from it with the cubic terms pre-set to bend alpha(i) the
+// way the per-current yield forces do (slow rise 0 -> 0.25 A).
 void fit_bw_cubic(Run& R) {
   const double t0 = elapsed();
   ModelReport& m = R.bwx;
   m.var = Variant::BWCubic;
   m.law = "cubic";
   m.bar = 0.10;
-  m.fixed = {bw::A, bw::x0, bw::eta};
+  m.fixed = {bw::n, bw::A, bw::x0, bw::eta};
   const std::vector<Plan> fine = train_plans(R.S, R.o.train_cycles, kDx, kHmaxBW, 1, kHuber);
   FitResult best;
   best.cost = 1e300;
-  const double n0[2] = {2.0, 1.5};
   for (int s = 0; s < 2; ++s) {
     Params p = R.bw.p;
-    p[bw::n] = n0[s];
+    if (s == 1) {
+      p[bw::ac] = 0.5 * p[bw::ab];
+      p[bw::ad] = -0.5 * p[bw::ab];
+    }
     FitSpec fs;
-    fs.label = "bw-extended start " + std::to_string(s + 1) + " (n " + std::to_string(n0[s]).substr(0, 3) + ")";
+    fs.label = "bw-extended start " + std::to_string(s + 1);
     fs.kind = ModelKind::BoucWen;
-    fs.n_is_2 = false;
     fs.fixed = m.fixed;
     fs.max_iterations = 80;
     fs.threads = R.o.threads;
@@ -668,12 +672,12 @@ void fit_bw_cubic(Run& R) {
   }
   m.fr = best;
   m.p = best.p;
-  score(m, ModelKind::BoucWen, false, R.S, eval_plans(R.S, kDx, kHmaxBW, 1), eval_plans(R.S, kDx, kHmaxBW, 1, true));
+  score(m, ModelKind::BoucWen, true, R.S, eval_plans(R.S, kDx, kHmaxBW, 1), eval_plans(R.S, kDx, kHmaxBW, 1, true));
   m.params = physical(m.var, m.p, m.fr.cov, m.fixed, "A");
   m.eta_source = R.bw.eta_source;
   m.fit_time_s = elapsed() - t0;
   m.done = true;
-  print_model(m, "Bouc-Wen, extended: cubic current laws, n free");
+  print_model(m, "Bouc-Wen, extended: cubic current laws, n = 2");
 }
 
 void fit_spencer(Run& R) {
@@ -897,7 +901,7 @@ int run_fit(int argc, char** argv) {
   for (const ModelReport* m : {&R.bw, &R.bwx, &R.spn})
     if (m->done)
       std::printf("  %-32s held-out NRMSE mean %6.2f%% (pooled %6.2f%%, worst %6.2f%%), train %6.2f%%  bar %2.0f%% %s\n",
-                  m == &R.bw ? "bouc_wen (linear law, n = 2)" : m == &R.bwx ? "bouc_wen_extended (cubic, n free)" : "spencer (linear law)",
+                  m == &R.bw ? "bouc_wen (linear law, n = 2)" : m == &R.bwx ? "bouc_wen_extended (cubic law, n = 2)" : "spencer (linear law)",
                   100 * m->held_mean, 100 * m->held_pooled, 100 * m->held_max, 100 * m->train_mean, 100 * m->bar,
                   m->held_mean <= m->bar ? "met" : "NOT met");
   if (R.nees.done)

@@ -39,9 +39,13 @@ def read_trace(name: Path, n: int | None = None):
 
 
 def write_csv(path: Path, rows, header=HEADER, t0_ms: int = 0) -> None:
+    """A log in the default convention: row k holds the command ISSUED at t_k. The golden inputs
+    hold the command in effect over (t_{k-1}, t_k] (observer.h), so row k gets input k+1's command
+    (the last row repeats its own; input 0 == input 1 in every golden trace)."""
     lines = [header]
     for k, r in enumerate(rows):
-        lines.append(f"{(t0_ms + k) / 1000:.3f},{r[0]:.9g},{r[1]:.9g},{r[2]:.9g}")
+        issued = rows[k + 1][2] if k + 1 < len(rows) else r[2]
+        lines.append(f"{(t0_ms + k) / 1000:.3f},{r[0]:.9g},{r[1]:.9g},{issued:.9g}")
     path.write_text("\n".join(lines) + "\n")
 
 
@@ -111,13 +115,33 @@ def test_nan_rows_are_passed_as_invalid_samples(tmp_path, trace):
     assert all(o[1] not in ("nan", "inf", "-inf") for o in out)
 
 
+def test_command_timing_applied_column(tmp_path, trace):
+    # --cmd-applied: the column already holds the command in effect (the golden inputs as they are)
+    _, rows = trace
+    log = tmp_path / "applied.csv"
+    lines = [HEADER] + [f"{k / 1000:.3f},{r[0]:.9g},{r[1]:.9g},{r[2]:.9g}" for k, r in enumerate(rows)]
+    log.write_text("\n".join(lines) + "\n")
+    res = replay(log, tmp_path / "est.csv", "--cmd-applied")
+    assert res.returncode == 0, res.stderr
+    out = read_out(tmp_path / "est.csv")
+    assert all(f32(float(o[1])) == r[4] for o, r in zip(out, rows))
+    # without the flag the same file is read as issued commands: the current step at 15 s comes
+    # one sample late, so the outputs differ right after the step and not before it
+    res = replay(log, tmp_path / "late.csv")
+    assert res.returncode == 0, res.stderr
+    late = read_out(tmp_path / "late.csv")
+    diff = [k for k, (o, r) in enumerate(zip(late, rows)) if f32(float(o[1])) != r[4]]
+    assert diff and diff[0] == 15001, diff[:3]
+
+
 def test_columns_in_any_order_and_extra_columns_ignored(tmp_path, trace):
     _, rows = trace
     rows = rows[:500]
     a, b = tmp_path / "a.csv", tmp_path / "b.csv"
     write_csv(a, rows)
     lines = ["note,current_cmd_A,t_s,accel_unsprung_mps2,accel_sprung_mps2"]
-    lines += [f"x{k},{r[2]:.9g},{k / 1000:.3f},{r[1]:.9g},{r[0]:.9g}" for k, r in enumerate(rows)]
+    lines += [f"x{k},{(rows[k + 1] if k + 1 < len(rows) else r)[2]:.9g},{k / 1000:.3f},{r[1]:.9g},{r[0]:.9g}"
+              for k, r in enumerate(rows)]
     b.write_text("\n".join(lines) + "\n")
     assert replay(a, tmp_path / "ea.csv").returncode == 0
     assert replay(b, tmp_path / "eb.csv").returncode == 0
@@ -233,9 +257,10 @@ def test_measured_current_column(tmp_path, trace):
         if WARMUP + 100 <= k < WARMUP + 105:
             meas = "5.0"                        # implausible for a 0..1 A driver
         lines.append(f"{k / 1000:.3f},{r[0]:.9g},{r[1]:.9g},{r[2]:.9g},{meas}")
+    # (commands as in the golden inputs; --cmd-applied keeps them there)
     log = tmp_path / "meas.csv"
     log.write_text("\n".join(lines) + "\n")
-    res = replay(log, tmp_path / "est.csv")
+    res = replay(log, tmp_path / "est.csv", "--cmd-applied")
     assert res.returncode == 0, res.stderr
     status = [o[2] for o in read_out(tmp_path / "est.csv")]
     assert status[WARMUP + 100:WARMUP + 105] == ["DEGRADED"] * 5
@@ -243,9 +268,31 @@ def test_measured_current_column(tmp_path, trace):
     # with every measurement missing the result equals the log without the column
     plain = tmp_path / "plain.csv"
     write_csv(plain, rows)
-    lines = [HEADER + ",current_meas_A"] + [f"{k / 1000:.3f},{r[0]:.9g},{r[1]:.9g},{r[2]:.9g},nan"
+    lines = [HEADER + ",current_meas_A"] + [f"{k / 1000:.3f},{r[0]:.9g},{r[1]:.9g},"
+                                            f"{(rows[k + 1] if k + 1 < len(rows) else r)[2]:.9g},nan"
                                             for k, r in enumerate(rows)]
     log.write_text("\n".join(lines) + "\n")
     assert replay(log, tmp_path / "e1.csv").returncode == 0
     assert replay(plain, tmp_path / "e2.csv").returncode == 0
     assert (tmp_path / "e1.csv").read_text() == (tmp_path / "e2.csv").read_text()
+
+
+def test_host_sim_log_replays_to_the_golden_outputs(tmp_path, trace):
+    """End to end: the host_sim CSV of the golden paper-2hz-high run (the manifest's own command),
+    replayed with the default command timing, gives the golden expected outputs bit for bit."""
+    manifest = json.loads((TRACE.parent / "manifest.json").read_text())
+    entry = next(t for t in manifest["traces"] if t["file"] == "paper-2hz-high.exp")
+    cmd = list(entry["sim_command"])
+    cmd[0] = str(BUILD / "host_sim" / "mrobs-sim")
+    cmd[cmd.index("--design") + 1] = str(ROOT / cmd[cmd.index("--design") + 1])
+    cmd[-1] = str(tmp_path / "sim.csv")
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    res = replay(tmp_path / "sim.csv", tmp_path / "est.csv")
+    assert res.returncode == 0, res.stderr
+    out = read_out(tmp_path / "est.csv")
+    _, rows = trace
+    assert len(out) == len(rows)
+    bad = [k for k, (o, r) in enumerate(zip(out, rows)) if f32(float(o[1])) != r[4]]
+    assert not bad, f"{len(bad)} samples differ from the golden outputs, first at {bad[0]} (host_sim changed? " \
+                    f"run test/golden/regenerate.py)"

@@ -79,7 +79,7 @@ class DesignConfig:
 class Problem:
     """Everything the LMIs and the certificate check are built from (physical units)."""
     Ts: float
-    n: int                       # error-state dimension (3, or 5 with bias + stored bias)
+    n: int                       # error-state dimension = n_states (3, or 4 with the bias)
     n_states: int                # firmware states (3 or 4)
     S: np.ndarray                # state scaling x = S x_s
     y_scale: float
@@ -96,6 +96,7 @@ class Problem:
     rho: float
     rho_design: float            # rho with headroom: the LMI is solved at rho_design < rho
     rho_marginal: float
+    rho_marginal_design: float   # the growth bound the LMI is solved for (headroom below rho_marginal)
     s_grid: list
     j2_strict: float
     affine_in_current: bool
@@ -166,7 +167,8 @@ def build_problem(d: Damper, veh: Vehicle, sec: Sectors, cfg: DesignConfig) -> P
                    i_max=sec.i_max, theta_v=sec.dphi_dv, theta_z_strict=thz_strict,
                    theta_z_marginal=thz_marg, design_theta=design_theta, vertex_premises=prem,
                    Bw=Bw, Dv=Dv, E=E, rho=rho, rho_design=math.exp(-cfg.decay_headroom * cfg.decay_rate_per_s * Ts),
-                   rho_marginal=math.exp(cfg.marginal_growth_per_s * Ts), s_grid=s_grid, j2_strict=j2s,
+                   rho_marginal=math.exp(cfg.marginal_growth_per_s * Ts),
+                   rho_marginal_design=math.exp(cfg.marginal_growth_per_s * Ts / cfg.decay_headroom), s_grid=s_grid, j2_strict=j2s,
                    affine_in_current=not cfg.current_scheduled_gains, z_step=cfg.z_step,
                    J1=(max(sec.J1[0], 0.0), sec.J1[1]))
 
@@ -248,7 +250,6 @@ def synthesize(prob: Problem, cfg: DesignConfig, log=print) -> dict:
         return 0.5 * (M + M.T) >> eps * np.eye(2 * n)
 
     # robust decay over the strict Jacobian polytope, every gain J-vertex, every current point
-    labels = []
     for jJ in range(4):
         for lab, sa, sb in current_control_points(prob):
             YC = 0.5 * (((1 - sa) * Ys[2 * jJ] + sa * Ys[2 * jJ + 1]) @ sc_C(prob.C_of(sb * prob.i_max))
@@ -256,11 +257,10 @@ def synthesize(prob: Problem, cfg: DesignConfig, log=print) -> dict:
             for th in jacobian_vertices(prob, "strict"):
                 Ad = sc_A(step_error_matrix(prob.Ts, th[0], th[1], n == 4))
                 cons.append(lmi(prob.rho_design ** 2 * P, (G - YC) @ Ad))
-                labels.append((jJ, lab, th))
             if cfg.marginal_growth_per_s > 0:
                 for th in jacobian_vertices(prob, "marginal"):
                     Ad = sc_A(step_error_matrix(prob.Ts, th[0], th[1], n == 4))
-                    cons.append(lmi(prob.rho_marginal ** 2 * P, (G - YC) @ Ad))
+                    cons.append(lmi(prob.rho_marginal_design ** 2 * P, (G - YC) @ Ad))
     # H2 performance at each gain vertex's own Jacobian
     Ws = []
     for j in range(8):

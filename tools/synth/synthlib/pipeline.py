@@ -173,8 +173,12 @@ def build_dmvt(veh: Vehicle, fit: FitInput, cfg: DesignConfig, root: Path, veh_p
         f"region; the static "
         f"force-balance direction (k_s + k0) dx1 + alpha dz = 0 is unobservable there (eigenvalue 1, "
         f"|A_cl u - u| = {max(s['residual_Acl_u_minus_u'] for s in cert['marginal_static_direction']):.2e})")
+    log(f"synth[{cfg.name}]: observability gap 1 (common-mode absolute velocity, invariant zero at s = 0 "
+        f"of the 6-state realization): removed by the realization: states x1, v, z, b with the measured "
+        f"relative acceleration as input; the road velocity does not enter, nothing to decouple")
     ndet = sum(1 for r in det if not r["detectable"])
-    log(f"synth[{cfg.name}]: vertex detectability: {len(det) - ndet}/{len(det)} vertices detectable; "
+    log(f"synth[{cfg.name}]: observability gap 2 (static force balance at J2 = 0): vertex detectability "
+        f"{len(det) - ndet}/{len(det)} vertices detectable; "
         f"undetectable (eigenvalue 1 unobservable): " + ", ".join(f"(i={r['current_A']:g} A, dphi/dvm={r['theta_v']:.3g} s, dphi/dz={r['theta_z']:.6g})" for r in det
                                       if not r["detectable"]))
     if not cert["passed"]:

@@ -42,6 +42,9 @@
  *     So v- = v_{k-1} + Ts ((am_{k-1} + am_k) / 2 - b_{k-1}) with am = accel_sprung - accel_unsprung:
  *     the prediction is Markov in x (d v-/d b = -Ts, d x1-/d b = -Ts^2/2 for the linearisation).
  *     On the first sample after (re)initialisation am_{k-1} = am_k.
+ *   - Step 1's u_k is the command in effect over (t_{k-1}, t_k] (zero-order hold: the last command
+ *     sent before sample k), so i_k is exactly eq. 5's current at t_k. A command issued at t_k
+ *     acts from sample k+1 on (see current_cmd_A in observer.h).
  *   - sign(0) = 0 in J1 (the subgradient midpoint; only reached with v exactly 0).
  *   - Validation requires gamma >= |beta| (the bounded/passive Bouc-Wen class, Ikhouane &
  *     Rodellar): then J2 <= 0 everywhere and the implicit-Euler denominator 1 - Ts J2 >= 1.

@@ -67,14 +67,20 @@ extern "C" {
 
 /* Warm-up after init and after every re-initialisation: the estimate starts from x = 0 and is
  * reported DEGRADED for round(MROBS_WARMUP_S / Ts) samples. Measured with the default gains
- * (CRC 0x435C5791) on the golden 2 Hz / 1 A trace after a 100 ms accelerometer dropout, RMS error
- * of v against the time since the re-init: 96 mm/s at 0-0.2 s, 37 mm/s at 0.2-0.5 s, 5.2 mm/s at
- * 0.5-1 s, 4.1 mm/s at 1-2 s (2.1 % of RMS v), 0.58 mm/s after 2 s (steady state 0.37 mm/s). */
+ * (CRC 0x7C18B34D) on the golden 2 Hz / 1 A trace after a 100 ms accelerometer dropout, RMS error
+ * of v against the time since the re-init: 97 mm/s at 0-0.2 s, 37 mm/s at 0.2-0.5 s, 5.1 mm/s at
+ * 0.5-1 s, 4.0 mm/s at 1-2 s (2.1 % of RMS v), 0.55 mm/s after 2 s (steady state 0.40 mm/s). */
 #define MROBS_WARMUP_S 2.0f
 
 /* One sample of input. Accelerations: vertical, gravity removed, positive up, [m/s^2]; a value is
  * accepted only with its flag set, finite, and |a| <= table.accel_limit_mps2. current_cmd_A: the
- * damper driver's command [A]; NaN/Inf or flag off -> rejected and the last accepted command held;
+ * damper driver's command [A] IN EFFECT OVER THE SAMPLE INTERVAL THAT ENDS AT THIS SAMPLE, i.e. the
+ * last command sent before these accelerations were sampled (what an ECU has when it runs the
+ * observer before its controller). A log whose row k holds the command issued at t_k (held over
+ * [t_k, t_k+1): host_sim CSVs, typical ECU logs) is passed shifted by one row (tools/replay does
+ * it); passing the command issued at t_k itself makes the modelled current lead the damper by one
+ * sample (a 6 mm/s error spike after a 1 A step on the golden 2 Hz trace, 1.4 mm/s when aligned).
+ * NaN/Inf or flag off -> rejected and the last accepted command held;
  * finite values outside [0, current_max_A] are clamped (MROBS_F_CMD_CLAMPED). current_meas_A:
  * optional measured coil current [A], used only with MROBS_IN_MEAS_OK; accepted when finite and
  * within [-0.5, 1.5] * current_max_A (beyond that it is a sensor fault, not a driver overshoot),

@@ -1,0 +1,153 @@
+"""Tests of the damper-model fitter (tools/fit, `tools/mrobs fit`).
+
+1. Parameter recovery: `mrobs-fit synth` simulates the paper's Bouc-Wen model (eqs. 1-4, n = 2)
+   with known parameters over sine tests, adds 2 % white force noise; the normal fit pipeline
+   (parser, multi-start, ceres fit, covariance) must recover the parameters.
+2. Bad input: malformed data files end with exit status 2 and ONE line naming file and line.
+3. The committed gains/fit/damper_fit.json has the schema its readers rely on.
+"""
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[3]
+
+TRUTH = {  # SI, z in m; of the size the real damper fit gives (z_max = sqrt(A/(gamma+beta)) = 1 mm)
+    "c0a": 800.0, "c0b": 4000.0, "k0": 300.0, "alpha_a": 1.2e5, "alpha_b": 9e5,
+    "gamma": 8e5, "beta": 2e5, "A": 1.0, "f0": 5.0,
+}
+JSON_KEY = {"c0a": "c0a_Ns_per_m", "c0b": "c0b_Ns_per_mA", "k0": "k0_N_per_m",
+            "alpha_a": "alpha_a_N_per_m", "alpha_b": "alpha_b_N_per_mA",
+            "gamma": "gamma_per_m_n", "beta": "beta_per_m_n", "f0": "f0_N"}
+# Relative tolerances. With 2 % white noise on ~1.5 periods x 12 tests (about 4000 samples) the
+# formal standard errors are 0.1-1 % for the force-scale parameters; the tolerances leave a
+# factor of about 3 above the stderr the fit reports (checked below as well) so that the test
+# does not depend on the noise seed, and are far below what a wrong model or a wrong optimum
+# gives (the yield scale gamma+beta and beta/gamma change the loop visibly at 10-20 %).
+TOL_REL = {"c0a": 0.05, "c0b": 0.03, "alpha_a": 0.05, "alpha_b": 0.03, "gamma": 0.15, "beta": 0.35}
+# k0 (300 N/m x 25 mm = 7.5 N) and f0 (5 N) are tiny against forces of ~1 kN: absolute bounds.
+TOL_ABS = {"k0": 150.0, "f0": 3.0}
+
+
+def run(cmd, **kw):
+    return subprocess.run([str(c) for c in cmd], capture_output=True, text=True, timeout=120, **kw)
+
+
+@pytest.fixture(scope="module")
+def synthetic_fit(fitter, tmp_path_factory):
+    d = tmp_path_factory.mktemp("synth")
+    sets = ",".join(f"{k}={v}" for k, v in TRUTH.items())
+    r = run([fitter, "synth", "--out", d, "--set", sets, "--noise-rel", "0.02", "--seed", "11"])
+    assert r.returncode == 0, r.stderr
+    r = run([fitter, "--data", d, "--train", "25mm0x5Hz,5mm3Hz,2mm5Hz", "--heldout", "10mm1Hz",
+             "--nees", "none", "--models", "bw", "--json", d / "fit.json", "--out", d / "out"])
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr
+    return json.loads((d / "fit.json").read_text()), json.loads((d / "truth.json").read_text())
+
+
+def test_synth_truth_file_matches_requested_parameters(synthetic_fit):
+    _, truth = synthetic_fit
+    for k, key in JSON_KEY.items():
+        assert truth["params"][key] == pytest.approx(TRUTH[k], rel=1e-9)
+
+
+def test_fit_recovers_known_parameters(synthetic_fit):
+    fit, _ = synthetic_fit
+    bw = fit["bouc_wen"]
+    for k, key in JSON_KEY.items():
+        got, want, err = bw["params"][key], TRUTH[k], bw["stderr"][key]
+        if k in TOL_REL:
+            assert abs(got - want) <= TOL_REL[k] * abs(want), f"{key}: {got} vs {want} (stderr {err})"
+        else:
+            assert abs(got - want) <= TOL_ABS[k], f"{key}: {got} vs {want} (stderr {err})"
+        # the reported uncertainty must be honest: truth within 5 reported standard errors
+        # (the errors include the autocorrelation inflation, which is ~1 for white noise)
+        assert err > 0 and abs(got - want) <= 5 * err + 1e-12 * abs(want), f"{key}: |{got}-{want}| > 5*{err}"
+
+
+def test_fit_reaches_the_noise_floor_on_held_out_tests(synthetic_fit):
+    # 2 % white noise is the floor: NRMSE = sqrt(model error^2 + 0.02^2). A correct model and
+    # optimum give 0.020-0.021 on the held-out 10 mm / 1 Hz tests, never seen in training.
+    fit, _ = synthetic_fit
+    bw = fit["bouc_wen"]
+    assert 0.018 <= bw["heldout_force_nrmse"] <= 0.022
+    for f in bw["per_file"]:
+        assert f["force_nrmse"] <= 0.024, f
+    # the exact n = 2 integrator agrees with a fine ROS2 integration
+    assert bw["fit"]["integrator_check_max_abs_dnrmse"] < 1e-3
+
+
+def _copy_sine(tmp: Path, name: str, mutate) -> Path:
+    src = ROOT.parent / "shared" / "data" / "mr-dyno-sine" / "2mm5Hz1A.txt"
+    d = tmp / "data" / "mr-dyno-sine"
+    d.mkdir(parents=True)
+    lines = src.read_text().splitlines() if src.is_file() else [
+        f"{k * 0.005:.7e} {1.6 * math.sin(k * 0.157):.7e} {0.0:.7e} {100.0:.7e}" for k in range(400)]
+    (d / name).write_text("\n".join(mutate(lines)) + "\n")
+    return tmp / "data"
+
+
+@pytest.mark.parametrize("mutate, line, why", [
+    (lambda L: L[:6] + [L[6].replace(L[6].split()[3], "12.5abc")] + L[7:], 7, "not a finite number"),
+    (lambda L: L[:9] + [" ".join(L[9].split()[:3])] + L[10:], 10, "expected 4 columns"),
+    (lambda L: L[:20] + [L[18]] + L[21:], 21, "time not strictly increasing"),
+    (lambda L: L[:4] + [L[4].replace(L[4].split()[1], "nan")] + L[5:], 5, "not a finite number"),
+])
+def test_bad_sine_file_gives_one_line_error_with_line_number(fitter, tmp_path, mutate, line, why):
+    data = _copy_sine(tmp_path, "2mm5Hz1A.txt", mutate)
+    r = run([fitter, "--data", data, "--train", "2mm5Hz", "--heldout", "none", "--nees", "none",
+             "--models", "bw", "--out", tmp_path / "out"])
+    assert r.returncode == 2
+    err = r.stderr.strip().splitlines()
+    assert len(err) == 1, r.stderr
+    assert f"2mm5Hz1A.txt:{line}: " in err[0] and why in err[0], err[0]
+
+
+def test_bad_nees_file_gives_one_line_error_with_line_number(fitter, tmp_path):
+    data = _copy_sine(tmp_path, "2mm5Hz1A.txt", lambda L: L)
+    nd = data / "mr-dyno-whitenoise"
+    nd.mkdir()
+    rows = ['"t","A","D","Y","fs","V","F",'] + [
+        f"{k * 3.3e-4:.7g},0.1,{0.01 * k:.6g},2.25,{'3004.8' if k == 0 else ''},1.0,100.0," for k in range(40)]
+    rows[13] = rows[13].replace(",1.0,100.0,", ",1.0,")  # data line 12 loses two columns
+    (nd / "bad.csv").write_text("\n".join(rows) + "\n")
+    r = run([fitter, "--data", data, "--train", "2mm5Hz", "--heldout", "none",
+             "--nees", "mr-dyno-whitenoise/bad.csv", "--models", "bw", "--out", tmp_path / "out"])
+    assert r.returncode == 2
+    err = r.stderr.strip().splitlines()
+    assert len(err) == 1 and "bad.csv:14: expected 7 columns" in err[0], r.stderr
+
+
+def test_bad_option_gives_one_line_error(fitter, tmp_path):
+    r = run([fitter, "--models", "bw,magic", "--out", tmp_path])
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "magic" in r.stderr
+
+
+def test_committed_fit_has_the_schema_its_readers_use():
+    p = ROOT / "gains" / "fit" / "damper_fit.json"
+    fit = json.loads(p.read_text())
+    assert fit["schema"] == "mrobs.damperfit/1" and fit["generated_by"] == "tools/mrobs fit"
+    assert fit["observer_model"] == "bouc_wen"
+    bw = fit["bouc_wen"]
+    assert bw["law"] == "linear" and bw["params"]["n"] == 2
+    for key in ("c0a_Ns_per_m", "c0b_Ns_per_mA", "k0_N_per_m", "alpha_a_N_per_m", "alpha_b_N_per_mA",
+                "A", "beta_per_m_n", "gamma_per_m_n", "n", "eta_per_s", "f0_N", "x0_m"):
+        v = bw["params"][key]
+        assert isinstance(v, (int, float)) and math.isfinite(v), key
+        assert key in bw["stderr"], key
+    assert bw["params"]["gamma_per_m_n"] > 0 and abs(bw["params"]["beta_per_m_n"]) <= bw["params"]["gamma_per_m_n"]
+    assert bw["params"]["eta_per_s"] > 0
+    for m in ("bouc_wen", "spencer"):
+        blk = fit[m]
+        assert 0 < blk["heldout_force_nrmse"] < 1 and 0 < blk["train_force_nrmse"] < 1
+        roles = {f["role"] for f in blk["per_file"]}
+        assert roles == {"train", "heldout"}
+        assert {f["file"] for f in blk["per_file"] if f["role"] == "heldout"} == set(fit["data"]["heldout"])
+    n = fit["nees"]
+    assert n["spencer_fit_force_nrmse"] < n["spencer_published_force_nrmse"]
