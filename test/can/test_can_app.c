@@ -483,6 +483,26 @@ static void test_value_path(void)
     CHECK(r.o.rel_velocity > 0);
 }
 
+/* A current command received in step k is in effect from t_k on: the core must see it in step
+ * k+1 (observer.h: current_cmd_A is the command in effect over the interval ending at the sample),
+ * so its modelled current follows eq. (5) one step later: i_{k+1} = lag * 1 A from i = 0. */
+static void test_command_in_effect_next_step(void)
+{
+    static mrobs_app_t app;
+    bench_t b;
+    result_t r;
+    setup(&b, &app, 10u);
+    for (int k = 0; k < 5; ++k) {
+        r = run_sample(&b, &app, IN_ALL, 0.0f, 0.0f, 0.0f);
+        CHECK(app.out.current_A == 0.0f);
+    }
+    r = run_sample(&b, &app, IN_ALL, 0.0f, 0.0f, 1.0f); /* command 1 A arrives with sample 5 */
+    CHECK(app.out.current_A == 0.0f);                   /* sample 5 still under the 0 A command */
+    CHECK(r.o.current_invalid == 0u);
+    r = run_sample(&b, &app, IN_ALL, 0.0f, 0.0f, 1.0f);
+    CHECK(fabsf(app.out.current_A - g_table.current_lag) <= 1e-6f);
+}
+
 int main(void)
 {
     test_gain_table_make(&g_table);
@@ -491,6 +511,7 @@ int main(void)
     test_config_fault();
     test_task_port();
     test_value_path();
+    test_command_in_effect_next_step();
     if (g_fail != 0) {
         printf("test_can_app: %d check(s) failed\n", g_fail);
         return 1;

@@ -140,6 +140,11 @@ def convert(log: Path, dbc: Path = DEFAULT_DBC, skip_bad: bool = False, time_bas
                 k += (ctr - last_ctr) % 15 or 15
             last_ctr = ctr
             t = k * cycle_s if time_base == "counter" else ts - t0
+            if time_base == "counter" and rows:
+                # lost samples become rows of NaN (invalid samples for the core), never a time gap
+                k_prev = round(rows[-1][0] / cycle_s)
+                for j in range(k_prev + 1, k):
+                    rows.append((j * cycle_s, math.nan, math.nan, cmd))
             rows.append((t, p["s"], p["u"], cmd))
     if bad:
         warn(f"candump_to_csv: {log}: {bad} of {n_frames} input frames failed the E2E check and were dropped")

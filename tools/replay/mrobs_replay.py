@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import struct
 import subprocess
 import sys
@@ -87,11 +88,40 @@ def pack_table(design: Path) -> bytes:
     return bytes(out)
 
 
+CANDUMP_LINE = re.compile(r"^\(\d+\.\d+\) \S+ [0-9A-Fa-f]+##?[0-9A-Fa-f]")
+
+
+def is_candump(path: Path) -> bool:
+    try:
+        with open(path, errors="replace") as f:
+            for line in f:
+                if line.strip():
+                    return bool(CANDUMP_LINE.match(line))
+    except OSError as e:
+        die(f"{path}: cannot read ({e.strerror})")
+    return False
+
+
+def candump_to_replay_csv(log: Path, out: Path) -> None:
+    """Decode a candump -l log with the DBC (tools/demo/candump_to_csv.py) into the replay CSV."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "demo"))
+    import candump_to_csv  # noqa: E402  (tools/demo; needs cantools from the venv)
+    try:
+        rows = candump_to_csv.convert(log)
+    except candump_to_csv.ConvertError as e:
+        die(str(e))
+    with open(out, "w") as f:
+        candump_to_csv.write_csv(rows, f)
+
+
 def main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(prog="tools/mrobs replay", description=__doc__.split("\n\n")[0],
                                  epilog="\n\n".join(__doc__.split("\n\n")[2:]),
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--in", dest="inp", required=True, type=Path, help="logged drive (CSV)")
+    ap.add_argument("--in", dest="inp", required=True, type=Path,
+                    help="logged drive: CSV, or a `candump -l` log decoded with firmware/can/mrobs.dbc")
+    ap.add_argument("--format", choices=["auto", "csv", "candump"], default="auto",
+                    help="input format (auto: a candump -l log starts with '(<seconds>) <interface> <id>#')")
     ap.add_argument("--out", required=True, type=Path, help="estimate CSV to write")
     ap.add_argument("--gains", type=Path, help="gains/<name>/ folder (default gains/default, linked in)")
     ap.add_argument("--cmd-applied", action="store_true",
@@ -102,6 +132,10 @@ def main(argv: list[str]) -> int:
         die(f"{exe}: not built (cmake --build {BUILD} --target mrobs-replay)")
     cmd = [str(exe), "--in", str(ns.inp), "--out", str(ns.out)] + (["--cmd-applied"] if ns.cmd_applied else [])
     with tempfile.TemporaryDirectory(prefix="mrobs-replay-") as tmp:
+        if ns.format == "candump" or (ns.format == "auto" and is_candump(ns.inp)):
+            csv_path = Path(tmp) / "candump.csv"
+            candump_to_replay_csv(ns.inp, csv_path)
+            cmd[cmd.index("--in") + 1] = str(csv_path)
         if ns.gains is not None:
             if not ns.gains.is_dir():
                 die(f"{ns.gains}: --gains wants a gains/<name>/ folder")

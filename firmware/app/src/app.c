@@ -334,20 +334,31 @@ uint32_t mrobs_app_step(mrobs_app_t *app, uint32_t now_us, mrobs_can_frame_t *ou
             valid |= (c == MROBS_APP_CH_SPRUNG) ? MROBS_IN_SPRUNG_OK : MROBS_IN_UNSPRUNG_OK;
         }
     }
-    if ((app->ch[MROBS_APP_CH_CURRENT].have_value != 0u) && (app->ch[MROBS_APP_CH_CURRENT].timed_out == 0u)) {
+    const uint32_t cmd_ok_now =
+        ((app->ch[MROBS_APP_CH_CURRENT].have_value != 0u) && (app->ch[MROBS_APP_CH_CURRENT].timed_out == 0u))
+            ? MROBS_IN_CMD_OK
+            : 0u;
+    /* The core gets the command in effect over the interval ending now: the one received in the
+     * previous step (the first time there is none, the current one). */
+    if (app->cmd_in_effect_ok != 0u) {
         valid |= MROBS_IN_CMD_OK;
+        in.current_cmd_A = app->cmd_in_effect_A;
+    } else {
+        valid |= cmd_ok_now;
+        in.current_cmd_A = app->ch[MROBS_APP_CH_CURRENT].value;
     }
     if (app->ch[MROBS_APP_CH_SPRUNG].fresh != 0u) {
         sample_counter = app->ch[MROBS_APP_CH_SPRUNG].counter;
     }
     in.accel_sprung_mps2 = app->ch[MROBS_APP_CH_SPRUNG].value;
     in.accel_unsprung_mps2 = app->ch[MROBS_APP_CH_UNSPRUNG].value;
-    in.current_cmd_A = app->ch[MROBS_APP_CH_CURRENT].value;
     in.current_meas_A = 0.0f;
     in.valid_flags = valid;
 
     /* 3. the core: every step runs, whatever the inputs */
     (void)mrobs_observer_step(&app->obs, &in, &app->out);
+    app->cmd_in_effect_A = app->ch[MROBS_APP_CH_CURRENT].value;
+    app->cmd_in_effect_ok = cmd_ok_now;
 
     if (((valid & MROBS_IN_SPRUNG_OK) == 0u) || ((app->out.flags & MROBS_F_REJ_SPRUNG) != 0u)) {
         flags |= MROBS_APP_IN_SPRUNG_INVALID;
@@ -355,7 +366,7 @@ uint32_t mrobs_app_step(mrobs_app_t *app, uint32_t now_us, mrobs_can_frame_t *ou
     if (((valid & MROBS_IN_UNSPRUNG_OK) == 0u) || ((app->out.flags & MROBS_F_REJ_UNSPRUNG) != 0u)) {
         flags |= MROBS_APP_IN_UNSPRUNG_INVALID;
     }
-    if (((valid & MROBS_IN_CMD_OK) == 0u) || ((app->out.flags & MROBS_F_REJ_CMD) != 0u)) {
+    if ((cmd_ok_now == 0u) || ((app->out.flags & MROBS_F_REJ_CMD) != 0u)) {
         flags |= MROBS_APP_IN_CURRENT_INVALID;
     }
     if (app->ch[MROBS_APP_CH_SPRUNG].e2e_error != 0u) {

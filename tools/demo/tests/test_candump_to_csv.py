@@ -52,7 +52,10 @@ def test_values_counter_gaps_and_held_current(tmp_path):
     s = [(100.0, 13, 1.234, -20.5, 0.5, 0), (100.003, 14, -0.002, 0.01, None, 0),
          (100.004, 0, 65.0, 300.0, 1.25, 0), (100.010, 2, 0.0, -300.0, None, 0)]
     rows = c2c.convert(log(tmp_path, s), DBC)
-    assert [r[0] for r in rows] == pytest.approx([0.0, 0.001, 0.002, 0.004], abs=1e-12)
+    # the lost sample (t = 3 ms) is a row of NaN accelerations: an invalid sample, never a time gap
+    assert [r[0] for r in rows] == pytest.approx([0.0, 0.001, 0.002, 0.003, 0.004], abs=1e-12)
+    assert math.isnan(rows[3][1]) and math.isnan(rows[3][2])
+    rows = rows[:3] + rows[4:]
     assert [r[1] for r in rows] == pytest.approx([1.234, -0.002, 65.0, 0.0], abs=1e-9)
     assert [r[2] for r in rows] == pytest.approx([-20.5, 0.01, 300.0, -300.0], abs=1e-9)
     assert [r[3] for r in rows] == pytest.approx([0.5, 0.5, 1.25, 1.25], abs=1e-9)  # held between commands
@@ -79,8 +82,9 @@ def test_bad_crc_is_an_error_naming_the_line_or_skipped(tmp_path):
         c2c.convert(p, DBC)
     warned = []
     rows = c2c.convert(p, DBC, skip_bad=True, warn=warned.append)
-    assert len(rows) == 2 and "1 of 7 input frames" in warned[0]  # 3 + 2 + 2 mrobs input frames
-    assert [r[0] for r in rows] == pytest.approx([0.0, 0.002])  # sample 1 incomplete: a gap
+    assert len(rows) == 3 and "1 of 7 input frames" in warned[0]  # 3 + 2 + 2 mrobs input frames
+    assert [r[0] for r in rows] == pytest.approx([0.0, 0.001, 0.002])  # sample 1 incomplete: NaN row
+    assert math.isnan(rows[1][1]) and math.isnan(rows[1][2])
 
 
 def test_cli_one_line_errors(tmp_path):

@@ -29,6 +29,7 @@ static const ParamInfo kBW[kNumParams] = {
     {"alpha_d", 1e4, false, -1e5, 1e5},    // N/(m A^3)
     {"c0c", 1e3, false, -100.0, 100.0},    // N s/(m A^2)
     {"c0d", 1e3, false, -100.0, 100.0},    // N s/(m A^3)
+    {"m_visc", 1.0, false, 0.1, 1.5},      // power-law viscous exponent (BoucWenPow only)
 };
 static const ParamInfo kSP[kNumParams] = {
     {"c0a", 1e3, false, 1e-3, 100.0},      // N s/m
@@ -47,9 +48,10 @@ static const ParamInfo kSP[kNumParams] = {
     {"eta", 100.0, false, 0.05, 50.0},     // 1/s
     {"unused14", 1.0, false, -1.0, 1.0},
     {"unused15", 1.0, false, -1.0, 1.0},
+    {"unused16", 1.0, false, -1.0, 1.0},
 };
 
-const ParamInfo* param_table(ModelKind kind) { return kind == ModelKind::BoucWen ? kBW : kSP; }
+const ParamInfo* param_table(ModelKind kind) { return is_bw(kind) ? kBW : kSP; }
 
 Plan make_plan(const Trace& tr, double h_max_s, double dx_max_m, int warm_passes, double warm_s,
                double score_from_s, double score_to_s, double huber) {

@@ -105,7 +105,7 @@ struct Named {
   bool fixed;
 };
 
-enum class Variant { BWLinear, BWCubic, Spencer };
+enum class Variant { BWLinear, BWCubic, BWPow, Spencer };
 
 // Physical parameters with delta-method standard errors: the map internal -> physical is
 // differentiated exactly with Jets (to_phys is templated).
@@ -119,16 +119,20 @@ std::vector<Named> physical(Variant var, const Params& p, const std::vector<doub
   std::vector<std::pair<std::string, J>> list;
   const std::string u = cur_unit;  // "A" or "V"
   const std::string u2 = u + "2", u3 = u + "3";
-  if (kind == ModelKind::BoucWen) {
+  if (is_bw(kind)) {
     list = {{"c0a_Ns_per_m", q.c0a},        {"c0b_Ns_per_m" + u, q.c0b}, {"k0_N_per_m", q.k0},
             {"alpha_a_N_per_m", q.aa},      {"alpha_b_N_per_m" + u, q.ab}, {"A", q.A},
             {"beta_per_m_n", q.beta},       {"gamma_per_m_n", q.gamma},  {"n", q.n},
             {"eta_per_s", q.eta},           {"f0_N", q.f0},              {"x0_m", q.x0}};
-    if (var == Variant::BWCubic) {
+    if (var == Variant::BWCubic || var == Variant::BWPow) {
       list.push_back({"alpha_c_N_per_m" + u2, q.ac});
       list.push_back({"alpha_d_N_per_m" + u3, q.ad});
       list.push_back({"c0c_Ns_per_m" + u2, q.c0c});
       list.push_back({"c0d_Ns_per_m" + u3, q.c0d});
+    }
+    if (var == Variant::BWPow) {
+      list.push_back({"m_visc", q.mv});
+      list.push_back({"v_ref_m_per_s", J(kVref)});
     }
   } else {
     const J x0 = -q.f0 / q.k1;  // F = c1*yd + k1*(x - x0)
@@ -284,6 +288,7 @@ Params bw_internal(double c0a, double c0b, double k0, double aa, double ab, doub
   p[bw::lg] = std::log(gamma);
   p[bw::b] = b;
   set(bw::n, n); set(bw::A, A); set(bw::f0, f0); set(bw::x0, 0.0); set(bw::eta, eta);
+  set(bw::mv, 1.0);
   return p;
 }
 
@@ -476,7 +481,7 @@ struct Run {
   Options o;
   SineSet S;
   Trace nees_full, nees_dec;
-  ModelReport bw, bwx, spn;
+  ModelReport bw, bwc, bwx, spn;
   NeesReport nees;
   double runtime = 0;
   std::string sine_dir;
@@ -510,6 +515,7 @@ void write_json(const Run& R, const std::string& path) {
        "train/heldout_force_nrmse = mean over files, *_pooled = over all samples\"},\n";
   if (R.bw.done) o << "  \"bouc_wen\": " << model_json(R.bw) << ",\n";
   if (R.bwx.done) o << "  \"bouc_wen_extended\": " << model_json(R.bwx) << ",\n";
+  if (R.bwc.done) o << "  \"bouc_wen_cubic_law\": " << model_json(R.bwc) << ",\n";
   if (R.spn.done) o << "  \"spencer\": " << model_json(R.spn) << ",\n";
   if (R.nees.done) {
     const auto& n = R.nees;
@@ -579,6 +585,7 @@ void write_traces(const Run& R) {
 constexpr double kDx = 0.05e-3;
 constexpr double kHmaxBW = 5e-3;
 constexpr double kHmaxSP = 1e-3;
+constexpr double kLamSP = 0.25;  // Spencer ROS2: lambda*h bound of the final fit and evaluation
 constexpr double kHuber = 0.25;  // Huber threshold on the error normalised by the file's RMS force
 
 void fit_bw_linear(Run& R) {
@@ -641,43 +648,78 @@ void fit_bw_linear(Run& R) {
   print_model(m, "Bouc-Wen, paper eqs. (1)-(5), n = 2");
 }
 
-// Extended current law (cubic in i for alpha and c0), n = 2 (the exact integrator), started
-// from the linear-law optimum and from it with the cubic terms pre-set to bend alpha(i) the
-// way the per-current yield forces do (slow rise 0 -> 0.25 A).
-void fit_bw_cubic(Run& R) {
+// Bouc-Wen with another law, started from `from` (and from `alt` if given), n = 2.
+void fit_bw_variant(Run& R, ModelReport& m, const ModelReport& from, Variant var, const std::string& law,
+                    const std::vector<Params>& starts, const char* title, const char* label) {
   const double t0 = elapsed();
-  ModelReport& m = R.bwx;
-  m.var = Variant::BWCubic;
-  m.law = "cubic";
+  m.var = var;
+  m.law = law;
   m.bar = 0.10;
+  const ModelKind kind = var == Variant::BWPow ? ModelKind::BoucWenPow : ModelKind::BoucWen;
   m.fixed = {bw::n, bw::A, bw::x0, bw::eta};
+  if (var != Variant::BWPow) m.fixed.push_back(bw::mv);
   const std::vector<Plan> fine = train_plans(R.S, R.o.train_cycles, kDx, kHmaxBW, 1, kHuber);
   FitResult best;
   best.cost = 1e300;
-  for (int s = 0; s < 2; ++s) {
-    Params p = R.bw.p;
-    if (s == 1) {
-      p[bw::ac] = 0.5 * p[bw::ab];
-      p[bw::ad] = -0.5 * p[bw::ab];
-    }
+  for (size_t s = 0; s < starts.size(); ++s) {
     FitSpec fs;
-    fs.label = "bw-extended start " + std::to_string(s + 1);
-    fs.kind = ModelKind::BoucWen;
+    fs.label = std::string(label) + " start " + std::to_string(s + 1);
+    fs.kind = kind;
     fs.fixed = m.fixed;
     fs.max_iterations = 80;
     fs.threads = R.o.threads;
-    FitResult r = fit(fs, p, fine, true);
+    FitResult r = fit(fs, starts[s], fine, true);
     m.start_costs.push_back(r.cost);
     if (r.usable && r.cost < best.cost) best = r;
   }
+  (void)from;
   m.fr = best;
   m.p = best.p;
-  score(m, ModelKind::BoucWen, true, R.S, eval_plans(R.S, kDx, kHmaxBW, 1), eval_plans(R.S, kDx, kHmaxBW, 1, true));
+  score(m, kind, true, R.S, eval_plans(R.S, kDx, kHmaxBW, 1), eval_plans(R.S, kDx, kHmaxBW, 1, true));
   m.params = physical(m.var, m.p, m.fr.cov, m.fixed, "A");
   m.eta_source = R.bw.eta_source;
   m.fit_time_s = elapsed() - t0;
   m.done = true;
-  print_model(m, "Bouc-Wen, extended: cubic current laws, n = 2");
+  print_model(m, title);
+}
+
+// The paper's current laws replaced by cubic ones (alpha and c0), from the linear optimum and
+// from it with the cubic terms pre-set to bend alpha(i) the way the per-current yield forces
+// do (slow rise 0 -> 0.25 A): shows whether the current law limits the fit.
+void fit_bw_cubic(Run& R) {
+  Params p1 = R.bw.p, p2 = R.bw.p;
+  p2[bw::ac] = 0.5 * p2[bw::ab];
+  p2[bw::ad] = -0.5 * p2[bw::ab];
+  fit_bw_variant(R, R.bwc, R.bw, Variant::BWCubic, "cubic", {p1, p2},
+                 "Bouc-Wen, cubic current laws, n = 2 (diagnostic)", "bw-cubic");
+}
+
+// Extended: cubic current laws and the power-law viscous term (the measured post-yield force
+// grows like |v|^m with m < 1), from the cubic optimum with m = 1 and m = 0.5.
+void fit_bw_extended(Run& R) {
+  const ModelReport& c = R.bwc.done ? R.bwc : R.bw;
+  std::vector<Params> starts;
+  for (double m : {1.0, 0.5}) {
+    Params p = c.p;
+    p[bw::mv] = m;
+    starts.push_back(p);
+  }
+  // and m = 0.4 at other yield scales / loop shapes: z_max in {0.2, 1, 3} mm with
+  // beta/gamma in {0.2, 0, 0.5}, alpha rescaled so that alpha*z_max (the yield force) is kept
+  const Phys<double> q = to_phys(ModelKind::BoucWen, c.p.data());
+  const double zm0 = std::sqrt(q.A / (q.gamma + q.beta));
+  const double grid[3][2] = {{0.2e-3, 0.2}, {1e-3, 0.0}, {3e-3, 0.5}};
+  for (const auto& g : grid) {
+    Params p = c.p;
+    const double gamma = q.A / (g[0] * g[0] * (1.0 + g[1]));
+    p[bw::lg] = std::log(gamma);
+    p[bw::b] = g[1];
+    for (int k : {bw::aa, bw::ab, bw::ac, bw::ad}) p[static_cast<size_t>(k)] *= zm0 / g[0];
+    p[bw::mv] = 0.4;
+    starts.push_back(p);
+  }
+  fit_bw_variant(R, R.bwx, c, Variant::BWPow, "cubic current laws + power-law viscous term", starts,
+                 "Bouc-Wen, extended: cubic current laws, c0(i)*v_ref*sign(v)*|v/v_ref|^m, n = 2", "bw-extended");
 }
 
 void fit_spencer(Run& R) {
@@ -688,13 +730,15 @@ void fit_spencer(Run& R) {
   m.bar = 0.08;
   m.fixed = {sp::n, sp::A, sp::eta, sp::u14, sp::u15};
   const std::vector<Plan> coarse = train_plans(R.S, 1.0, 2 * kDx, 2 * kHmaxSP, 1, kHuber);
-  const std::vector<Plan> fine = train_plans(R.S, R.o.train_cycles, kDx, kHmaxSP, 1, kHuber);
+  std::vector<Plan> fine = train_plans(R.S, R.o.train_cycles, kDx, kHmaxSP, 1, kHuber);
+  for (Plan& p : fine) p.lam_h = kLamSP;
   const Phys<double> b = to_phys(ModelKind::BoucWen, R.bw.p.data());
   struct Start { Params p; double cost; };
   std::vector<Start> st;
   // starts: series dashpot c1/c0 in {5, 15, 40} (the measured low-velocity slope of F(v)
-  // is 10-20 times the post-yield slope), then the same with a 4x smaller yield scale
-  const double starts[6][2] = {{5.0, 1.0}, {15.0, 1.0}, {40.0, 1.0}, {5.0, 0.25}, {15.0, 0.25}, {40.0, 0.25}};
+  // is 10-20 times the post-yield slope) at the Bouc-Wen yield scale and loop shape; then
+  // (--sp-starts > 3) a 10x larger yield scale with beta/gamma = +0.5, the other basin.
+  const double starts[6][2] = {{5.0, 1.0}, {15.0, 1.0}, {40.0, 1.0}, {5.0, 10.0}, {15.0, 10.0}, {40.0, 10.0}};
   int idx = 0;
   for (const auto& sv : starts) {
       const double mu = sv[0], zs = sv[1];
@@ -703,7 +747,7 @@ void fit_spencer(Run& R) {
       // series dashpot c1 = mu*c0; yield scale z_max -> zs*z_max (alpha/zs, gamma/zs^2)
       Params p = sp_internal(std::max(b.c0a, 50.0), std::max(b.c0b, 0.0), 100.0, mu * std::max(b.c0a, 50.0),
                              mu * std::max(b.c0b, 0.0), b.k0, std::max(b.aa, 1.0) / zs, std::max(b.ab, 0.0) / zs,
-                             b.gamma / (zs * zs), b.beta / b.gamma, 2.0, 1.0, b.f0, 190.0);
+                             b.gamma / (zs * zs), zs > 1.0 ? 0.5 : b.beta / b.gamma, 2.0, 1.0, b.f0, 190.0);
       FitSpec fs;
       char lab[64];
       std::snprintf(lab, sizeof lab, "spencer start %d (c1/c0 %.0f, zmax x%.2f)", idx, mu, zs);
@@ -731,7 +775,9 @@ void fit_spencer(Run& R) {
   }
   m.fr = best;
   m.p = best.p;
-  score(m, ModelKind::Spencer, true, R.S, eval_plans(R.S, kDx, kHmaxSP, 2), eval_plans(R.S, kDx, kHmaxSP, 2, true));
+  std::vector<Plan> ev = eval_plans(R.S, kDx, kHmaxSP, 2);
+  for (Plan& p : ev) p.lam_h = kLamSP;
+  score(m, ModelKind::Spencer, true, R.S, ev, eval_plans(R.S, kDx, kHmaxSP, 2, true));
   m.params = physical(m.var, m.p, m.fr.cov, m.fixed, "A");
   m.eta_source = R.bw.eta_source;
   m.fit_time_s = elapsed() - t0;
@@ -750,7 +796,9 @@ void fit_nees(Run& R) {
   const Params pub = spencer_published();
   const std::vector<int> fixed = {sp::n, sp::A, sp::u14, sp::u15};
   auto plan = [&](const Trace& t, double a, double b, double hub) {
-    return make_plan(t, kHmaxSP / 3, kDx, 0, 0.0, a, b, hub);
+    Plan p = make_plan(t, kHmaxSP / 3, kDx, 0, 0.0, a, b, hub);
+    p.lam_h = kLamSP;
+    return p;
   };
   const Plan ev_all = plan(full, n.t_skip, 1e9, 1e9);
   const Plan ev_tr = plan(full, n.t_skip, n.t_split, 1e9);
@@ -761,7 +809,8 @@ void fit_nees(Run& R) {
   std::printf("\n[nees] published Spencer et al. (1997) parameters: NRMSE all %.2f%%, train part %.2f%%, test part %.2f%%\n",
               100 * n.pub_all, 100 * n.pub_train, 100 * n.pub_test);
   std::fflush(stdout);
-  const std::vector<Plan> tr = {make_plan(dec, kHmaxSP, kDx * 2, 0, 0.0, n.t_skip, n.t_split, kHuber)};
+  std::vector<Plan> tr = {make_plan(dec, kHmaxSP, kDx * 2, 0, 0.0, n.t_skip, n.t_split, kHuber)};
+  tr[0].lam_h = kLamSP;
   FitSpec fs;
   fs.label = "nees spencer fit";
   fs.kind = ModelKind::Spencer;
@@ -803,7 +852,7 @@ void apply_nees_eta(Run& R) {
     }
   const std::string src = "not identifiable from the constant-current sine tests; taken from the Spencer fit on the NEES "
                           "random-voltage test (command voltage -> current driver lag of the 1997 prototype)";
-  for (ModelReport* m : {&R.bw, &R.bwx, &R.spn}) {
+  for (ModelReport* m : {&R.bw, &R.bwc, &R.bwx, &R.spn}) {
     if (!m->done) continue;
     const int ie = m->var == Variant::Spencer ? static_cast<int>(sp::eta) : static_cast<int>(bw::eta);
     m->p[static_cast<size_t>(ie)] = eta / param_table(m->var == Variant::Spencer ? ModelKind::Spencer : ModelKind::BoucWen)[ie].scale;
@@ -893,22 +942,24 @@ int run_fit(int argc, char** argv) {
   if (want("bwx")) {
     fit_bw_cubic(R);
     apply_nees_eta(R);
+    fit_bw_extended(R);
+    apply_nees_eta(R);
   }
   R.runtime = elapsed();
   write_json(R, o.json);
   write_traces(R);
   std::printf("\n== summary ==\n");
-  for (const ModelReport* m : {&R.bw, &R.bwx, &R.spn})
+  for (const ModelReport* m : {&R.bw, &R.bwc, &R.bwx, &R.spn})
     if (m->done)
-      std::printf("  %-32s held-out NRMSE mean %6.2f%% (pooled %6.2f%%, worst %6.2f%%), train %6.2f%%  bar %2.0f%% %s\n",
-                  m == &R.bw ? "bouc_wen (linear law, n = 2)" : m == &R.bwx ? "bouc_wen_extended (cubic law, n = 2)" : "spencer (linear law)",
+      std::printf("  %-30s held-out NRMSE mean %6.2f%% (pooled %6.2f%%, worst %6.2f%%), train %6.2f%%  bar %2.0f%% %s\n",
+                  m == &R.bw ? "bouc_wen (linear law, n = 2)" : m == &R.bwc ? "bouc_wen_cubic_law" : m == &R.bwx ? "bouc_wen_extended" : "spencer (linear law)",
                   100 * m->held_mean, 100 * m->held_pooled, 100 * m->held_max, 100 * m->train_mean, 100 * m->bar,
                   m->held_mean <= m->bar ? "met" : "NOT met");
   if (R.nees.done)
     std::printf("  NEES: published Spencer NRMSE %.2f%% (test half %.2f%%), project fit %.2f%% (test half %.2f%%)\n",
                 100 * R.nees.pub_all, 100 * R.nees.pub_test, 100 * R.nees.fit_all, 100 * R.nees.fit_test);
   std::printf("  observer model: bouc_wen (linear laws (3)-(4), n = 2)\n  runtime %.1f s\n", R.runtime);
-  for (const ModelReport* m : {&R.bw, &R.bwx, &R.spn})
+  for (const ModelReport* m : {&R.bw, &R.bwc, &R.bwx, &R.spn})
     if (m->done && !m->fr.usable) return 3;
   return 0;
 }

@@ -33,19 +33,24 @@
 
 namespace mrobs_fit {
 
-constexpr int kNumParams = 16;  // one fixed-size internal parameter block for every model
+constexpr int kNumParams = 17;  // one fixed-size internal parameter block for every model
 
-enum class ModelKind { BoucWen, Spencer };
+// BoucWenPow: Bouc-Wen with the viscous term c0(i)*xd replaced by the power law
+// c0(i)*v_ref*sign(xd)*|xd/v_ref|^m (v_ref = 50 mm/s; m = 1 is the paper's model), the
+// "extended" diagnostic variant.
+enum class ModelKind { BoucWen, Spencer, BoucWenPow };
+inline bool is_bw(ModelKind k) { return k != ModelKind::Spencer; }
+constexpr double kVref = 0.05;  // m/s, reference velocity of the power-law viscous term
 enum class Law { Linear, Cubic };
 
 // Internal parameter indices. Internal values are O(1): physical = scale * internal, except
 // gamma = exp(internal) and beta = b * gamma with b in [-1, 1] (|beta| <= gamma keeps the
 // loading and unloading branches well posed).
 namespace bw {
-enum : int { c0a, c0b, k0, aa, ab, lg, b, n, A, f0, x0, eta, ac, ad, c0c, c0d };
+enum : int { c0a, c0b, k0, aa, ab, lg, b, n, A, f0, x0, eta, ac, ad, c0c, c0d, mv };
 }
 namespace sp {
-enum : int { c0a, c0b, k0, c1a, c1b, k1, aa, ab, lg, b, n, A, f0, eta, u14, u15 };
+enum : int { c0a, c0b, k0, c1a, c1b, k1, aa, ab, lg, b, n, A, f0, eta, u14, u15, u16 };
 }
 
 struct ParamInfo {
@@ -81,7 +86,7 @@ Plan make_plan(const Trace& tr, double h_max_s, double dx_max_m, int warm_passes
 template <typename T>
 struct Phys {
   // Bouc-Wen and Spencer share names where they mean the same thing.
-  T c0a, c0b, c0c, c0d, k0, c1a, c1b, k1, aa, ab, ac, ad, gamma, beta, n, A, f0, x0, eta;
+  T c0a, c0b, c0c, c0d, k0, c1a, c1b, k1, aa, ab, ac, ad, gamma, beta, n, A, f0, x0, eta, mv;
 };
 
 template <typename T>
@@ -91,13 +96,15 @@ Phys<T> to_phys(ModelKind kind, const T* p) {
   auto s = [&](int k) { return p[k] * pi[k].scale; };
   Phys<T> q;
   const T zero(0.0);
-  if (kind == ModelKind::BoucWen) {
+  if (is_bw(kind)) {
+    q.mv = s(bw::mv);
     q.c0a = s(bw::c0a); q.c0b = s(bw::c0b); q.c0c = s(bw::c0c); q.c0d = s(bw::c0d);
     q.k0 = s(bw::k0); q.c1a = zero; q.c1b = zero; q.k1 = zero;
     q.aa = s(bw::aa); q.ab = s(bw::ab); q.ac = s(bw::ac); q.ad = s(bw::ad);
     q.gamma = exp(p[bw::lg]); q.beta = p[bw::b] * q.gamma;
     q.n = s(bw::n); q.A = s(bw::A); q.f0 = s(bw::f0); q.x0 = s(bw::x0); q.eta = s(bw::eta);
   } else {
+    q.mv = T(1.0);
     q.c0a = s(sp::c0a); q.c0b = s(sp::c0b); q.c0c = zero; q.c0d = zero;
     q.k0 = s(sp::k0); q.c1a = s(sp::c1a); q.c1b = s(sp::c1b); q.k1 = s(sp::k1);
     q.aa = s(sp::aa); q.ab = s(sp::ab); q.ac = zero; q.ad = zero;
@@ -221,7 +228,7 @@ void simulate(ModelKind kind, const Phys<T>& q, bool n_is_2, const Plan& pl, Emi
   using std::exp;
   const Trace& tr = *pl.tr;
   const double gR = 1.0 + 1.0 / std::sqrt(2.0);
-  const bool exact_bw = kind == ModelKind::BoucWen && n_is_2 && pl.exact;
+  const bool exact_bw = is_bw(kind) && n_is_2 && pl.exact;
   T z(0.0);
   T r(0.0);  // Spencer: x - y
   T u(tr.cmd[0]);
@@ -235,6 +242,12 @@ void simulate(ModelKind kind, const Phys<T>& q, bool n_is_2, const Plan& pl, Emi
     const T x(tr.x_m[static_cast<size_t>(k)]);
     const T v(tr.v_mps[static_cast<size_t>(k)]);
     if (kind == ModelKind::BoucWen) return c0 * v + q.k0 * (x - q.x0) + alpha * z + q.f0;
+    if (kind == ModelKind::BoucWenPow) {
+      using std::pow;
+      const double av = std::fabs(tr.v_mps[static_cast<size_t>(k)]);
+      const T visc = av > 0.0 ? T(std::copysign(kVref, val(v))) * pow(T(av / kVref), q.mv) : T(0.0);
+      return c0 * visc + q.k0 * (x - q.x0) + alpha * z + q.f0;
+    }
     const T rd = (c1 * v - q.k0 * r - alpha * z) / (c0 + c1);
     return c1 * (v - rd) + q.k1 * x + q.f0;  // F = c1*yd + k1*x + f0
   };

@@ -25,14 +25,14 @@ TRUTH = {  # SI, z in m; of the size the real damper fit gives (z_max = sqrt(A/(
 JSON_KEY = {"c0a": "c0a_Ns_per_m", "c0b": "c0b_Ns_per_mA", "k0": "k0_N_per_m",
             "alpha_a": "alpha_a_N_per_m", "alpha_b": "alpha_b_N_per_mA",
             "gamma": "gamma_per_m_n", "beta": "beta_per_m_n", "f0": "f0_N"}
-# Relative tolerances. With 2 % white noise on ~1.5 periods x 12 tests (about 4000 samples) the
-# formal standard errors are 0.1-1 % for the force-scale parameters; the tolerances leave a
-# factor of about 3 above the stderr the fit reports (checked below as well) so that the test
-# does not depend on the noise seed, and are far below what a wrong model or a wrong optimum
-# gives (the yield scale gamma+beta and beta/gamma change the loop visibly at 10-20 %).
-TOL_REL = {"c0a": 0.05, "c0b": 0.03, "alpha_a": 0.05, "alpha_b": 0.03, "gamma": 0.15, "beta": 0.35}
-# k0 (300 N/m x 25 mm = 7.5 N) and f0 (5 N) are tiny against forces of ~1 kN: absolute bounds.
-TOL_ABS = {"k0": 150.0, "f0": 3.0}
+# Tolerances. With 2 % white noise on 12 tests the fit's standard errors are 0.2 % (c0, alpha),
+# 0.3 % (gamma), 2.5 % (beta), 2 % (k0), 1 % (f0); over seeds 1-5 and 11 the largest errors seen
+# were 0.7 % (c0a), 0.4 % (alpha), 0.7 % (gamma), 8 % (beta), 3 % (k0), 2 % (f0). The bounds
+# below leave a factor 2-3 on that, and are far below what a wrong optimum or a wrong
+# integrator gives (a 10 % change of gamma+beta moves the held-out NRMSE above the floor).
+TOL_REL = {"c0a": 0.02, "c0b": 0.02, "alpha_a": 0.02, "alpha_b": 0.02, "gamma": 0.03, "beta": 0.20}
+# k0 (300 N/m x 25 mm = 7.5 N) and f0 (5 N) are small against forces of ~1 kN: absolute bounds.
+TOL_ABS = {"k0": 50.0, "f0": 0.5}
 
 
 def run(cmd, **kw):

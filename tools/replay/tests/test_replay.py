@@ -296,3 +296,51 @@ def test_host_sim_log_replays_to_the_golden_outputs(tmp_path, trace):
     bad = [k for k, (o, r) in enumerate(zip(out, rows)) if f32(float(o[1])) != r[4]]
     assert not bad, f"{len(bad)} samples differ from the golden outputs, first at {bad[0]} (host_sim changed? " \
                     f"run test/golden/regenerate.py)"
+
+
+def test_candump_log_replays_like_the_csv(tmp_path, trace):
+    """A `candump -l` log (frames encoded with cantools from the DBC, CRC from crccheck) is detected,
+    decoded and replayed; a lost sample becomes an invalid (DEGRADED) row, not a gap; the estimate
+    stays within the DBC quantisation's effect of the golden output (accels at 2 and 10 mm/s^2:
+    a few 1e-4 m/s after integration; 2e-3 m/s bound)."""
+    import cantools
+    from crccheck.crc import Crc8SaeJ1850
+    db = cantools.database.load_file(str(ROOT / "firmware" / "can" / "mrobs.dbc"))
+
+    def frame(name, counter, **sig):
+        m = db.get_message_by_name(name)
+        vals = {x.name: 0 for x in m.signals}
+        vals.update(sig, Counter=counter, CRC=0)
+        data = bytearray(m.encode(vals, scaling=True, strict=True))
+        did = int(m.dbc.attributes["MrobsE2EDataID"].value)
+        data[0] = Crc8SaeJ1850.calc(bytes([did & 0xFF, did >> 8]) + bytes(data[1:]))
+        return f"{m.frame_id:03X}##1{bytes(data).hex().upper()}"
+
+    _, rows = trace
+    n, lost = 3000, 2500
+    lines = []
+    for k in range(n):
+        if k == lost:
+            continue
+        t = 1000.0 + k / 1000
+        issued = rows[k + 1][2]  # row k's frame carries the command issued at t_k (see write_csv)
+        lines.append(f"({t:.6f}) vcan0 {frame('DamperCurrentCmd', k % 15, Current=issued)}")
+        lines.append(f"({t + 1e-5:.6f}) vcan0 {frame('AccelSprung', k % 15, Accel=rows[k][0])}")
+        lines.append(f"({t + 2e-5:.6f}) vcan0 {frame('AccelUnsprung', k % 15, Accel=rows[k][1])}")
+    log = tmp_path / "drive.log"
+    log.write_text("\n".join(lines) + "\n")
+    res = replay(log, tmp_path / "est.csv")
+    assert res.returncode == 0, res.stderr
+    out = read_out(tmp_path / "est.csv")
+    assert len(out) == n
+    assert out[lost][2] == "DEGRADED" and out[lost - 1][2] == "VALID" and out[lost + 1][2] == "VALID"
+    err = max(abs(float(out[k][1]) - rows[k][4]) for k in range(WARMUP, n))
+    assert err < 2e-3, f"candump replay differs from the golden output by {err} m/s"
+
+
+def test_candump_bad_crc_names_the_line(tmp_path):
+    log = tmp_path / "bad.log"
+    log.write_text("(1000.000000) vcan0 100##10000000000000000\n")
+    res = replay(log, tmp_path / "est.csv")
+    assert res.returncode != 0
+    assert "bad.log:1:" in res.stderr and len(res.stderr.strip().splitlines()) == 1, res.stderr

@@ -126,6 +126,10 @@ typedef struct mrobs_app {
     mrobs_app_stats_t stats;
     mrobs_app_step_info_t last;
     mrobs_output_t out; /* the core's output of the last step */
+    /* The damper current command received in step k takes effect from step k on, so the
+     * observer's step k+1 gets it as the command in effect over (t_k, t_k+1] (observer.h). */
+    float cmd_in_effect_A;
+    uint32_t cmd_in_effect_ok; /* MROBS_IN_CMD_OK or 0 */
 } mrobs_app_t;
 
 /* Default configuration: sample_max_age 1500 us (1.5 periods), warmup 0 extra samples (the
