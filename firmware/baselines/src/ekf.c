@@ -41,23 +41,34 @@
 /* default tuning (README.md, "EKF tuning") */
 #define EKF_DEFAULT_P0_X1_M 0.01f
 #define EKF_DEFAULT_P0_V_MPS 0.1f
-#define EKF_DEFAULT_QZ_PER_SQRT_S 1.0f /* q_z = this * z_max * sqrt(Ts): z may wander its whole
-                                          range in about a second (README.md) */
-#define EKF_DEFAULT_Z_MAX_M 0.01f      /* used when the table bounds z by less than 1e-9 */
-#define EKF_PHYS_X1_MAX_M 0.25f         /* suspension travel bound */
-#define EKF_PHYS_V_MAX_MPS 5.0f         /* damper velocity bound (a pothole edge reaches ~2 m/s) */
-#define EKF_DEFAULT_B_MAX_MPS2 0.5f     /* bias clamp when the table has no bias row */
-#define EKF_DEFAULT_P0_B_MPS2 0.1f      /* two channels of +-0.05 m/s^2 (design.json bias_max) */
-#define EKF_DEFAULT_QB_MPS2 1.0e-5f     /* per step: 3e-4 m/s^2 per sqrt(s) bias instability */
+#define EKF_DEFAULT_QZ_PER_SQRT_S                                                                            \
+    1.0f                            /* q_z = this * z_max * sqrt(Ts): z may wander its whole                 \
+                                       range in about a second (README.md) */
+#define EKF_DEFAULT_Z_MAX_M 0.01f   /* used when the table bounds z by less than 1e-9 */
+#define EKF_PHYS_X1_MAX_M 0.25f     /* suspension travel bound */
+#define EKF_PHYS_V_MAX_MPS 5.0f     /* damper velocity bound (a pothole edge reaches ~2 m/s) */
+#define EKF_DEFAULT_B_MAX_MPS2 0.5f /* bias clamp when the table has no bias row */
+#define EKF_DEFAULT_P0_B_MPS2 0.1f  /* two channels of +-0.05 m/s^2 (design.json bias_max) */
+#define EKF_DEFAULT_QB_MPS2 1.0e-5f /* per step: 3e-4 m/s^2 per sqrt(s) bias instability */
 
 /* index of P(i, j) (i, j in 0..3) in the upper-triangle storage */
 static const uint8_t TRI[4][4] = {{0u, 1u, 2u, 3u}, {1u, 4u, 5u, 6u}, {2u, 5u, 7u, 8u}, {3u, 6u, 8u, 9u}};
 
 static int32_t cfg_check(const mrobs_ekf_config_t *c)
 {
-    const float f[14] = {c->Ts_s, c->m_s_kg, c->k_s_N_per_m, c->c0a_Ns_per_m, c->c0b_Ns_per_mA,
-                         c->k0_N_per_m, c->alpha_a_N_per_m, c->alpha_b_N_per_mA, c->A,
-                         c->beta_per_m2, c->gamma_per_m2, c->current_lag, c->current_max_A,
+    const float f[14] = {c->Ts_s,
+                         c->m_s_kg,
+                         c->k_s_N_per_m,
+                         c->c0a_Ns_per_m,
+                         c->c0b_Ns_per_mA,
+                         c->k0_N_per_m,
+                         c->alpha_a_N_per_m,
+                         c->alpha_b_N_per_mA,
+                         c->A,
+                         c->beta_per_m2,
+                         c->gamma_per_m2,
+                         c->current_lag,
+                         c->current_max_A,
                          c->accel_limit_mps2};
     uint32_t s;
     for (s = 0u; s < 14u; ++s) {
@@ -130,7 +141,8 @@ int32_t mrobs_ekf_config_from_table(mrobs_ekf_config_t *cfg, const mrobs_gain_ta
     if (err != MROBS_OK) {
         return err;
     }
-    if (!bl_in(noise_sprung_mps2, 1.0e-6f, EKF_NOISE_MAX) || !bl_in(noise_unsprung_mps2, 0.0f, EKF_NOISE_MAX)) {
+    if (!bl_in(noise_sprung_mps2, 1.0e-6f, EKF_NOISE_MAX) ||
+        !bl_in(noise_unsprung_mps2, 0.0f, EKF_NOISE_MAX)) {
         return MROBS_ERR_RANGE;
     }
     cfg->Ts_s = t->Ts_s;

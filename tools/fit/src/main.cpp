@@ -263,7 +263,7 @@ struct Options {
   std::string nees = "mr-dyno-whitenoise/ranran_50_converted.csv";
   std::vector<std::string> models = {"bw", "bwx", "spencer"};
   int starts = 6;     // Bouc-Wen multi-start
-  int sp_starts = 3;  // Spencer multi-start
+  int sp_starts = 4;  // Spencer multi-start
   int threads = 2;
   double train_cycles = 2.0;
 };
@@ -736,21 +736,26 @@ void fit_spencer(Run& R) {
   struct Start { Params p; double cost; };
   std::vector<Start> st;
   // starts: series dashpot c1/c0 in {5, 15, 40} (the measured low-velocity slope of F(v)
-  // is 10-20 times the post-yield slope) at the Bouc-Wen yield scale and loop shape; then
-  // (--sp-starts > 3) a 10x larger yield scale with beta/gamma = +0.5, the other basin.
-  const double starts[6][2] = {{5.0, 1.0}, {15.0, 1.0}, {40.0, 1.0}, {5.0, 10.0}, {15.0, 10.0}, {40.0, 10.0}};
+  // is 10-20 times the post-yield slope) at the Bouc-Wen yield scale and loop shape; then the
+  // same yield scale with a classical loop shape beta/gamma = +0.2 (the other basin: Bouc-Wen's
+  // optimum sits at beta/gamma = -1), and (--sp-starts 5, 6) a 10x larger yield scale.
+  const double starts[6][2] = {{5.0, 1.0}, {15.0, 1.0}, {40.0, 1.0}, {15.0, -1.0}, {15.0, 10.0}, {40.0, 10.0}};
   int idx = 0;
   for (const auto& sv : starts) {
-      const double mu = sv[0], zs = sv[1];
+      const double mu = sv[0], zs = std::fabs(sv[1]);
+      const bool classical = sv[1] < 0.0;
       if (idx >= R.o.sp_starts) break;
       ++idx;
       // series dashpot c1 = mu*c0; yield scale z_max -> zs*z_max (alpha/zs, gamma/zs^2)
+      // same z_max = sqrt(A/(gamma+beta)) with a new beta/gamma: gamma = (gamma+beta)/(1+b)
+      const double bg = classical ? 0.2 : zs > 1.0 ? 0.5 : b.beta / b.gamma;
+      const double gam = classical ? (b.gamma + b.beta) / 1.2 : b.gamma / (zs * zs);
       Params p = sp_internal(std::max(b.c0a, 50.0), std::max(b.c0b, 0.0), 100.0, mu * std::max(b.c0a, 50.0),
                              mu * std::max(b.c0b, 0.0), b.k0, std::max(b.aa, 1.0) / zs, std::max(b.ab, 0.0) / zs,
-                             b.gamma / (zs * zs), zs > 1.0 ? 0.5 : b.beta / b.gamma, 2.0, 1.0, b.f0, 190.0);
+                             gam, bg, 2.0, 1.0, b.f0, 190.0);
       FitSpec fs;
       char lab[64];
-      std::snprintf(lab, sizeof lab, "spencer start %d (c1/c0 %.0f, zmax x%.2f)", idx, mu, zs);
+      std::snprintf(lab, sizeof lab, "spencer start %d (c1/c0 %.0f, zmax x%.2f, b %s)", idx, mu, zs, classical ? "+0.2" : "as bw");
       fs.label = lab;
       fs.kind = ModelKind::Spencer;
       fs.fixed = m.fixed;
@@ -921,23 +926,27 @@ int run_fit(int argc, char** argv) {
   }
   std::fflush(stdout);
 
-  // Stage order: the linear Bouc-Wen (the observer's model) first, written at once so that
-  // readers of the JSON get it early; NEES next (gives eta); then the other models.
+  // Stage order: the linear Bouc-Wen (the observer's model) first; NEES next (gives eta);
+  // then the other models.
   if (!want("bw")) throw UsageError("--models must include bw (the observer model)");
+  // Intermediate results go to <out>/damper_fit.partial.json; --json is written once, at the
+  // end, so an interrupted run never leaves a half-filled result in the tree.
+  mkdirs(o.out);
+  const std::string partial = o.out + "/damper_fit.partial.json";
   fit_bw_linear(R);
   R.runtime = elapsed();
-  write_json(R, o.json);
+  write_json(R, partial);
   if (o.nees != "none") {
     fit_nees(R);
     apply_nees_eta(R);
     R.runtime = elapsed();
-    write_json(R, o.json);
+    write_json(R, partial);
   }
   if (want("spencer")) {
     fit_spencer(R);
     apply_nees_eta(R);
     R.runtime = elapsed();
-    write_json(R, o.json);
+    write_json(R, partial);
   }
   if (want("bwx")) {
     fit_bw_cubic(R);
@@ -945,9 +954,10 @@ int run_fit(int argc, char** argv) {
     fit_bw_extended(R);
     apply_nees_eta(R);
   }
+  write_traces(R);
   R.runtime = elapsed();
   write_json(R, o.json);
-  write_traces(R);
+  std::remove(partial.c_str());
   std::printf("\n== summary ==\n");
   for (const ModelReport* m : {&R.bw, &R.bwc, &R.bwx, &R.spn})
     if (m->done)

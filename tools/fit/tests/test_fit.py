@@ -151,3 +151,44 @@ def test_committed_fit_has_the_schema_its_readers_use():
         assert {f["file"] for f in blk["per_file"] if f["role"] == "heldout"} == set(fit["data"]["heldout"])
     n = fit["nees"]
     assert n["spencer_fit_force_nrmse"] < n["spencer_published_force_nrmse"]
+
+
+def test_simulator_matches_an_independent_stiff_ode_solution(fitter, tmp_path):
+    """The fitter's Bouc-Wen simulation (exact per-interval Riccati solution of eq. 2) against
+    scipy's Radau on eqs. (1)-(2) for the same sine input, stiff constants (|dzd/dz| up to
+    2*gamma*|v|*z_max = 2e3 /s, 4 per 2 ms sample) -- an implementation sharing no code with
+    the fitter."""
+    import numpy as np
+    from scipy.integrate import solve_ivp
+
+    P = dict(c0a=1500.0, c0b=8000.0, k0=900.0, alpha_a=6e5, alpha_b=4e6, gamma=5e7, beta=-3e7, A=1.0, f0=2.0)
+    sets = ",".join(f"{k}={v}" for k, v in P.items())
+    r = run([fitter, "synth", "--out", tmp_path, "--set", sets, "--noise-rel", "0",
+             "--tests", "5mm3Hz", "--currents", "0x5"])
+    assert r.returncode == 0, r.stderr
+    d = np.loadtxt(tmp_path / "mr-dyno-sine" / "5mm3Hz0x5A.txt")
+    t, F = d[:, 0], d[:, 3]
+    i_A, X, w = 0.5, 5e-3, 2 * np.pi * 3.0
+    alpha, c0 = P["alpha_a"] + P["alpha_b"] * i_A, P["c0a"] + P["c0b"] * i_A
+
+    def v_of(tt):
+        return X * w * np.cos(w * tt)
+
+    def rhs(tt, z):  # eq. (2), n = 2
+        v = v_of(tt)
+        return [-P["gamma"] * abs(v) * z[0] * abs(z[0]) - P["beta"] * v * z[0] ** 2 + P["A"] * v]
+
+    T = 1.0 / 3.0
+    warm = solve_ivp(rhs, (0.0, T), [0.0], method="Radau", rtol=1e-10, atol=1e-14, max_step=2e-4)
+    sol = solve_ivp(rhs, (0.0, t[-1]), [warm.y[0, -1]], method="Radau", rtol=1e-10, atol=1e-14,
+                    max_step=2e-4, t_eval=t)
+    z = sol.y[0]
+    F_ref = c0 * v_of(t) + P["k0"] * X * np.sin(w * t) + alpha * z + P["f0"]
+    err = np.abs(F - F_ref)
+    # The fitter's input is the sampled velocity, linearly interpolated over 2 ms (the data it
+    # gets); the reference uses the exact cosine. The travel per interval then differs by
+    # O(dt^3 * d2v/dt2), which moves z by < 1e-4 of z_max; the file keeps 8 digits. Seen: 5e-5
+    # of the peak force at most, 1.5e-5 RMS; bounds 1e-3 and 2e-4 (a sub-stepped explicit
+    # scheme or a wrong sign of beta misses them by orders of magnitude).
+    assert err.max() <= 1e-3 * np.abs(F_ref).max(), err.max()
+    assert np.sqrt(np.mean(err ** 2)) <= 2e-4 * np.sqrt(np.mean(F_ref ** 2))

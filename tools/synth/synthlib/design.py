@@ -69,6 +69,10 @@ class DesignConfig:
     q_z_frac_per_sqrt_s: float = 0.5    # q_z = frac * z_max when q_z_m_per_sqrt_s == 0
     q_b_mps2_per_sqrt_s: float = 0.02
     y_model_mps2: float = 0.0           # extra output noise for model mismatch
+    # H2 bound with its own Lyapunov matrix per gain vertex (P_h,j; the slack G stays common, so
+    # Y_j = G K_j stays linear): the decay certificate keeps the common P, only the performance
+    # bound is parameter-dependent (de Oliveira-Bernussou-Geromel 1999). False = one P for both.
+    h2_vertex_P: bool = False
     weight_x1: float = 0.05             # performance weights relative to v (scaled units)
     weight_z: float = 0.05
     weight_b: float = 0.05
@@ -264,6 +268,12 @@ def synthesize(prob: Problem, cfg: DesignConfig, log=print) -> dict:
     # H2 performance at each gain vertex's own Jacobian
     Ws = []
     for j in range(8):
+        Ph = P
+        GGh = GG
+        if cfg.h2_vertex_P:
+            Ph = cp.Variable((n, n), symmetric=True)
+            cons.append(Ph >> 0)
+            GGh = G + G.T - Ph
         i, _, _ = prob.vertex_premises[j]
         th = prob.design_theta[j]
         Cs = sc_C(prob.C_of(i))
@@ -271,11 +281,15 @@ def synthesize(prob: Problem, cfg: DesignConfig, log=print) -> dict:
         Bw = Si @ prob.Bw(th)
         Dv = prob.Dv / ys
         E = prob.E
-        cons.append(lmi(P - E.T @ E, (G - Ys[j] @ Cs) @ Ad))
+        if cfg.h2_vertex_P:
+            M = cp.bmat([[Ph - E.T @ E, ((G - Ys[j] @ Cs) @ Ad).T], [(G - Ys[j] @ Cs) @ Ad, GGh]])
+            cons.append(0.5 * (M + M.T) >> eps * np.eye(2 * n))
+        else:
+            cons.append(lmi(P - E.T @ E, (G - Ys[j] @ Cs) @ Ad))
         nw = Bw.shape[1] + Dv.shape[1]
         W = cp.Variable((nw, nw), symmetric=True)
         GB = cp.hstack([(G - Ys[j] @ Cs) @ Bw, -Ys[j] @ Dv])
-        M = cp.bmat([[W, GB.T], [GB, GG]])
+        M = cp.bmat([[W, GB.T], [GB, GGh]])
         cons.append(0.5 * (M + M.T) >> 0)
         Ws.append(W)
     obj = cp.Minimize(sum(cp.trace(W) for W in Ws) / 8.0)

@@ -85,14 +85,14 @@ typedef struct mrobs_ekf {
 } mrobs_ekf_t;
 
 typedef struct mrobs_ekf_output {
-    float v_rel_mps;         /* estimated relative velocity [m/s] (= x[MROBS_X_V]) */
-    float x[MROBS_EKF_N];    /* x1 [m], v [m/s], z [m], b [m/s^2] (0 with 3 states) */
-    float current_A;         /* modelled coil current [A] */
-    float gain[MROBS_EKF_N]; /* Kalman gain of this step [state unit per m/s^2]; 0 if no update */
+    float v_rel_mps;           /* estimated relative velocity [m/s] (= x[MROBS_X_V]) */
+    float x[MROBS_EKF_N];      /* x1 [m], v [m/s], z [m], b [m/s^2] (0 with 3 states) */
+    float current_A;           /* modelled coil current [A] */
+    float gain[MROBS_EKF_N];   /* Kalman gain of this step [state unit per m/s^2]; 0 if no update */
     float p_diag[MROBS_EKF_N]; /* posterior variances P_ii [state unit^2] */
-    float innovation_mps2;   /* a_s - y(x-) [m/s^2]; 0 if not updated */
-    uint32_t status;         /* MROBS_STATUS_* */
-    uint32_t flags;          /* MROBS_F_* (PREMISE_CLAMPED never set) */
+    float innovation_mps2;     /* a_s - y(x-) [m/s^2]; 0 if not updated */
+    uint32_t status;           /* MROBS_STATUS_* */
+    uint32_t flags;            /* MROBS_F_* (PREMISE_CLAMPED never set) */
     uint32_t samples_since_init;
 } mrobs_ekf_output_t;
 
@@ -117,10 +117,10 @@ uint32_t mrobs_ekf_step(mrobs_ekf_t *ekf, const mrobs_input_t *in, mrobs_ekf_out
 /* ---- HPF ------------------------------------------------------------------------------------ */
 
 typedef struct mrobs_hpf_config {
-    float Ts_s;             /* step [s], (1e-5, 0.1] */
-    float f_block_Hz;       /* DC-blocker corner [Hz], (0, 0.25 / Ts) */
-    float f_leak_Hz;        /* leaky-integrator corner [Hz], (0, 0.25 / Ts) */
-    float accel_limit_mps2; /* |a| above this is rejected, (0, 1e4] */
+    float Ts_s;                     /* step [s], (1e-5, 0.1] */
+    float f_block_Hz;               /* DC-blocker corner [Hz], (0, 0.25 / Ts) */
+    float f_leak_Hz;                /* leaky-integrator corner [Hz], (0, 0.25 / Ts) */
+    float accel_limit_mps2;         /* |a| above this is rejected, (0, 1e4] */
     uint32_t invalid_after_samples; /* [1, 1e6] */
 } mrobs_hpf_config_t;
 
