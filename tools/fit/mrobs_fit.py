@@ -206,7 +206,8 @@ def main(argv: list[str]) -> int:
     cmd = [str(fitter_binary()), "--data", args.data, "--json", args.json, "--out", str(out), *passthrough]
     print("+ " + " ".join(cmd), flush=True)
     log = (out / "fit.log").open("w")
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=ROOT)
+    # stderr passes through: a bad-input error stays one line on stderr
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=None, text=True, cwd=ROOT)
     assert proc.stdout is not None
     for line in proc.stdout:
         sys.stdout.write(line)

@@ -9,6 +9,12 @@ Variants:
                  certified or shown uncertifiable; writes design.json only (never a failed table)
   no-bias-state  the 3-state DMVT design (for the benchmark; only when asked by name)
 
+Profiles (--profile NAME or FILE.toml, schema mrobs.synthprofile/1): a named form-1 set built from
+the same vehicle and fit with the envelope, sensor limits and H2 performance objective the profile
+sets; NAME means gains/NAME/profile.toml and the set is written to gains/NAME/, e.g.
+  robust         model-error channels in the objective (z random walk like the EKF's, force-balance
+                 error), v envelope 2.5 m/s, accel limit 327 m/s^2 (gains/robust/profile.toml)
+
 --check regenerates every committed gains/<name>/ from the inputs its design.json records (their
 sha256 must match too) into a temporary folder and fails on any difference.
 Exit status: 0 ok, 1 check found differences, 2 bad input / infeasible / certificate failed
@@ -43,12 +49,26 @@ def default_fit() -> Path:
     return DEFAULT_FIT if DEFAULT_FIT.exists() else FIXTURE_FIT
 
 
-def generate(veh_path: Path, fit_path: Path, names: list[str], gains_root: Path, log, sim: bool) -> None:
+def resolve_profile(arg: str) -> Path:
+    p = Path(arg)
+    if p.suffix == ".toml" or p.exists():
+        return p
+    return ROOT / "gains" / arg / "profile.toml"
+
+
+def generate(veh_path: Path, fit_path: Path, names: list[str], gains_root: Path, log, sim: bool,
+             profile_path: Path | None = None) -> None:
     from synthlib import pipeline
     from synthlib.inputs import load_fit, load_vehicle
 
     veh = load_vehicle(veh_path)
     fit = load_fit(fit_path)
+    if profile_path is not None:
+        from synthlib.profile import load_profile
+        prof = load_profile(profile_path)
+        pipeline.build_dmvt(prof.vehicle(veh), fit, prof.cfg, ROOT, veh_path, fit_path, gains_root / prof.name,
+                            log=log, sim=sim, profile=prof)
+        return
     for name in names:
         if name == "paper-literal":
             pipeline.build_paper(veh, fit, ROOT, veh_path, fit_path, gains_root / name, log=log)
@@ -78,14 +98,15 @@ def check(args, out: Path, log) -> int:
     with tempfile.TemporaryDirectory(prefix="mrobs-synth-check-") as tmp:
         for folder, rec in sets:
             inp = rec["inputs"]
-            paths = {k: (ROOT / inp[k]) for k in ("vehicle", "fit")}
+            paths = {k: (ROOT / inp[k]) for k in ("vehicle", "fit", "profile") if k in inp}
             for k, pth in paths.items():
                 if not pth.exists():
                     raise InputError(f"{folder / 'design.json'}: field 'inputs.{k}' names {inp[k]}, which does not exist")
                 if hashlib.sha256(pth.read_bytes()).hexdigest() != inp[k + "_sha256"]:
                     diffs.append(f"{inp[k]} changed since {folder.name}/ was generated")
             generate(paths["vehicle"], paths["fit"], [rec["name"]], Path(tmp), log,
-                     sim=bool(rec.get("accuracy_check", {}).get("results")) or rec["name"] == "paper-literal")
+                     sim=bool(rec.get("accuracy_check", {}).get("results")) or rec["name"] == "paper-literal",
+                     profile_path=paths.get("profile"))
             new = Path(tmp) / rec["name"]
             for f in sorted(new.iterdir()):
                 if not (folder / f.name).exists():
@@ -115,6 +136,8 @@ def main(argv: list[str]) -> int:
                          "fixture while that file does not exist)")
     ap.add_argument("--variant", action="append", choices=["default", "paper-literal", "no-bias-state", "implicit-z"],
                     help="variant(s) to build (repeatable; default: default and paper-literal)")
+    ap.add_argument("--profile", default=None,
+                    help="design profile: NAME (gains/NAME/profile.toml) or FILE.toml; builds that one set")
     ap.add_argument("--out", default=str(ROOT / "gains"), help="gains root folder (default: %(default)s)")
     ap.add_argument("--check", action="store_true",
                     help="regenerate into a temporary folder and fail on any difference from --out")
@@ -122,6 +145,8 @@ def main(argv: list[str]) -> int:
                     help="skip the simulated accuracy check (the design record then has no accuracy figures)")
     ap.add_argument("-q", "--quiet", action="store_true", help="print only errors and the summary")
     args = ap.parse_args(argv)
+    # --check covers every committed set unless sets are named (--variant, or --profile)
+    check_only = list(args.variant or [])
     if not args.variant:
         args.variant = ["default", "paper-literal"]
     log = (lambda m: None) if args.quiet else (lambda m: print(m, flush=True))
@@ -137,12 +162,18 @@ def main(argv: list[str]) -> int:
     out = Path(args.out)
     try:
         if args.check:
+            if args.profile:
+                from synthlib.profile import load_profile
+                check_only.append(load_profile(resolve_profile(args.profile)).name)
+            args.variant = check_only
             return check(args, out, log)
         fit_path = Path(args.fit) if args.fit else default_fit()
         if not args.fit and fit_path == FIXTURE_FIT:
             log(f"synth: NOTE {DEFAULT_FIT.relative_to(ROOT)} does not exist yet: using the reference-damper "
                 f"fixture {fit_path.relative_to(ROOT)} (provisional gains)")
-        generate(Path(args.vehicle), fit_path, args.variant, out, log, sim=not args.no_accuracy_check)
+        prof = resolve_profile(args.profile) if args.profile else None
+        generate(Path(args.vehicle), fit_path, args.variant, out, log, sim=not args.no_accuracy_check,
+                 profile_path=prof)
     except (InputError, DesignError) as exc:
         return fail(str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
     print(f"mrobs synth: done in {time.monotonic() - t0:.1f} s")

@@ -115,6 +115,22 @@ Trace load_sine(const std::string& path) {
   }
   if (tr.t_s.size() < 10) fail(path, ln, "fewer than 10 samples");
   tr.constant_cmd = true;
+  // The dyno files' velocity column is the backward difference (x_k - x_(k-1))/dt (it matches
+  // to the rounding of the text: relative squared error 1e-16..5e-12), i.e. the mean velocity
+  // of the interval before t_k, half a sample late (2.5 ms in the 5 ms files: 4.5 deg at 5 Hz).
+  // When that holds, re-centre it on the sample times: v(t_k) = (v_k + v_(k+1))/2, the
+  // central difference of x. (An exactly sampled cosine differs from it by more than 1e-6.)
+  const size_t N = tr.t_s.size();
+  double se = 0.0, sv = 0.0;
+  for (size_t k = 1; k < N; ++k) {
+    const double bd = (tr.x_m[k] - tr.x_m[k - 1]) / (tr.t_s[k] - tr.t_s[k - 1]);
+    se += (tr.v_mps[k] - bd) * (tr.v_mps[k] - bd);
+    sv += tr.v_mps[k] * tr.v_mps[k];
+  }
+  if (sv > 0.0 && se < 1e-8 * sv) {
+    for (size_t k = 0; k + 1 < N; ++k) tr.v_mps[k] = 0.5 * (tr.v_mps[k] + tr.v_mps[k + 1]);
+    tr.velocity_recentred = true;
+  }
   return tr;
 }
 

@@ -32,6 +32,7 @@ struct Trace {
   double amplitude_m = 0.0;  // from the file name (sine tests), 0 otherwise
   double freq_Hz = 0.0;      // from the file name (sine tests), 0 otherwise
   double current_A = 0.0;    // from the file name (sine tests)
+  bool velocity_recentred = false;  // xdot column was a backward difference, re-centred
 };
 
 // Parse "25mm0x5Hz1A" style names: amplitude [mm], frequency [Hz], current [A] with 'x' as

@@ -881,6 +881,16 @@ int run_fit(int argc, char** argv) {
   Options& o = R.o;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
+    if (a == "--help" || a == "-h") {
+      std::printf(
+          "usage: mrobs-fit [--data DIR] [--json FILE] [--out DIR] [--train LIST] [--heldout LIST]\n"
+          "                 [--nees FILE|none] [--models bw,bwx,spencer] [--starts N] [--sp-starts N]\n"
+          "                 [--threads N] [--train-cycles C]\n"
+          "       mrobs-fit synth --out DIR [--model bouc_wen|spencer] [--set name=value,...] [--noise-rel r] [--seed s]\n"
+          "                 [--tests LIST] [--currents LIST]\n"
+          "LIST: comma-separated test families (25mm0x5Hz) or file names of DIR/mr-dyno-sine.\n");
+      return 0;
+    }
     if (a == "--data") o.data = arg_value(i, argc, argv);
     else if (a == "--json") o.json = arg_value(i, argc, argv);
     else if (a == "--out") o.out = arg_value(i, argc, argv);
@@ -918,7 +928,10 @@ int run_fit(int argc, char** argv) {
   int ntr = 0, nhe = 0;
   for (const auto& r : R.S.role) (r == "train" ? ntr : nhe)++;
   if (ntr == 0) throw UsageError("no training files in " + R.sine_dir + " match --train");
-  std::printf("  %d training and %d held-out sine tests\n", ntr, nhe);
+  int nrc = 0;
+  for (const auto& t : R.S.full) nrc += t.velocity_recentred ? 1 : 0;
+  std::printf("  %d training and %d held-out sine tests; %d with a backward-difference velocity column "
+              "(half a sample late), re-centred on the sample times\n", ntr, nhe, nrc);
   if (o.nees != "none") {
     R.nees.file = o.nees;
     R.nees_full = load_nees(o.data + "/" + o.nees);
@@ -994,11 +1007,18 @@ int run_synth(int argc, char** argv) {
     else throw UsageError("synth: unknown option " + a);
   }
   if (out.empty()) throw UsageError("synth: --out DIR is required");
-  if (model != "bouc_wen") throw UsageError("synth: only --model bouc_wen is implemented");
-  // physical truth (SI, z in m); defaults are of the size the real damper fit gives
-  std::map<std::string, double> v = {{"c0a", 800}, {"c0b", 4000}, {"k0", 300}, {"alpha_a", 1.2e5},
-                                     {"alpha_b", 9e5}, {"gamma", 8e5}, {"beta", 2e5}, {"A", 1.0},
-                                     {"f0", 5.0}};
+  if (model != "bouc_wen" && model != "spencer") throw UsageError("synth: --model must be bouc_wen or spencer");
+  const bool spencer = model == "spencer";
+  // physical truth (SI, z in m); Bouc-Wen defaults are of the size the real damper fit gives,
+  // Spencer defaults are the published 1997 table (per volt, converted to SI)
+  std::map<std::string, double> v;
+  if (!spencer)
+    v = {{"c0a", 800}, {"c0b", 4000}, {"k0", 300}, {"alpha_a", 1.2e5}, {"alpha_b", 9e5},
+         {"gamma", 8e5}, {"beta", 2e5}, {"A", 1.0}, {"f0", 5.0}};
+  else
+    v = {{"c0a", 2100}, {"c0b", 350}, {"k0", 4690}, {"c1a", 28300}, {"c1b", 295}, {"k1", 500},
+         {"alpha_a", 14000}, {"alpha_b", 69500}, {"gamma", 3.63e6}, {"beta", 3.63e6}, {"A", 301},
+         {"f0", -71.5}};
   for (const auto& kv : split(sets, ',')) {
     const auto eq = kv.find('=');
     if (eq == std::string::npos) throw UsageError("synth: --set expects name=value, got '" + kv + "'");
@@ -1006,8 +1026,11 @@ int run_synth(int argc, char** argv) {
     if (!v.count(k)) throw UsageError("synth: --set: unknown parameter '" + k + "'");
     v[k] = std::atof(kv.substr(eq + 1).c_str());
   }
-  const Params p = bw_internal(v["c0a"], v["c0b"], v["k0"], v["alpha_a"], v["alpha_b"], v["gamma"],
-                               v["beta"] / v["gamma"], 2.0, v["A"], v["f0"], 190.0);
+  const Params p = spencer ? sp_internal(v["c0a"], v["c0b"], v["k0"], v["c1a"], v["c1b"], v["k1"], v["alpha_a"],
+                                         v["alpha_b"], v["gamma"], v["beta"] / v["gamma"], 2.0, v["A"], v["f0"], 190.0)
+                           : bw_internal(v["c0a"], v["c0b"], v["k0"], v["alpha_a"], v["alpha_b"], v["gamma"],
+                                         v["beta"] / v["gamma"], 2.0, v["A"], v["f0"], 190.0);
+  const ModelKind kind = spencer ? ModelKind::Spencer : ModelKind::BoucWen;
   const std::string dir = out + "/mr-dyno-sine";
   mkdirs(dir);
   std::mt19937 rng(seed);
@@ -1029,9 +1052,11 @@ int run_synth(int argc, char** argv) {
         t.F_N.push_back(0);
         t.cmd.push_back(i_A);
       }
-      // truth: the exact n = 2 solution, so the data carry no integrator error
-      const Plan pl = make_plan(t, kHmaxBW / 8, kDx / 8, 1, 1.0 / f_Hz, 0.0, 1e9, 1e9);
-      const std::vector<double> F = predict(ModelKind::BoucWen, true, p, pl);
+      // truth: Bouc-Wen with the exact n = 2 solution (no integrator error); Spencer with the
+      // fitter's own integrator at kLamSP (what the fit and the evaluation use)
+      Plan pl = make_plan(t, kHmaxBW / 8, kDx / 8, spencer ? 2 : 1, 1.0 / f_Hz, 0.0, 1e9, 1e9);
+      pl.lam_h = kLamSP;
+      const std::vector<double> F = predict(kind, true, p, pl);
       double s2 = 0;
       for (double f : F) s2 += f * f;
       const double sig = noise * std::sqrt(s2 / static_cast<double>(F.size()));
@@ -1039,8 +1064,8 @@ int run_synth(int argc, char** argv) {
       write_sine(dir + "/" + name, t);
     }
   std::ofstream tj(out + "/truth.json");
-  const std::vector<Named> ph = physical(Variant::BWLinear, p, {}, {}, "A");
-  tj << "{\"model\": \"bouc_wen\", \"noise_rel\": " << jnum(noise) << ", \"params\": " << params_json(ph, false, "") << "}\n";
+  const std::vector<Named> ph = physical(spencer ? Variant::Spencer : Variant::BWLinear, p, {}, {}, "A");
+  tj << "{\"model\": " << jstr(model) << ", \"noise_rel\": " << jnum(noise) << ", \"params\": " << params_json(ph, false, "") << "}\n";
   std::printf("mrobs-fit synth: wrote %zu tests to %s\n", tests.size() * currents.size(), dir.c_str());
   return 0;
 }

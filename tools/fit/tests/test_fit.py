@@ -192,3 +192,94 @@ def test_simulator_matches_an_independent_stiff_ode_solution(fitter, tmp_path):
     # scheme or a wrong sign of beta misses them by orders of magnitude).
     assert err.max() <= 1e-3 * np.abs(F_ref).max(), err.max()
     assert np.sqrt(np.mean(err ** 2)) <= 2e-4 * np.sqrt(np.mean(F_ref ** 2))
+
+
+def test_front_door_wrapper_passes_the_one_line_error_through(fitter, tmp_path):
+    import os
+    import sys
+
+    data = _copy_sine(tmp_path, "2mm5Hz1A.txt", lambda L: L[:2] + ["0.01 1.0 2.0"] + L[3:])
+    env = dict(os.environ)
+    env.setdefault("MROBS_BUILD_DIR", str(fitter.parents[2]))  # <build>/tools/fit/mrobs-fit
+    r = run([sys.executable, ROOT / "tools" / "fit" / "mrobs_fit.py", "--data", data, "--json", tmp_path / "x.json",
+             "--out", tmp_path / "out", "--no-plots", "--train", "2mm5Hz", "--heldout", "none", "--nees", "none",
+             "--models", "bw"], env=env)
+    assert r.returncode == 2, r.stdout + r.stderr
+    err = r.stderr.strip().splitlines()
+    assert len(err) == 1 and "2mm5Hz1A.txt:3: expected 4 columns" in err[0], r.stderr
+    assert not (tmp_path / "x.json").exists()
+
+
+SPENCER_PUBLISHED = dict(c0a=2100.0, c0b=350.0, k0=4690.0, c1a=28300.0, c1b=295.0, k1=500.0, alpha_a=14000.0,
+                         alpha_b=69500.0, gamma=3.63e6, beta=3.63e6, A=301.0, f0=-71.5)
+SPENCER_STIFF = dict(c0a=1286.0, c0b=6574.0, k0=0.0, c1a=18300.0, c1b=115300.0, k1=1127.0, alpha_a=1.18e6,
+                     alpha_b=9.09e6, gamma=1.237e9, beta=-1.131e9, A=1.0, f0=-1.4)
+
+
+@pytest.mark.parametrize("params, test, max_rel, rms_rel", [
+    # Spencer et al. (1997) table, 10 mm / 2 Hz at u = 1: seen 0.4 % / 0.13 %
+    (SPENCER_PUBLISHED, "10mm2Hz", 0.01, 0.003),
+    # constants like this damper's Spencer fit (beta/gamma = -0.91, z_max = 0.1 mm: unloading
+    # |dzd/dz| ~ 1e5 /s), 5 mm / 3 Hz at 1 A: seen 1.4 % / 0.28 %, the size of the fit's
+    # integrator check (max |dNRMSE| ~ 3e-3), against model errors of ~13 %
+    (SPENCER_STIFF, "5mm3Hz", 0.03, 0.006),
+])
+def test_spencer_simulation_matches_an_independent_stiff_ode_solution(fitter, tmp_path, params, test, max_rel, rms_rel):
+    """The fitter's Spencer simulation (exact z along the travel r = x - y, ROS2 on r) against
+    scipy's Radau on the model's two ODEs for y and z, same sine input and warm-up (two periods)."""
+    import numpy as np
+    from scipy.integrate import solve_ivp
+
+    sets = ",".join(f"{k}={v}" for k, v in params.items())
+    r = run([fitter, "synth", "--model", "spencer", "--out", tmp_path, "--set", sets, "--noise-rel", "0",
+             "--tests", test, "--currents", "1"])
+    assert r.returncode == 0, r.stderr
+    d = np.loadtxt(tmp_path / "mr-dyno-sine" / f"{test}1A.txt")
+    t, F = d[:, 0], d[:, 3]
+    amp_mm, f_hz = (float(s.replace("x", ".")) for s in test.replace("Hz", "").split("mm"))
+    X, w, u = amp_mm * 1e-3, 2 * np.pi * f_hz, 1.0
+    P = params
+    al, c0, c1 = P["alpha_a"] + P["alpha_b"] * u, P["c0a"] + P["c0b"] * u, P["c1a"] + P["c1b"] * u
+
+    def x_of(tt):
+        return X * np.sin(w * tt)
+
+    def v_of(tt):
+        return X * w * np.cos(w * tt)
+
+    def ydot(tt, y, z):
+        return (al * z + c0 * v_of(tt) + P["k0"] * (x_of(tt) - y)) / (c0 + c1)
+
+    def rhs(tt, s):
+        y, z = s
+        yd = ydot(tt, y, z)
+        wr = v_of(tt) - yd
+        return [yd, -P["gamma"] * abs(wr) * z * abs(z) - P["beta"] * wr * z * z + P["A"] * wr]
+
+    s0 = [0.0, 0.0]
+    for _ in range(2):  # warm-up passes over the first period, as the fitter's evaluation does
+        s0 = solve_ivp(rhs, (0.0, 1.0 / f_hz), s0, method="Radau", rtol=1e-10, atol=1e-13, max_step=1e-4).y[:, -1]
+    sol = solve_ivp(rhs, (0.0, t[-1]), s0, method="Radau", rtol=1e-10, atol=1e-13, max_step=1e-4, t_eval=t)
+    F_ref = c1 * ydot(t, sol.y[0], sol.y[1]) + P["k1"] * x_of(t) + P["f0"]
+    err = np.abs(F - F_ref)
+    assert err.max() <= max_rel * np.abs(F_ref).max(), err.max()
+    assert np.sqrt(np.mean(err ** 2)) <= rms_rel * np.sqrt(np.mean(F_ref ** 2))
+
+
+def test_backward_difference_velocity_column_is_recentred(fitter, tmp_path):
+    """The dyno files' xdot column equals (x_k - x_(k-1))/dt: half a sample late. The loader
+    re-centres such a column (and only such: the synthetic files carry the exact velocity)."""
+    src = ROOT.parent / "shared" / "data" / "mr-dyno-sine" / "2mm5Hz1A.txt"
+    if not src.is_file():
+        pytest.skip("shared dyno data not present")  # the recentring needs a real dyno file
+    data = _copy_sine(tmp_path, "2mm5Hz1A.txt", lambda L: L)
+    r = run([fitter, "--data", data, "--train", "2mm5Hz", "--heldout", "none", "--nees", "none",
+             "--models", "bw", "--starts", "1", "--out", tmp_path / "out"])
+    assert r.returncode == 0, r.stderr
+    assert "1 with a backward-difference velocity column" in r.stdout
+    syn = tmp_path / "syn"
+    assert run([fitter, "synth", "--out", syn, "--tests", "2mm5Hz", "--currents", "1"]).returncode == 0
+    r = run([fitter, "--data", syn, "--train", "2mm5Hz", "--heldout", "none", "--nees", "none",
+             "--models", "bw", "--starts", "1", "--out", tmp_path / "out2"])
+    assert r.returncode == 0, r.stderr
+    assert "0 with a backward-difference velocity column" in r.stdout

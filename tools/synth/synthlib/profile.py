@@ -1,0 +1,113 @@
+"""Design profiles (schema mrobs.synthprofile/1): a named gain set built from the vehicle and fit
+files with a different envelope and performance objective, e.g. gains/robust/profile.toml.
+
+A profile may override the vehicle's [envelope] and [sensors] limits the sectors and the table are
+built on, and sets DesignConfig fields (design.py) in [design]. [accuracy] may exempt the sensor-
+bias scenarios from the 2 % gate, with a reason that is recorded in design.json (never silently).
+Every key is validated: an unknown or ill-typed one is an InputError naming the file and key.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from .design import DesignConfig
+from .inputs import InputError, Vehicle
+
+PROFILE_SCHEMA = "mrobs.synthprofile/1"
+ENVELOPE_KEYS = {"v_max_mps", "x1_max_m"}
+SENSOR_KEYS = {"accel_limit_mps2", "noise_rms_mps2", "bias_max_mps2"}
+# DesignConfig fields a profile may set (name comes from the profile's top-level name; z_step and
+# the implicit-z corner cut are not form 1 and stay out)
+DESIGN_KEYS = {f.name for f in dataclasses.fields(DesignConfig)} - {"name", "z_step", "strict_corner_cut"}
+
+
+@dataclass(frozen=True)
+class Profile:
+    path: Path
+    name: str
+    description: str
+    envelope: dict
+    sensors: dict
+    cfg: DesignConfig
+    ungate_bias_scenarios: bool
+    ungate_reason: str
+
+    def vehicle(self, veh: Vehicle) -> Vehicle:
+        return dataclasses.replace(veh, **self.envelope, **self.sensors)
+
+    def record(self) -> dict:
+        return {"name": self.name, "description": self.description, "envelope_overrides": self.envelope,
+                "sensor_overrides": self.sensors,
+                "accuracy_gate": {"bias_scenarios_gated": not self.ungate_bias_scenarios,
+                                  "reason": self.ungate_reason or None}}
+
+
+def _section(path: Path, doc: dict, key: str, allowed: set) -> dict:
+    sec = doc.get(key, {})
+    if not isinstance(sec, dict):
+        raise InputError(f"{path}: [{key}] must be a table")
+    for k in sec:
+        if k not in allowed:
+            raise InputError(f"{path} [{key}]: unknown field '{k}' (allowed: {', '.join(sorted(allowed))})")
+    return sec
+
+
+def _positive(path: Path, sec: str, key: str, val) -> float:
+    if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val) or val <= 0:
+        raise InputError(f"{path} [{sec}]: field '{key}' must be a finite number > 0, got {val!r}")
+    return float(val)
+
+
+def load_profile(path: Path) -> Profile:
+    path = Path(path)
+    try:
+        doc = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise InputError(f"{path}: profile file not found") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"{path}: not valid TOML: {exc}") from None
+    if doc.get("schema") != PROFILE_SCHEMA:
+        raise InputError(f"{path}: field 'schema' must be '{PROFILE_SCHEMA}', got {doc.get('schema')!r}")
+    for k in doc:
+        if k not in {"schema", "name", "description", "envelope", "sensors", "design", "accuracy"}:
+            raise InputError(f"{path}: unknown field '{k}'")
+    name = doc.get("name")
+    if not isinstance(name, str) or not name or not all(c.isalnum() or c in "-_" for c in name) \
+            or name in ("default", "paper-literal", "no-bias-state", "implicit-z"):
+        raise InputError(f"{path}: field 'name' must be a new gain-set name of [A-Za-z0-9_-], got {name!r}")
+    env = {k: _positive(path, "envelope", k, v) for k, v in _section(path, doc, "envelope", ENVELOPE_KEYS).items()}
+    sen = {k: _positive(path, "sensors", k, v) for k, v in _section(path, doc, "sensors", SENSOR_KEYS).items()}
+    des = _section(path, doc, "design", DESIGN_KEYS)
+    types = {f.name: f.type for f in dataclasses.fields(DesignConfig)}
+    kw = {}
+    for k, v in des.items():
+        t = types[k]
+        if t in (bool, "bool"):
+            if not isinstance(v, bool):
+                raise InputError(f"{path} [design]: field '{k}' must be true or false, got {v!r}")
+        elif t in (int, "int"):
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise InputError(f"{path} [design]: field '{k}' must be an integer >= 1, got {v!r}")
+        elif t in (float, "float"):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+                raise InputError(f"{path} [design]: field '{k}' must be a finite number >= 0, got {v!r}")
+            v = float(v)
+        elif not isinstance(v, str):
+            raise InputError(f"{path} [design]: field '{k}' must be a string, got {v!r}")
+        kw[k] = v
+    if kw.get("decay_rate_per_s", 1.0) <= 0:
+        raise InputError(f"{path} [design]: field 'decay_rate_per_s' must be > 0")
+    acc = _section(path, doc, "accuracy", {"gate_bias_scenarios", "reason"})
+    gate = acc.get("gate_bias_scenarios", True)
+    if not isinstance(gate, bool):
+        raise InputError(f"{path} [accuracy]: field 'gate_bias_scenarios' must be true or false, got {gate!r}")
+    reason = acc.get("reason", "")
+    if not gate and (not isinstance(reason, str) or len(reason.strip()) < 20):
+        raise InputError(f"{path} [accuracy]: 'gate_bias_scenarios = false' needs a 'reason' (a sentence)")
+    return Profile(path=path, name=name, description=str(doc.get("description", "")), envelope=env,
+                   sensors=sen, cfg=DesignConfig(name=name, **kw), ungate_bias_scenarios=not gate,
+                   ungate_reason=str(reason).strip())
