@@ -11,10 +11,7 @@ mrobs_firmware_target(mrobs_gains_default)
 if(MROBS_HOST)
   # The bytes in memory are what the CRC was computed over in Python (hex-float literals are
   # exact float32): an independent bitwise CRC-32/ISO-HDLC in C must give the stored crc32.
-  add_executable(test_gains_default_crc test_gains_default_crc.c)
-  target_link_libraries(test_gains_default_crc PRIVATE mrobs_gains_default)
-  mrobs_firmware_target(test_gains_default_crc)
-  mrobs_add_test(NAME gains.default_crc COMMAND test_gains_default_crc LABELS synth unit TIMEOUT 10)
+  mrobs_add_gain_set_test(default)
   # the firmware core run on this table, for tools/synth's cross-check of the step algorithm
   if(TARGET mrobs_core)
     add_executable(run_gains_default run_gains_default.c)

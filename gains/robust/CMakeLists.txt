@@ -12,8 +12,6 @@ mrobs_firmware_target(mrobs_gains_robust)
 if(MROBS_HOST)
   # CRC (independent bitwise CRC-32/ISO-HDLC in C), header macros, the profile's envelope, and
   # the core's own table validation (mrobs_table_check) on the bytes in memory.
-  add_executable(test_gains_robust_crc test_gains_robust_crc.c)
-  target_link_libraries(test_gains_robust_crc PRIVATE mrobs_gains_robust mrobs_core)
-  mrobs_firmware_target(test_gains_robust_crc)
-  mrobs_add_test(NAME gains.robust_crc COMMAND test_gains_robust_crc LABELS synth unit TIMEOUT 10)
+  # profile.toml: v envelope 2.5 m/s, accel limit 327 m/s^2
+  mrobs_add_gain_set_test(robust ARGS --v-max 2.5 --accel-limit 327)
 endif()

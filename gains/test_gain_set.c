@@ -1,14 +1,20 @@
-/* Checks the generated robust gain table in memory: CRC-32/ISO-HDLC over the bytes before crc32
- * (bitwise, independent of Python's zlib), the header macros, the contract's fixed fields, the
- * envelope the profile (profile.toml) asks for, and that the core accepts the table.
- * Exit 0 = pass; one line per failure on stdout. Not generated: part of gains/robust's build. */
+/* Checks one generated gain table in memory (built once per gains/<name>/ set by
+ * mrobs_add_gain_set_test in gains/CMakeLists.txt): CRC-32/ISO-HDLC over the bytes before crc32
+ * (bitwise, independent of Python's zlib), the header macros, the contract's fixed fields, that the
+ * core accepts the table, and optionally the envelope a profile asks for
+ * (`--v-max M --accel-limit A`, both exact in binary32).
+ * Exit 0 = pass; one line per failure on stdout. */
 #include <stddef.h>
 #include <stdint.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "mrobs/observer.h"
-#include "mrobs_gains_robust.h"
+#include MROBS_GAINS_HEADER
+
+#define STR2(x) #x
+#define STR(x) STR2(x)
 
 static uint32_t crc32_iso_hdlc(const uint8_t *p, size_t n)
 {
@@ -33,15 +39,16 @@ static uint32_t f32_bits(float x)
     return u;
 }
 
-int main(void)
+int main(int argc, char **argv)
 {
     int fails = 0;
-    const mrobs_gain_table_t *t = &mrobs_gains_robust;
+    const mrobs_gain_table_t *t = &MROBS_GAINS_TABLE;
     uint8_t bytes[sizeof(mrobs_gain_table_t)];
     const size_t n = offsetof(mrobs_gain_table_t, crc32);
     uint32_t crc;
     uint32_t bad_offset = 0u;
     int32_t err;
+    int i;
 
     if (crc32_iso_hdlc((const uint8_t *)"123456789", 9u) != 0xCBF43926u) {
         printf("FAIL crc32 routine: check value of \"123456789\" is not 0xCBF43926\n");
@@ -54,8 +61,8 @@ int main(void)
                (unsigned)t->crc32);
         fails++;
     }
-    if (t->crc32 != MROBS_GAINS_ROBUST_CRC32) {
-        printf("FAIL table crc32 0x%08X != MROBS_GAINS_ROBUST_CRC32\n", (unsigned)t->crc32);
+    if (t->crc32 != MROBS_GAINS_CRC32) {
+        printf("FAIL table crc32 0x%08X != %s\n", (unsigned)t->crc32, STR(MROBS_GAINS_CRC32));
         fails++;
     }
     if (n != 260u || sizeof(mrobs_gain_table_t) != 264u) {
@@ -64,19 +71,31 @@ int main(void)
         fails++;
     }
     if (t->schema_version != MROBS_GAIN_SCHEMA_VERSION || t->form != MROBS_FORM_DMVT_BLENDED ||
-        t->n_states != MROBS_GAINS_ROBUST_N_STATES || t->n_vertices != MROBS_N_VERTICES) {
+        t->n_states != MROBS_GAINS_N_STATES || t->n_vertices != MROBS_N_VERTICES) {
         printf("FAIL header fields: schema %u form %u n_states %u n_vertices %u\n",
                (unsigned)t->schema_version, (unsigned)t->form, (unsigned)t->n_states,
                (unsigned)t->n_vertices);
         fails++;
     }
-    /* profile.toml: v envelope 2.5 m/s, accel limit 327 m/s^2 (both exact in binary32) */
-    if (f32_bits(t->state_max[MROBS_X_V]) != f32_bits(2.5f) ||
-        f32_bits(t->state_min[MROBS_X_V]) != f32_bits(-2.5f) ||
-        f32_bits(t->accel_limit_mps2) != f32_bits(327.0f)) {
-        printf("FAIL envelope: v clamp [%g, %g] m/s, accel limit %g m/s^2 (profile: +-2.5, 327)\n",
-               (double)t->state_min[MROBS_X_V], (double)t->state_max[MROBS_X_V], (double)t->accel_limit_mps2);
-        fails++;
+    for (i = 1; i + 1 < argc; i += 2) {
+        const float want = strtof(argv[i + 1], NULL);
+        if (strcmp(argv[i], "--v-max") == 0) {
+            if (f32_bits(t->state_max[MROBS_X_V]) != f32_bits(want) ||
+                f32_bits(t->state_min[MROBS_X_V]) != f32_bits(-want)) {
+                printf("FAIL envelope: v clamp [%g, %g] m/s, profile +-%g\n", (double)t->state_min[MROBS_X_V],
+                       (double)t->state_max[MROBS_X_V], (double)want);
+                fails++;
+            }
+        } else if (strcmp(argv[i], "--accel-limit") == 0) {
+            if (f32_bits(t->accel_limit_mps2) != f32_bits(want)) {
+                printf("FAIL envelope: accel limit %g m/s^2, profile %g\n", (double)t->accel_limit_mps2,
+                       (double)want);
+                fails++;
+            }
+        } else {
+            printf("FAIL usage: unknown option %s\n", argv[i]);
+            fails++;
+        }
     }
     err = mrobs_table_check(t, &bad_offset);
     if (err != MROBS_OK) {
@@ -84,9 +103,9 @@ int main(void)
         fails++;
     }
     if (fails == 0) {
-        printf(
-            "ok: mrobs_gains_robust crc32 0x%08X over %u bytes, schema %u, %u states, accepted by the core\n",
-            (unsigned)crc, (unsigned)n, (unsigned)t->schema_version, (unsigned)t->n_states);
+        printf("ok: %s crc32 0x%08X over %u bytes, schema %u, %u states, accepted by the core\n",
+               STR(MROBS_GAINS_TABLE), (unsigned)crc, (unsigned)n, (unsigned)t->schema_version,
+               (unsigned)t->n_states);
     }
     return fails == 0 ? 0 : 1;
 }
