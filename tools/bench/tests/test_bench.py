@@ -25,7 +25,15 @@ def test_bench_report(tmp_path):
                          text=True)
     print(res.stdout)
     assert res.returncode == 0, res.stdout + res.stderr
-    fig = json.loads(out.read_text())
+    combined = json.loads(out.read_text())
+    # the issue-6 schema: flash/RAM of the ts core + default gains, host steps/s, ts instruction counts
+    assert combined["mcu"]["target"] == "cortex-m4f" and combined["accuracy"] == []
+    fig = combined["core"]
+    assert combined["mcu"]["flash_bytes"] == fig["flash_bytes"]["total"]
+    assert combined["mcu"]["ram_bytes"] == fig["state_bytes"]
+    assert combined["host"]["steps_per_s"] == fig["host_steps_per_s"]
+    assert combined["mcu"]["estimators"]["ts"]["instructions_per_step"] == {
+        "median": fig["insns_per_step"]["median"], "max": fig["insns_per_step"]["max"]}
     assert fig["failed"] == []
     assert len(fig["nrmse_percent"]) == 6 and max(fig["nrmse_percent"].values()) <= 2.0
     assert all(fig["arm_golden_bit_identical"].values()) and len(fig["arm_golden_bit_identical"]) == 6
