@@ -19,6 +19,7 @@ include(MrobsLcm OPTIONAL)
 include(MrobsArm OPTIONAL)
 include(MrobsGuards OPTIONAL)
 include(MrobsStaticAnalysis OPTIONAL)
+include(MrobsCoverage OPTIONAL)
 
 if(CMAKE_CROSSCOMPILING)
   set(MROBS_HOST OFF)

@@ -65,12 +65,12 @@ int main(int argc, char **argv)
         printf("FAIL table crc32 0x%08X != %s\n", (unsigned)t->crc32, STR(MROBS_GAINS_CRC32));
         fails++;
     }
-    if (n != 260u || sizeof(mrobs_gain_table_t) != 264u) {
-        printf("FAIL layout: %u bytes before crc32, sizeof %u (contract: 260, 264)\n", (unsigned)n,
+    if (n != 392u || sizeof(mrobs_gain_table_t) != 396u) {
+        printf("FAIL layout: %u bytes before crc32, sizeof %u (contract schema 2: 392, 396)\n", (unsigned)n,
                (unsigned)sizeof(mrobs_gain_table_t));
         fails++;
     }
-    if (t->schema_version != MROBS_GAIN_SCHEMA_VERSION || t->form != MROBS_FORM_DMVT_BLENDED ||
+    if (t->schema_version != MROBS_GAIN_SCHEMA_VERSION || (t->form != MROBS_FORM_DMVT_BLENDED && t->form != MROBS_FORM_DMVT_BLENDED_IMPLICIT_Z) ||
         t->n_states != MROBS_GAINS_N_STATES || t->n_vertices != MROBS_N_VERTICES) {
         printf("FAIL header fields: schema %u form %u n_states %u n_vertices %u\n",
                (unsigned)t->schema_version, (unsigned)t->form, (unsigned)t->n_states,

@@ -4,6 +4,12 @@ target_include_directories(mrobs_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
 mrobs_firmware_target(mrobs_core)
 # Stack use of every function, written next to the object (observer.c.su); tools/bench reads it.
 target_compile_options(mrobs_core PRIVATE -fstack-usage)
+# Form 2's sqrtf is the VSQRT.F32 / sqrtss instruction in optimised builds (-fno-math-errno; the
+# undefined-symbols test below proves no libm call there); unoptimised sanitizer and coverage
+# builds may still call libm's sqrtf, so host links get libm.
+if(MROBS_HOST)
+  target_link_libraries(mrobs_core PUBLIC m)
+endif()
 
 include(MrobsGuards OPTIONAL)
 if(COMMAND mrobs_add_allocator_guard)

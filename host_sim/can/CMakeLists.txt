@@ -4,7 +4,7 @@ if(NOT MROBS_HOST)
   return()
 endif()
 
-add_executable(mrobs-hostsim src/mrobs_hostsim.c src/can_link.c src/hostsim_stats.c)
+add_executable(mrobs-hostsim src/mrobs_hostsim.c src/can_link.c src/hostsim_stats.c src/hostsim_faults.c)
 target_link_libraries(mrobs-hostsim PRIVATE mrobs_plant mrobs_can m)
 if(TARGET mrobs_telemetry_lcm)
   target_link_libraries(mrobs-hostsim PRIVATE mrobs_telemetry_lcm)

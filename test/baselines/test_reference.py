@@ -20,7 +20,7 @@ import pytest
 import scipy.linalg
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bl_common import (RUNNER, SIM, default_fields, load_csv, pack_table, run_estimator,  # noqa: E402
+from bl_common import (DESIGN, RUNNER, SIM, default_fields, load_csv, pack_table, run_estimator,  # noqa: E402
                        write_inputs)
 
 TS = 0.001
@@ -249,8 +249,9 @@ def test_ekf_nonlinear_matches_float64_fd_reference(tmp_path, est):
         pf = tmp_path / "bias.params"
         pf.write_text("sensor.sprung.bias_mps2 = 0.05\nsensor.unsprung.bias_mps2 = -0.05\n")
         bias = ["--params", str(pf)]
-    subprocess.run([str(SIM), "paper-2hz-high", "--duration", "4", "--current", "step:2:0:1", "--quiet",
-                    *bias, "--out", str(sim_csv)], check=True)
+    # the plant is the default design's vehicle and damper: the filter's own model
+    subprocess.run([str(SIM), "paper-2hz-high", "--design", str(DESIGN), "--duration", "4", "--current",
+                    "step:2:0:1", "--quiet", *bias, "--out", str(sim_csv)], check=True)
     sim = load_csv(sim_csv)
     out = tmp_path / "ekf.csv"
     run_estimator(est, sim_csv, out, "--noise-sprung-mps2", 0.03, "--noise-unsprung-mps2", 0.03)

@@ -41,13 +41,18 @@ FAULTS = {50: "drop_unsprung", 60: "bad_crc_sprung", 70: "repeat_unsprung", 80: 
 
 
 def core_warmup_samples() -> int:
-    """The observer core's warm-up (INIT in ObserverOutput): MROBS_WARMUP_S of observer.h at 1 kHz."""
+    """The observer core's warm-up (INIT in ObserverOutput): max(MROBS_WARMUP_S of observer.h at
+    1 kHz, the default table's acquisition phase acq_samples, gain_table.h step 4)."""
     import re
     text = (SRC / "firmware" / "core" / "include" / "mrobs" / "observer.h").read_text()
     m = re.search(r"#define MROBS_WARMUP_S ([0-9.]+)f", text)
     if not m:
         fail("MROBS_WARMUP_S not found in observer.h")
-    return round(float(m.group(1)) / 0.001)
+    try:
+        acq = int(json.loads((SRC / "gains" / "default" / "design.json").read_text())["table"]["fields"]["acq_samples"])
+    except (OSError, KeyError, ValueError) as e:
+        fail(f"gains/default/design.json: table.fields.acq_samples unreadable ({e})")
+    return max(round(float(m.group(1)) / 0.001), acq)
 
 
 def fail(msg: str) -> "NoReturn":  # noqa: F821

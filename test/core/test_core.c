@@ -125,8 +125,8 @@ static void test_api(void)
     CHECK(mrobs_crc32(NULL, 0u) == 0u, "crc of nothing");
     CHECK(mrobs_crc32(check_str, 0u) == 0u, "crc of nothing");
 
-    /* layout: 66 32-bit words, no padding, crc last */
-    CHECK(sizeof(mrobs_gain_table_t) == 66u * 4u, "table size %u", (unsigned)sizeof(mrobs_gain_table_t));
+    /* layout: 99 32-bit words (schema 2), no padding, crc last */
+    CHECK(sizeof(mrobs_gain_table_t) == 99u * 4u, "table size %u", (unsigned)sizeof(mrobs_gain_table_t));
     CHECK(CRC_OFF == sizeof(mrobs_gain_table_t) - 4u, "crc offset");
     CHECK(sizeof(mrobs_observer_t) <= 1024u, "state %u B > 1 KiB", (unsigned)sizeof(mrobs_observer_t));
     test_printf("sizeof(mrobs_observer_t) = %u B, sizeof(mrobs_gain_table_t) = %u B\n",
@@ -277,13 +277,22 @@ static void test_tables(void)
         test_table_seal(&t);
         expect(&t, MROBS_ERR_DIMENSIONS, FOFF(n_vertices), "n_vertices 4");
         t = good;
-        t.schema_version = 2u;
+        t.schema_version = 1u; /* schema 1 had no acquisition phase: its layout is refused */
         test_table_seal(&t);
-        expect(&t, MROBS_ERR_SCHEMA, FOFF(schema_version), "schema 2");
+        expect(&t, MROBS_ERR_SCHEMA, FOFF(schema_version), "schema 1");
         t = good;
-        t.form = 2u;
+        t.form = 3u;
         test_table_seal(&t);
-        expect(&t, MROBS_ERR_FORM, FOFF(form), "form 2");
+        expect(&t, MROBS_ERR_FORM, FOFF(form), "form 3");
+        t = good;
+        t.acq_samples = 1000001u;
+        test_table_seal(&t);
+        expect(&t, MROBS_ERR_RANGE, FOFF(acq_samples), "acq_samples > 1e6");
+        t = good;
+        t.acq_samples = 0u;
+        t.gain_acq[3][1] = 1e-3f; /* a stray acquisition gain with the phase off */
+        test_table_seal(&t);
+        expect(&t, MROBS_ERR_RANGE, FOFF(gain_acq) + 4u * (3u * MROBS_MAX_STATES + 1u), "gain_acq without phase");
         t = good;
         t.invalid_after_samples = 0u;
         test_table_seal(&t);
@@ -586,6 +595,10 @@ static void test_bounds(void)
     uint32_t ns, k, seed = 12345u;
     for (ns = 3u; ns <= 4u; ++ns) {
         test_table_make(&t, ns);
+        /* J1 reaches exactly A = 150 (its sector maximum) whenever sign(v) != sign(z); a sector
+         * bound just below it makes the premise clamp engage for real, not through rounding */
+        t.premise_max[MROBS_P_J1] = 140.0f;
+        test_table_seal(&t);
         (void)mrobs_observer_init(&obs, &t);
         for (k = 0; k < 200000u; ++k) {
             /* extreme but accepted inputs: full-scale square waves of random period */
@@ -730,6 +743,131 @@ static void test_prediction(void)
         test_printf("prediction: |v err| %.2g, |x1 err| %.2g, |z err| %.2g (zu %.3g)\n", maxerr_v, maxerr_x1,
                maxerr_z, zu);
     }
+
+    /* Form 2 (exact implicit Euler z step): the same tanh solution within the same 1 % (implicit
+     * Euler is first order too), and z- solves z- = z + Ts g(vm, z-) to float rounding, also for a
+     * law 1e7 times stiffer (gamma Ts |v| z_max ~ 1e3), where form 1's step is not contractive. */
+    t.form = MROBS_FORM_DMVT_BLENDED_IMPLICIT_Z;
+    test_table_seal(&t);
+    CHECK(mrobs_observer_init(&obs, &t) == MROBS_OK, "form 2 table");
+    {
+        mrobs_input_t in = clean(0.0f, 0.0f, 0.0f);
+        const double A = t.A, zu = sqrt(t.A / (2.0 * t.gamma_per_m2));
+        double z0, V, err2 = 0.0;
+        (void)mrobs_observer_step(&obs, &in, &out);
+        in = clean(50.0f, -50.0f, 0.0f);
+        (void)mrobs_observer_step(&obs, &in, &out);
+        in = clean(0.0f, 0.0f, 0.0f);
+        (void)mrobs_observer_step(&obs, &in, &out);
+        V = out.x[MROBS_X_V];
+        z0 = out.x[MROBS_X_Z];
+        for (k = 1; k <= 600u; ++k) {
+            const double tk = 1e-3 * (double)k;
+            const double zx = zu * tanh(A * V * tk / zu + atanh(z0 / zu));
+            const double zprev = out.x[MROBS_X_Z];
+            double g;
+            (void)mrobs_observer_step(&obs, &in, &out);
+            err2 = fmax(err2, fabs((double)out.x[MROBS_X_Z] - zx));
+            /* residual of the implicit equation at the float result (vm = V here) */
+            g = A * V - t.gamma_per_m2 * fabs(V) * out.x[MROBS_X_Z] * fabs((double)out.x[MROBS_X_Z]) -
+                t.beta_per_m2 * V * (double)out.x[MROBS_X_Z] * (double)out.x[MROBS_X_Z];
+            CHECK(fabs((double)out.x[MROBS_X_Z] - zprev - 1e-3 * g) < 1e-6 * zu, "form 2 residual at k %u",
+                  (unsigned)k);
+        }
+        CHECK(err2 < 0.01 * zu, "form 2 z vs tanh solution: max err %.3g (zu %.3g)", err2, zu);
+        test_printf("prediction form 2: |z err| %.2g (zu %.3g)\n", err2, zu);
+    }
+    {
+        /* stiff law, z in metres: A 1, gamma 1.4e9, beta -1.39e9 (z_max ~ 0.3 mm) */
+        mrobs_input_t in = clean(0.0f, 0.0f, 0.0f);
+        double worst = 0.0, zmax_seen = 0.0;
+        t.A = 1.0f;
+        t.gamma_per_m2 = 1.4e9f;
+        t.beta_per_m2 = -1.39e9f;
+        t.state_min[MROBS_X_Z] = -1e-3f;
+        t.state_max[MROBS_X_Z] = 1e-3f;
+        test_table_seal(&t);
+        CHECK(mrobs_observer_init(&obs, &t) == MROBS_OK, "stiff form 2 table");
+        for (k = 0; k < 400u; ++k) {
+            /* v swings +-0.2 m/s: a_rel = +-100 m/s^2 in the pattern + + - - - - + + (8 ms) */
+            const uint32_t ph = k % 8u;
+            const float a = (ph < 2u || ph >= 6u) ? 50.0f : -50.0f;
+            const double zprev = obs.x[MROBS_X_Z];
+            const double vprev = obs.x[MROBS_X_V];
+            double vm, zp, g;
+            in = clean(a, -a, 0.0f);
+            (void)mrobs_observer_step(&obs, &in, &out);
+            vm = 0.5 * (vprev + (double)out.x[MROBS_X_V]);
+            zp = out.x[MROBS_X_Z];
+            g = 1.0 * vm - 1.4e9 * fabs(vm) * zp * fabs(zp) + 1.39e9 * vm * zp * zp;
+            worst = fmax(worst, fabs(zp - zprev - 1e-3 * g) / (fabs(zprev) + 1e-3 * fabs(vm)));
+            zmax_seen = fmax(zmax_seen, fabs(zp));
+        }
+        CHECK(worst < 1e-4, "stiff form 2 implicit residual %.3g", worst);
+        CHECK(zmax_seen < sqrt(1.0 / (1.4e9 - 1.39e9)) * 1.0001, "stiff form 2 |z| %.3g bounded", zmax_seen);
+        test_printf("prediction form 2 stiff: residual %.2g, max |z| %.3g m\n", worst, zmax_seen);
+    }
+}
+
+/* ---------------------------------------------------------------------- acquisition phase */
+static void test_acquisition(void)
+{
+    /* gain_acq for the first acq_samples steps, then gain (gain_table.h step 4). Reference:
+     * a table that has gain_acq's values as its steady gains must give bit-identical outputs for
+     * those steps; afterwards the zero steady gains leave the pure prediction (step 2, recomputed
+     * here with the same float operations). DEGRADED lasts max(2 s, acquisition). */
+    mrobs_gain_table_t ta, tb;
+    mrobs_observer_t oa, ob;
+    mrobs_output_t outa, outb;
+    uint32_t k, j, s, same = 1u, pred_ok = 1u, degraded_ok = 1u;
+    test_table_make(&tb, 4u); /* steady gains K, no acquisition */
+    ta = tb;
+    for (j = 0; j < MROBS_N_VERTICES; ++j) {
+        for (s = 0; s < MROBS_MAX_STATES; ++s) {
+            ta.gain_acq[j][s] = tb.gain[j][s];
+            ta.gain[j][s] = 0.0f;
+        }
+    }
+    ta.acq_samples = 3000u;
+    test_table_seal(&ta);
+    CHECK(mrobs_observer_init(&oa, &ta) == MROBS_OK, "acquisition table");
+    CHECK(mrobs_observer_init(&ob, &tb) == MROBS_OK, "steady table");
+    for (k = 0; k < 3500u; ++k) {
+        const float as = 0.8f * sinf(0.013f * (float)k) + 0.05f, au = -1.5f * sinf(0.021f * (float)k);
+        mrobs_input_t in = clean(as, au, (k > 1500u) ? 0.6f : 0.0f);
+        const float v0 = oa.x[MROBS_X_V], b0 = oa.x[MROBS_X_B], ap = oa.am_prev_mps2;
+        (void)mrobs_observer_step(&oa, &in, &outa);
+        (void)mrobs_observer_step(&ob, &in, &outb);
+        if (k < 3000u) {
+            same &= (uint32_t)(memcmp(outa.x, outb.x, sizeof outa.x) == 0);
+        } else {
+            const float vp = v0 + oa.half_Ts_s * ((ap - b0) + ((as - au) - b0));
+            /* a few ulps: this test file is not built with -ffp-contract=off (the ARM compiler may
+             * fuse the multiply-add here), the firmware is */
+            pred_ok &= (uint32_t)(fabsf(vp - outa.x[MROBS_X_V]) <= 4.0f * 1.2e-7f * (fabsf(vp) + 1e-3f));
+        }
+        /* samples_since_init after this step = k + 1; DEGRADED (warm-up) up to 3000 */
+        degraded_ok &= (uint32_t)((outa.status == MROBS_STATUS_DEGRADED) == (k + 1u <= 3000u));
+        degraded_ok &= (uint32_t)((outb.status == MROBS_STATUS_DEGRADED) == (k + 1u <= 2000u));
+    }
+    CHECK(same != 0u, "acquisition phase runs gain_acq (bit-identical to a steady table of those gains)");
+    CHECK(pred_ok != 0u, "after the phase the steady (zero) gains run: pure prediction");
+    CHECK(degraded_ok != 0u, "warm-up = max(2 s, acquisition phase)");
+    /* re-initialisation (INVALID, then data back) starts a new acquisition phase */
+    for (k = 0; k < 60u; ++k) {
+        mrobs_input_t in = clean(0.0f, 0.0f, 0.0f);
+        in.valid_flags = 0u;
+        (void)mrobs_observer_step(&oa, &in, &outa);
+    }
+    {
+        mrobs_input_t in = clean(0.1f, 0.0f, 0.0f);
+        (void)mrobs_observer_step(&oa, &in, &outa);
+        CHECK((outa.flags & MROBS_F_REINIT) != 0u && outa.samples_since_init == 1u, "re-init after INVALID");
+        /* b changes only through a gain (the prediction holds it): the zero steady gains would
+         * leave it exactly 0 */
+        CHECK(fabsf(outa.x[MROBS_X_B]) > 0.0f, "acquisition gains act again after re-init");
+    }
+    test_printf("acquisition: phase %u samples, gains switch and warm-up checked\n", (unsigned)ta.acq_samples);
 }
 
 /* --------------------------------------------------------------------------------- bias */
@@ -768,6 +906,7 @@ static int run(int argc, const char **argv)
     }
     if (all || strcmp(g, "prediction") == 0) { test_prediction(); ran = 1; }
     if (all || strcmp(g, "bias") == 0) { test_bias(); ran = 1; }
+    if (all || strcmp(g, "acquisition") == 0) { test_acquisition(); ran = 1; }
     if (!ran) {
         test_printf("unknown group '%s'\n", g);
         return 2;

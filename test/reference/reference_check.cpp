@@ -45,6 +45,25 @@ int selftest()
         std::printf("selftest: FAIL Bouc-Wen Jacobian vs central differences: %.3g\n", worst);
         ++fails;
     }
+    // implicit Euler solve (form 2): residual of z+ = z + Ts g(v, z+) at random points, over a
+    // mild and a very stiff law (gamma Ts |v| z_max ~ 1e3); |residual| <= 1e-12 relative to |z|+|Ts A v|
+    {
+        const mrobs_ref::BoucWen laws[2] = {{1.0, 5.0e4, 6.0e4}, {1.0, -1.39e9, 1.42e9}};
+        const double zmax[2] = {3.0e-3, 2.0e-4};
+        double worst_res = 0.0;
+        for (int l = 0; l < 2; ++l) {
+            for (int k = 0; k < 20000; ++k) {
+                const double v = 2.5 * U(rng), z = zmax[l] * U(rng), Ts = 1e-3;
+                const double w = laws[l].implicit_euler(v, z, Ts);
+                const double res = std::abs(w - z - Ts * laws[l].g(v, w)) / (std::abs(z) + Ts * std::abs(v) + 1e-30);
+                worst_res = std::max(worst_res, res);
+            }
+        }
+        if (!(worst_res <= 1e-12)) {
+            std::printf("selftest: FAIL implicit Euler residual %.3g\n", worst_res);
+            ++fails;
+        }
+    }
     // memberships on a table-shaped sector box: corners are one-hot at the documented vertex
     mrobs_gain_table_t t{};
     t.n_states = 3;

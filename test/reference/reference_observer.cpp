@@ -5,11 +5,45 @@
 
 namespace mrobs_ref {
 
+double BoucWen::implicit_euler(double v, double z, double Ts) const
+{
+    // r(w) = w - z - Ts g(v, w) is increasing in w (dr/dw = 1 - Ts dg/dz >= 1 for gamma >= |beta|):
+    // bracket the root, then Newton steps that fall outside the bracket are replaced by bisection.
+    auto r = [&](double w) { return w - z - Ts * g(v, w); };
+    const double step = Ts * std::abs(A * v) + 1e-300;
+    double lo = z - step, hi = z + step;
+    while (r(lo) > 0.0) {
+        lo -= 2.0 * (hi - lo);
+    }
+    while (r(hi) < 0.0) {
+        hi += 2.0 * (hi - lo);
+    }
+    double w = z;
+    for (int it = 0; it < 200; ++it) {
+        const double rw = r(w);
+        if (rw == 0.0) {
+            break;
+        }
+        (rw < 0.0 ? lo : hi) = w;
+        double wn = w - rw / (1.0 - Ts * dg_dz(v, w));
+        if (!(wn > lo && wn < hi)) {
+            wn = 0.5 * (lo + hi);
+        }
+        if (std::abs(wn - w) <= 1e-17 * (1.0 + std::abs(w))) {
+            w = wn;
+            break;
+        }
+        w = wn;
+    }
+    return w;
+}
+
 Observer::Observer(const mrobs_gain_table_t &t)
-    : n_(static_cast<int>(t.n_states)), Ts_(t.Ts_s), m_s_(t.m_s_kg), k_s_(t.k_s_N_per_m), k0_(t.k0_N_per_m),
+    : n_(static_cast<int>(t.n_states)), implicit_z_(t.form == MROBS_FORM_DMVT_BLENDED_IMPLICIT_Z), Ts_(t.Ts_s), m_s_(t.m_s_kg), k_s_(t.k_s_N_per_m), k0_(t.k0_N_per_m),
       c0a_(t.c0a_Ns_per_m), c0b_(t.c0b_Ns_per_mA), aa_(t.alpha_a_N_per_m), ab_(t.alpha_b_N_per_mA),
       lag_(t.current_lag), i_max_(t.current_max_A), bw_{t.A, t.beta_per_m2, t.gamma_per_m2}
 {
+    acq_ = static_cast<long>(t.acq_samples);
     for (int p = 0; p < 3; ++p) {
         pmin_(p) = t.premise_min[p];
         pmax_(p) = t.premise_max[p];
@@ -19,6 +53,7 @@ Observer::Observer(const mrobs_gain_table_t &t)
         smax_(s) = t.state_max[s];
         for (int j = 0; j < 8; ++j) {
             K_(s, j) = (s < n_) ? double(t.gain[j][s]) : 0.0;
+            Kacq_(s, j) = (s < n_) ? double(t.gain_acq[j][s]) : 0.0;
         }
     }
 }
@@ -55,11 +90,16 @@ Output Observer::step(double as, double au, double u)
     am_prev_ = am;
 
     // prediction: trapezoidal integration of v and x1; Bouc-Wen z by linearly implicit Euler
+    // (form 1) or implicit Euler (form 2)
     Vec4 xp = x_;
     xp(1) = x_(1) + Ts_ * a_mean;
     xp(0) = x_(0) + Ts_ * 0.5 * (x_(1) + xp(1));
     const double vm = 0.5 * (x_(1) + xp(1));
-    xp(2) = x_(2) + Ts_ * bw_.g(vm, x_(2)) / (1.0 - Ts_ * bw_.dg_dz(vm, x_(2)));
+    if (implicit_z_) {
+        xp(2) = bw_.implicit_euler(vm, x_(2), Ts_);
+    } else {
+        xp(2) = x_(2) + Ts_ * bw_.g(vm, x_(2)) / (1.0 - Ts_ * bw_.dg_dz(vm, x_(2)));
+    }
 
     // unmeasured premises from the predicted states, clamped to the sectors
     Vec3 theta(i_, bw_.dg_dv(xp(1), xp(2)), bw_.dg_dz(xp(1), xp(2)));
@@ -73,7 +113,9 @@ Output Observer::step(double as, double au, double u)
     const double r = as - C * xp;
 
     // blended gain K(h) = sum_j h_j K_j
-    x_ = (xp + (K_ * h) * r).cwiseMax(smin_).cwiseMin(smax_);
+    const Eigen::Matrix<double, 4, 8> &K = (k_ < acq_) ? Kacq_ : K_;
+    ++k_;
+    x_ = (xp + (K * h) * r).cwiseMax(smin_).cwiseMin(smax_);
     return Output{x_, i_, theta, h, r};
 }
 

@@ -22,6 +22,9 @@ struct BoucWen {
     double dg_dv(double v, double z) const { return A - gamma * sgn(v) * z * std::abs(z) - beta * z * z; }
     double dg_dz(double v, double z) const { return -2.0 * gamma * std::abs(v) * std::abs(z) - 2.0 * beta * v * z; }
     static double sgn(double x) { return (x > 0.0) - (x < 0.0); }
+    // Implicit Euler z+ = z + Ts g(v, z+) (form 2), solved by safeguarded Newton iteration on
+    // r(w) = w - z - Ts g(v, w) in double: a different method from the core's closed form.
+    double implicit_euler(double v, double z, double Ts) const;
 };
 
 struct Output {
@@ -46,11 +49,15 @@ public:
 
 private:
     int n_;
+    bool implicit_z_; // form MROBS_FORM_DMVT_BLENDED_IMPLICIT_Z
     double Ts_, m_s_, k_s_, k0_, c0a_, c0b_, aa_, ab_, lag_, i_max_;
     BoucWen bw_;
     Vec3 pmin_, pmax_;
     Vec4 smin_, smax_;
-    Eigen::Matrix<double, 4, 8> K_; // column j = gain of vertex j
+    Eigen::Matrix<double, 4, 8> K_;    // column j = gain of vertex j
+    Eigen::Matrix<double, 4, 8> Kacq_; // acquisition phase (first acq_ steps after init)
+    long acq_ = 0;
+    long k_ = 0; // steps since init
     Vec4 x_ = Vec4::Zero();
     double i_ = 0.0;
     double am_prev_ = 0.0;

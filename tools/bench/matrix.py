@@ -54,12 +54,21 @@ PAPER = ["paper-2hz-low", "paper-2hz-high", "paper-3hz-low", "paper-3hz-high", "
 # gain table), so every run also measures recovery after current steps.
 SWITCHING = "pwm:2:0.5:0:1"
 ROADS = PAPER + ["iso-B-15", "iso-B-25", "iso-C-15", "iso-C-25", "bump", "pothole"]
-PLANTS = {  # name -> mrobs-sim options
+FIT = ROOT / "gains" / "fit" / "damper_fit.json"
+# name -> mrobs-sim options. Every plant is the vehicle of gains/default/design.json (--design).
+# bouc-wen: that design's own damper (the perfect-model case); spencer: Spencer's phenomenological
+# model FITTED TO THE SAME DYNO DATA (gains/fit/damper_fit.json, spencer.params): the same damper
+# described by a different model structure, which is the mismatch the paper validated against.
+# spencer-1997: Spencer et al.'s published constants, a different (smaller, seismic) damper: shown
+# for information, outside the bars (it is a different device, not a model error).
+PLANTS = {
     "bouc-wen": ["--plant", "bouc-wen"],
-    "spencer": ["--plant", "spencer"],
+    "spencer": ["--plant", "spencer", "--spencer-fit", FIT],
     "bouc-wen-mass0.85": ["--plant", "bouc-wen", "--mass-scale", "0.85"],
     "bouc-wen-mass1.15": ["--plant", "bouc-wen", "--mass-scale", "1.15"],
+    "spencer-1997": ["--plant", "spencer"],
 }
+INFO_PLANTS = {"spencer-1997"}  # reported, not in the bars
 # Sensor sets. "harsh": the biases have opposite signs so that they add up in a_s - a_u
 # (0.1 m/s^2 on the relative acceleration: the worst case of +-0.05 m/s^2 per channel).
 SENSORS = {
@@ -218,7 +227,8 @@ def _progress(i: int, n: int, label: str, t0: float) -> None:
 def simulate(road: str, plant: str, sensors: str, path: Path, work: Path) -> None:
     sim = _need(HOST / "host_sim" / "mrobs-sim", "host_sim: build the host-release tree")
     s = SENSORS[sensors]
-    cmd = [sim, road, *PLANTS[plant], "--noise-mps2", s["noise"], "--seed", "1", "--quiet", "--out", path]
+    cmd = [sim, road, "--design", _need(DESIGN, "gains/default design record"), *PLANTS[plant],
+           "--noise-mps2", s["noise"], "--seed", "1", "--quiet", "--out", path]
     if road.startswith("iso-"):
         cmd += ["--current", SWITCHING]
     if s["params"]:
@@ -412,11 +422,12 @@ def evaluate_bars(acc: list[dict]) -> list[dict]:
             bars.append({"bar": f"perfect model {sc} {se}: hpf/ts >= 3", "pass": r >= BARS["paper_hpf_over_ts"],
                          "detail": f"{r:.2f}"})
     for a in acc:
-        if a["estimator"] == "ts" and a["plant"] != "bouc-wen":
+        if a["estimator"] == "ts" and a["plant"] != "bouc-wen" and a["plant"] not in INFO_PLANTS:
             bars.append({"bar": f"mismatch {a['plant']} {a['scenario']} {a['sensors']}: ts NRMSE <= 5 %",
                          "pass": a["nrmse"] <= BARS["mismatch_ts_nrmse"], "detail": f"{100 * a['nrmse']:.2f} %"})
     for a in acc:
-        if a["estimator"] == "ts" and a["scenario"] in PAPER and a["recovery_ms"] is not None:
+        if a["estimator"] == "ts" and a["scenario"] in PAPER and a["recovery_ms"] is not None \
+                and a["plant"] not in INFO_PLANTS:
             bars.append({"bar": f"recovery {a['plant']} {a['scenario']} {a['sensors']}: ts <= 100 ms",
                          "pass": a["recovery_ms"] <= BARS["recovery_ms"], "detail": f"{a['recovery_ms']:.0f} ms"})
     return bars
@@ -444,6 +455,8 @@ def format_table(res: dict) -> str:
                     or hpf["nrmse"] / ts["nrmse"] < BARS["paper_hpf_over_ts"] \
                     or (k[0] != "nominal" and ts["nrmse"] / ekfb["nrmse"] > BARS["paper_ts_over_ekf"]):
                 flag = "  <- bar missed"
+        elif k[1] in INFO_PLANTS:
+            flag = "  (other damper: information, no bar)"
         elif k[1] != "bouc-wen" and ts["nrmse"] > BARS["mismatch_ts_nrmse"]:
             flag = "  <- bar missed (> 5 %)"
         if k[2] in PAPER and ts["recovery_ms"] is not None and ts["recovery_ms"] > BARS["recovery_ms"]:

@@ -15,5 +15,5 @@ target_compile_options(mrobs-fit PRIVATE -Wall -Wextra -Werror)
 target_link_libraries(mrobs-fit PRIVATE Ceres::ceres)
 
 if(MROBS_SYSTEM_TESTS)
-  mrobs_add_pytest(NAME fit.pytest PATH tools/fit/tests LABELS fit TIMEOUT 120)
+  mrobs_add_pytest(NAME fit.pytest PATH tools/fit/tests LABELS fit TIMEOUT 300)
 endif()

@@ -46,6 +46,31 @@ static int usage(void)
     return 2;
 }
 
+/* fgets() with a NUL check: a NUL byte would silently cut the line there (fgets keeps reading
+ * past it, every string function stops at it), so a file containing one is not text and is
+ * refused. Returns the line (like fgets), or NULL at end of file; *nul is set when the line read
+ * holds a NUL byte before its end. */
+static char *read_line(char *buf, int cap, FILE *f, int *nul)
+{
+    int n = 0;
+    int c = EOF;
+    *nul = 0;
+    while (n < cap - 1 && (c = getc(f)) != EOF) {
+        if (c == '\0') {
+            *nul = 1;
+        }
+        buf[n++] = (char)c;
+        if (c == '\n') {
+            break;
+        }
+    }
+    if (n == 0) {
+        return NULL;
+    }
+    buf[n] = '\0';
+    return buf;
+}
+
 /* Split line in place at commas; strips \r\n and surrounding blanks. Returns field count, or -1
  * if there are more than MAX_FIELDS. */
 static int split(char *line, char **fields)
@@ -116,7 +141,7 @@ int main(int argc, char **argv)
     FILE *in, *out;
     mrobs_observer_t obs;
     unsigned long line_no = 1, rows = 0, counts[3] = {0, 0, 0};
-    int nhead, i, err;
+    int nhead, i, err, nul = 0;
     double t_prev = 0.0;
     unsigned long blank_line = 0;
     int cmd_applied = 0;
@@ -175,8 +200,18 @@ int main(int argc, char **argv)
         fprintf(stderr, "mrobs-replay: error: %s: %s\n", in_path, strerror(errno));
         return 2;
     }
-    if (fgets(line, sizeof line, in) == NULL) {
+    if (read_line(line, (int)sizeof line, in, &nul) == NULL) {
         fprintf(stderr, "mrobs-replay: error: %s:1: empty file (want a header row)\n", in_path);
+        fclose(in);
+        return 1;
+    }
+    if (nul) {
+        fprintf(stderr, "mrobs-replay: error: %s:1: NUL byte in the header (not a text file)\n", in_path);
+        fclose(in);
+        return 1;
+    }
+    if (strchr(line, '\n') == NULL && !feof(in)) {
+        fprintf(stderr, "mrobs-replay: error: %s:1: header longer than %d characters\n", in_path, MAX_LINE);
         fclose(in);
         return 1;
     }
@@ -216,12 +251,15 @@ int main(int argc, char **argv)
         return 1;                                                                                  \
     } while (0)
 
-    while (fgets(line, sizeof line, in) != NULL) {
+    while (read_line(line, (int)sizeof line, in, &nul) != NULL) {
         double v[N_COLS];
         mrobs_input_t s;
         mrobs_output_t o;
         int nf;
         ++line_no;
+        if (nul) {
+            MALFORMED("NUL byte in the line (not a text file)");
+        }
         if (strchr(line, '\n') == NULL && !feof(in)) {
             MALFORMED("line longer than %d characters", MAX_LINE);
         }

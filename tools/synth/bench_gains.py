@@ -51,7 +51,11 @@ def main(argv: list[str]) -> int:
     import matrix as M
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--sets", default="default,robust")
+    ap.add_argument("--sets", default="default,robust",
+                    help="gain sets: NAME (gains/NAME/) or a folder path with a design.json")
+    ap.add_argument("--design", default=None,
+                    help="design.json whose vehicle and damper the plants use and whose table the ekf/ekf-b "
+                         "baselines run on (default: the first set's)")
     ap.add_argument("--sensors", default="nominal,harsh")
     ap.add_argument("--json", default=None)
     ap.add_argument("--work", default=str(ROOT / "out" / "bench-gains"))
@@ -64,13 +68,20 @@ def main(argv: list[str]) -> int:
         if s not in M.SENSORS:
             print(f"bench_gains: error: --sensors: unknown set '{s}' (have {', '.join(M.SENSORS)})", file=sys.stderr)
             return 2
-    cols = [("ekf", "ekf", None), ("ekf-b", "ekf-b", None)]
+    cols = []
+    designs = []
     for s in sets:
-        d = ROOT / "gains" / s / "design.json"
+        d = (Path(s) if "/" in s else ROOT / "gains" / s) / "design.json"
         if not d.exists():
             print(f"bench_gains: error: {d}: missing (no gain set '{s}')", file=sys.stderr)
             return 2
-        cols.append((s, "ts", table_bin(d, work / f"{s}.bin")))
+        designs.append(d)
+        cols.append((s, "ts", table_bin(d, work / f"{Path(s).name}.bin")))
+    plant_design = Path(a.design) if a.design else designs[0]
+    M.DESIGN = plant_design   # the plants' vehicle + Bouc-Wen damper, and the EKF's noise design
+    base_tab = table_bin(plant_design, work / "baseline_model.bin")
+    cols = [("ekf", "ekf", base_tab), ("ekf-b", "ekf-b", base_tab)] + cols
+    sets = [s for s in sets]
     runner = M.HOST / "tools" / "bench" / "runner" / "mrobs-bench-run"
     noise = M._design_noise()
     runs = [(r, p, s) for s in sensors for p in ["bouc-wen"] + MISMATCH for r in M.PAPER + ISO + EXTRA]

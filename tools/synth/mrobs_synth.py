@@ -45,6 +45,9 @@ def fail(msg: str, code: int = 2) -> int:
     return code
 
 
+DEFAULT_PROFILE = ROOT / "gains" / "default" / "profile.toml"
+
+
 def default_fit() -> Path:
     return DEFAULT_FIT if DEFAULT_FIT.exists() else FIXTURE_FIT
 
@@ -70,7 +73,13 @@ def generate(veh_path: Path, fit_path: Path, names: list[str], gains_root: Path,
                             log=log, sim=sim, profile=prof)
         return
     for name in names:
-        if name == "paper-literal":
+        if name == "default" and DEFAULT_PROFILE.exists():
+            # the default set is described by its profile (envelope, sensors, H2 weights, acquisition)
+            from synthlib.profile import load_profile
+            prof = load_profile(DEFAULT_PROFILE)
+            pipeline.build_dmvt(prof.vehicle(veh), fit, prof.cfg, ROOT, veh_path, fit_path, gains_root / prof.name,
+                                log=log, sim=sim, profile=prof)
+        elif name == "paper-literal":
             pipeline.build_paper(veh, fit, ROOT, veh_path, fit_path, gains_root / name, log=log)
         else:
             pipeline.build_dmvt(veh, fit, pipeline.VARIANTS[name], ROOT, veh_path, fit_path,

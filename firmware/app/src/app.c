@@ -48,6 +48,13 @@ static uint8_t sat_u8(uint32_t v)
     return (v > 0xFFu) ? (uint8_t)0xFFu : (uint8_t)v;
 }
 
+/* 1 when any bit of mask is set in word, else 0: a DBC one-bit signal (MISRA 10.5: no cast of a
+ * boolean to an integer type). */
+static uint8_t bit_u8(uint32_t word, uint32_t mask)
+{
+    return ((word & mask) != 0u) ? 1u : 0u;
+}
+
 /* Clip to [lo, hi]; NaN (never produced by the core, but cheap to guard) becomes 0. */
 static float clip(float v, float lo, float hi, uint32_t *clipped)
 {
@@ -234,6 +241,14 @@ static uint32_t app_status(const mrobs_app_t *app, uint32_t core_status)
     if (core_status == MROBS_STATUS_DEGRADED) {
         return MROBS_APP_STATUS_DEGRADED;
     }
+    /* The core ran on the command in effect over the last interval (received in the previous
+     * step), so it can be VALID while this step's command channel has just timed out: the frame
+     * then flags the current input invalid and must not say VALID next to it (found by
+     * fuzz_can_rx). */
+    if ((app->last.input_flags & (MROBS_APP_IN_SPRUNG_INVALID | MROBS_APP_IN_UNSPRUNG_INVALID |
+                                  MROBS_APP_IN_CURRENT_INVALID)) != 0u) {
+        return MROBS_APP_STATUS_DEGRADED;
+    }
     return MROBS_APP_STATUS_VALID;
 }
 
@@ -251,14 +266,14 @@ static void build_output(mrobs_app_t *app, uint32_t sample_counter, mrobs_can_fr
     m.status = (uint8_t)app->last.status;
     m.rel_velocity = mrobs_can_observer_output_rel_velocity_encode((double)v);
     m.rel_displacement = mrobs_can_observer_output_rel_displacement_encode((double)x1);
-    m.sprung_invalid = (uint8_t)((in & MROBS_APP_IN_SPRUNG_INVALID) != 0u);
-    m.unsprung_invalid = (uint8_t)((in & MROBS_APP_IN_UNSPRUNG_INVALID) != 0u);
-    m.current_invalid = (uint8_t)((in & MROBS_APP_IN_CURRENT_INVALID) != 0u);
-    m.sprung_e2e_error = (uint8_t)((in & MROBS_APP_IN_SPRUNG_E2E_ERROR) != 0u);
-    m.unsprung_e2e_error = (uint8_t)((in & MROBS_APP_IN_UNSPRUNG_E2E_ERROR) != 0u);
-    m.current_e2e_error = (uint8_t)((in & MROBS_APP_IN_CURRENT_E2E_ERROR) != 0u);
-    m.sensor_fault = (uint8_t)((in & MROBS_APP_IN_SENSOR_FAULT) != 0u);
-    m.output_clipped = (uint8_t)(clipped != 0u);
+    m.sprung_invalid = bit_u8(in, MROBS_APP_IN_SPRUNG_INVALID);
+    m.unsprung_invalid = bit_u8(in, MROBS_APP_IN_UNSPRUNG_INVALID);
+    m.current_invalid = bit_u8(in, MROBS_APP_IN_CURRENT_INVALID);
+    m.sprung_e2e_error = bit_u8(in, MROBS_APP_IN_SPRUNG_E2E_ERROR);
+    m.unsprung_e2e_error = bit_u8(in, MROBS_APP_IN_UNSPRUNG_E2E_ERROR);
+    m.current_e2e_error = bit_u8(in, MROBS_APP_IN_CURRENT_E2E_ERROR);
+    m.sensor_fault = bit_u8(in, MROBS_APP_IN_SENSOR_FAULT);
+    m.output_clipped = bit_u8(clipped, UINT32_MAX);
     m.sample_counter = (uint8_t)sample_counter;
     (void)memset(f, 0, sizeof(*f));
     f->id = MROBS_CAN_OBSERVER_OUTPUT_FRAME_ID;

@@ -9,7 +9,8 @@
  */
 #include "mrobs/observer.h"
 
-#include <math.h> /* fabsf only: a builtin, inlined */
+#include <math.h> /* fabsf, sqrtf: builtins, inlined (VSQRT.F32 / sqrtss; -fno-math-errno) */
+#include <stdbool.h>
 #include <stddef.h>
 #include <string.h>
 
@@ -36,24 +37,24 @@
 static uint32_t f32_bits(float f)
 {
     uint32_t u;
-    memcpy(&u, &f, sizeof u);
+    (void)memcpy(&u, &f, sizeof u);
     return u;
 }
 
 /* Finite (not NaN, not Inf): exponent field not all ones. */
-static int is_finite_f32(float f)
+static bool is_finite_f32(float f)
 {
     return (f32_bits(f) & 0x7F800000u) != 0x7F800000u;
 }
 
 /* +0 or -0 */
-static int is_zero_f32(float f)
+static bool is_zero_f32(float f)
 {
     return (f32_bits(f) & 0x7FFFFFFFu) == 0u;
 }
 
 /* In [lo, hi]; false for NaN. */
-static int in_range(float f, float lo, float hi)
+static bool in_range(float f, float lo, float hi)
 {
     return (f >= lo) && (f <= hi);
 }
@@ -115,6 +116,23 @@ uint32_t mrobs_crc32(const void *data, uint32_t len)
 
 #define OFF(field) ((uint32_t)offsetof(mrobs_gain_table_t, field))
 
+/* Form 2's z step (gain_table.h step 2): implicit Euler of eq. 2, z+ = z + Ts g(vm, z+), solved
+ * exactly. In u = sign(vm) z the equation is u+ + tau K(u+) u+^2 = c with tau = Ts |vm|,
+ * c = u + tau A; its left side is increasing, so it has one root, with the sign of c, written in
+ * the cancellation-free form 2c / (1 + sqrt(1 + 4 tau K c)). K c >= 0 because gamma >= |beta|
+ * (validated), so the root argument is >= 1 and the denominator >= 2. */
+static float implicit_z_step(const mrobs_gain_table_t *t, float v_m, float z)
+{
+    const float s = sign_f(v_m);
+    const float tau = t->Ts_s * fabsf(v_m);
+    const float c = s * z + tau * t->A;
+    const float k = (c >= 0.0f) ? (t->gamma_per_m2 + t->beta_per_m2) : (t->beta_per_m2 - t->gamma_per_m2);
+    if (!(v_m > 0.0f) && !(v_m < 0.0f)) {
+        return z; /* vm = 0: dz/dt = 0 */
+    }
+    return s * (2.0f * c / (1.0f + sqrtf(1.0f + 4.0f * tau * k * c)));
+}
+
 static int32_t fail(uint32_t *bad, uint32_t off, int32_t err)
 {
     if (bad != NULL) {
@@ -142,7 +160,7 @@ int32_t mrobs_table_check(const mrobs_gain_table_t *t, uint32_t *bad_offset_byte
     if (t->schema_version != MROBS_GAIN_SCHEMA_VERSION) {
         return fail(bad_offset_bytes, OFF(schema_version), MROBS_ERR_SCHEMA);
     }
-    if (t->form != MROBS_FORM_DMVT_BLENDED) {
+    if ((t->form != MROBS_FORM_DMVT_BLENDED) && (t->form != MROBS_FORM_DMVT_BLENDED_IMPLICIT_Z)) {
         return fail(bad_offset_bytes, OFF(form), MROBS_ERR_FORM);
     }
     if ((t->n_states != 3u) && (t->n_states != 4u)) {
@@ -157,7 +175,7 @@ int32_t mrobs_table_check(const mrobs_gain_table_t *t, uint32_t *bad_offset_byte
     /* Every field between invalid_after_samples and crc32 is a binary32 (gain_table.h). */
     for (off = first_float; off < crc_off; off += 4u) {
         float f;
-        memcpy(&f, bytes + off, sizeof f);
+        (void)memcpy(&f, &bytes[off], sizeof f);
         if (!is_finite_f32(f)) {
             return fail(bad_offset_bytes, off, MROBS_ERR_NONFINITE);
         }
@@ -246,6 +264,25 @@ int32_t mrobs_table_check(const mrobs_gain_table_t *t, uint32_t *bad_offset_byte
             }
         }
     }
+    if (t->acq_samples > MROBS_INVALID_AFTER_MAX) {
+        return fail(bad_offset_bytes, OFF(acq_samples), MROBS_ERR_RANGE);
+    }
+    /* acquisition-phase gains: same rules as gain; all 0 when the phase is off */
+    for (j = 0u; j < MROBS_N_VERTICES; ++j) {
+        for (s = 0u; s < MROBS_MAX_STATES; ++s) {
+            const float g = t->gain_acq[j][s];
+            const uint32_t goff = OFF(gain_acq) + 4u * (j * MROBS_MAX_STATES + s);
+            if ((s < ns) && (t->acq_samples > 0u)) {
+                if (!in_range(g, -MROBS_GAIN_MAX, MROBS_GAIN_MAX)) {
+                    return fail(bad_offset_bytes, goff, MROBS_ERR_RANGE);
+                }
+            } else if (!is_zero_f32(g)) {
+                return fail(bad_offset_bytes, goff, MROBS_ERR_RANGE);
+            } else {
+                /* unused or phase-off entry is 0: fine */
+            }
+        }
+    }
     for (j = 0u; j < MROBS_N_VERTICES; ++j) {
         for (s = 0u; s < MROBS_MAX_STATES; ++s) {
             const float g = t->gain[j][s];
@@ -256,6 +293,8 @@ int32_t mrobs_table_check(const mrobs_gain_table_t *t, uint32_t *bad_offset_byte
                 }
             } else if (!is_zero_f32(g)) {
                 return fail(bad_offset_bytes, goff, MROBS_ERR_RANGE);
+            } else {
+                /* unused column entry is 0: fine */
             }
         }
     }
@@ -281,7 +320,7 @@ int32_t mrobs_observer_init(mrobs_observer_t *obs, const mrobs_gain_table_t *tab
     if (obs == NULL) {
         return MROBS_ERR_NULL;
     }
-    memset(obs, 0, sizeof *obs);
+    (void)memset(obs, 0, sizeof *obs);
     obs->table = NULL;
     err = mrobs_table_check(table, NULL);
     if (err != MROBS_OK) {
@@ -294,7 +333,13 @@ int32_t mrobs_observer_init(mrobs_observer_t *obs, const mrobs_gain_table_t *tab
     obs->invalid = 0u;
     obs->half_Ts_s = 0.5f * table->Ts_s;
     /* Ts in [1e-5, 0.1] s (validated): 10 .. 100000 samples */
-    obs->warmup_samples = (uint32_t)(MROBS_WARMUP_S / table->Ts_s + 0.5f);
+    {
+        const float warmup_f = MROBS_WARMUP_S / table->Ts_s + 0.5f; /* MISRA 10.8: cast a plain value */
+        obs->warmup_samples = (uint32_t)warmup_f;
+    }
+    if (table->acq_samples > obs->warmup_samples) {
+        obs->warmup_samples = table->acq_samples; /* DEGRADED for the whole acquisition phase */
+    }
     obs->k_total_N_per_m = table->k_s_N_per_m + table->k0_N_per_m;
     return MROBS_OK;
 }
@@ -347,7 +392,7 @@ const char *mrobs_error_name(int32_t err)
 static uint32_t write_invalid(mrobs_output_t *out, float current_A, uint32_t flags, uint32_t since)
 {
     if (out != NULL) {
-        memset(out, 0, sizeof *out);
+        (void)memset(out, 0, sizeof *out);
         out->current_A = current_A;
         out->status = MROBS_STATUS_INVALID;
         out->flags = flags;
@@ -362,8 +407,8 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
     mrobs_health_t *hl;
     uint32_t flags = 0u;
     uint32_t clamped;
-    uint32_t required_rejected;
-    uint32_t as_ok, au_ok, cmd_ok, meas_ok;
+    bool required_rejected;
+    bool as_ok, au_ok, cmd_ok, meas_ok;
     uint32_t status;
     uint32_t ns, s, j;
     float as, au, u, i_k, am, b, a_prev, a_k, v, v_p, x1_p, v_m, z, z_p, g, j2_m;
@@ -388,9 +433,9 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
     au_ok = ((in->valid_flags & MROBS_IN_UNSPRUNG_OK) != 0u) && is_finite_f32(au) &&
             (fabsf(au) <= t->accel_limit_mps2);
     cmd_ok = ((in->valid_flags & MROBS_IN_CMD_OK) != 0u) && is_finite_f32(in->current_cmd_A);
-    meas_ok = 0u;
+    meas_ok = false;
     if ((in->valid_flags & MROBS_IN_MEAS_OK) != 0u) {
-        meas_ok = (uint32_t)in_range(in->current_meas_A, -0.5f * t->current_max_A, 1.5f * t->current_max_A);
+        meas_ok = in_range(in->current_meas_A, -0.5f * t->current_max_A, 1.5f * t->current_max_A);
         if (!meas_ok) {
             flags |= MROBS_F_REJ_MEAS;
             sat_inc(&hl->rejected_meas);
@@ -426,7 +471,7 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
     obs->i_A = i_k;
 
     /* ---- consecutive rejections, INVALID and clean re-initialisation ---- */
-    required_rejected = (uint32_t)((!as_ok) || (!au_ok) || (!cmd_ok));
+    required_rejected = (!as_ok) || (!au_ok) || (!cmd_ok);
     if (required_rejected) {
         sat_inc(&hl->consecutive_rejected);
     } else {
@@ -447,6 +492,8 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
         reset_estimate(obs);
         sat_inc(&hl->invalid_samples);
         return write_invalid(out, i_k, flags, 0u);
+    } else {
+        /* valid and not yet INVALID: go on */
     }
 
     /* ---- step 2: prediction (trapezoid in the measured relative acceleration) ---- */
@@ -472,8 +519,12 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
     /* eq. 2 with n = 2: g = A v - gamma |v| z|z| - beta v z^2; J2 = dg/dz */
     g = t->A * v_m - t->gamma_per_m2 * fabsf(v_m) * z * fabsf(z) - t->beta_per_m2 * v_m * z * z;
     j2_m = -2.0f * t->gamma_per_m2 * fabsf(v_m) * fabsf(z) - 2.0f * t->beta_per_m2 * v_m * z;
-    /* linearly implicit Euler; denominator >= 1 since gamma >= |beta| (validated) */
-    z_p = z + t->Ts_s * g / (1.0f - t->Ts_s * j2_m);
+    if (t->form == MROBS_FORM_DMVT_BLENDED_IMPLICIT_Z) {
+        z_p = implicit_z_step(t, v_m, z);
+    } else {
+        /* linearly implicit Euler; denominator >= 1 since gamma >= |beta| (validated) */
+        z_p = z + t->Ts_s * g / (1.0f - t->Ts_s * j2_m);
+    }
     xp[MROBS_X_X1] = x1_p;
     xp[MROBS_X_V] = v_p;
     xp[MROBS_X_Z] = z_p;
@@ -481,8 +532,18 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
 
     /* ---- step 3: premises at the prediction, memberships, vertex weights ---- */
     p[MROBS_P_CURRENT] = i_k;
-    p[MROBS_P_J1] = t->A - t->gamma_per_m2 * sign_f(v_p) * z_p * fabsf(z_p) - t->beta_per_m2 * z_p * z_p;
-    p[MROBS_P_J2] = -2.0f * t->gamma_per_m2 * fabsf(v_p) * fabsf(z_p) - 2.0f * t->beta_per_m2 * v_p * z_p;
+    /* J1 = A - (gamma sign(v) + beta sign(z)) z|z|, J2 = -2 (gamma + beta sign(v) sign(z)) |v||z|:
+     * the same values as the expanded forms, factored so that a huge prediction can only give an
+     * infinite premise (then clamped to its sector bound), never inf - inf = NaN (gamma = -beta
+     * with a z prediction far outside z_max; found by fuzz_gain_table) */
+    {
+        const float sv = sign_f(v_p);
+        const float sz = sign_f(z_p);
+        const float a1 = t->gamma_per_m2 * sv + t->beta_per_m2 * sz;
+        const float a2 = t->gamma_per_m2 + t->beta_per_m2 * (sv * sz);
+        p[MROBS_P_J1] = t->A - (a1 * fabsf(z_p)) * z_p;
+        p[MROBS_P_J2] = -2.0f * a2 * (fabsf(v_p) * fabsf(z_p));
+    }
     clamped = 0u;
     for (j = 0u; j < MROBS_N_PREMISES; ++j) {
         p[j] = clampf(p[j], t->premise_min[j], t->premise_max[j], &clamped);
@@ -509,18 +570,21 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
         const float y = -(obs->k_total_N_per_m * x1_p + c0 * v_p + alpha * z_p) / t->m_s_kg;
         r = as - y;
         /* blended gain K(h) = sum_j h_j K_j over all four columns: unused columns are 0
-         * (validated), so b stays exactly 0 with a 3-state table; summed in vertex order */
+         * (validated), so b stays exactly 0 with a 3-state table; summed in vertex order.
+         * Acquisition phase (gain_table.h step 4): gain_acq for the first acq_samples steps. */
         {
-            float k0 = h[0] * t->gain[0][0];
-            float k1 = h[0] * t->gain[0][1];
-            float k2 = h[0] * t->gain[0][2];
-            float k3 = h[0] * t->gain[0][3];
+            const float(*gk)[MROBS_MAX_STATES] =
+                (obs->samples_since_init < t->acq_samples) ? t->gain_acq : t->gain;
+            float k0 = h[0] * gk[0][0];
+            float k1 = h[0] * gk[0][1];
+            float k2 = h[0] * gk[0][2];
+            float k3 = h[0] * gk[0][3];
             for (j = 1u; j < MROBS_N_VERTICES; ++j) {
                 const float hj = h[j];
-                k0 = k0 + hj * t->gain[j][0];
-                k1 = k1 + hj * t->gain[j][1];
-                k2 = k2 + hj * t->gain[j][2];
-                k3 = k3 + hj * t->gain[j][3];
+                k0 = k0 + hj * gk[j][0];
+                k1 = k1 + hj * gk[j][1];
+                k2 = k2 + hj * gk[j][2];
+                k3 = k3 + hj * gk[j][3];
             }
             xp[0] = xp[0] + k0 * r;
             xp[1] = xp[1] + k1 * r;

@@ -59,8 +59,9 @@ __attribute__((naked)) void Reset_Handler(void)
 void mrobs_reset_c(void)
 {
     const uint32_t *src = &__data_load;
-    for (uint32_t *dst = &__data_start; dst < &__data_end; ++dst, ++src) {
+    for (uint32_t *dst = &__data_start; dst < &__data_end; ++dst) {
         *dst = *src;
+        ++src; /* MISRA 12.3: no comma operator in the loop header */
     }
     for (uint32_t *dst = &__bss_start; dst < &__bss_end; ++dst) {
         *dst = 0u;

@@ -139,6 +139,12 @@ static int read_one(mrobs_hs_can_t *c, mrobs_can_frame_t *f, int64_t *ts_ns, int
     msg.msg_controllen = sizeof ctrl.buf;
     const ssize_t n = recvmsg(c->fd, &msg, MSG_DONTWAIT);
     if (n < 0) {
+        if (errno == ENETDOWN || errno == ENXIO || errno == ENODEV) {
+            /* the interface went down (sk_err, reported once per event): not fatal, the socket
+             * stays bound and receives again when the interface is up (fault campaign linkdown) */
+            c->link_errors++;
+            return 0;
+        }
         return (errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR) ? 0 : -1;
     }
     if (n != (ssize_t)CAN_MTU && n != (ssize_t)CANFD_MTU) {
@@ -214,7 +220,8 @@ int mrobs_hs_can_recv_or(mrobs_hs_can_t *c, int fd2, mrobs_can_frame_t *f, int64
             }
             return -1;
         }
-        if (p[0].revents & POLLIN) {
+        /* POLLERR (interface down) too: read_one consumes the socket error, else poll spins */
+        if (p[0].revents & (POLLIN | POLLERR)) {
             const int r = read_one(c, f, ts_ns, own);
             if (r != 0) {
                 return r;

@@ -16,8 +16,9 @@
 typedef struct {
     int fd;
     char ifname[32];
-    uint32_t rx_drops;  /* SO_RXQ_OVFL: frames the kernel dropped for this socket */
-    uint32_t tx_errors; /* write() failures (ENOBUFS etc.) */
+    uint32_t rx_drops;    /* SO_RXQ_OVFL: frames the kernel dropped for this socket */
+    uint32_t tx_errors;   /* write() failures (ENOBUFS, ENETDOWN etc.) */
+    uint32_t link_errors; /* receive errors ENETDOWN/ENXIO/ENODEV: the interface went down */
 } mrobs_hs_can_t;
 
 /* Open ifname (CAN FD, MTU 72 required), filter ids[0..n_ids-1] (exact 11-bit match), receive

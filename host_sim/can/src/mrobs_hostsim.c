@@ -25,15 +25,20 @@
 #include <getopt.h>
 #include <inttypes.h>
 #include <math.h>
+#include <net/if.h>
+#include <netinet/in.h>
 #include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/ioctl.h>
+#include <sys/socket.h>
 #include <sys/timerfd.h>
 #include <time.h>
 #include <unistd.h>
 
 #include "can_link.h"
+#include "hostsim_faults.h"
 #include "hostsim_stats.h"
 #include "mrobs/can_e2e.h"
 #include "mrobs/can_frame.h"
@@ -78,6 +83,12 @@ static const char USAGE[] =
     "  --stats FILE            JSON statistics of the run\n"
     "  --lcm-log FILE          LCM log (file://) of the telemetry\n"
     "  --lcm-url URL           live LCM telemetry, e.g. udpm://239.255.76.67:7667?ttl=0\n"
+    "  --fault SPEC            inject one fault: KIND[,ch=..,t0=S,dur=S,p=P,value=X,delay_ms=N,jitter_ms=N]\n"
+    "                          KIND drop|crc|freeze|dataid|dup|reorder|stuck|sat|bias|delay|linkdown\n"
+    "                          (host_sim/can/README.md; dup, reorder, delay, linkdown need --realtime)\n"
+    "  --fault-seed N          seed of the fault's random draws (default 1)\n"
+    "  --exec-at S:CMD         at simulated time S run /bin/sh -c CMD in the background (e.g. restart the "
+    "ECU)\n"
     "  --check                 validate the options, parameters and scenario (no CAN), then exit\n"
     "  --quiet                 no progress lines\n";
 
@@ -137,7 +148,15 @@ typedef struct {
     uint32_t status, flags, sample_counter;
     double v_est, x_est;
     int64_t latency_us;
+    uint32_t fault_flags; /* FF_*: what the fault did to this sample */
+    int64_t tick_ns;      /* CLOCK_REALTIME when host_sim started the sample (its "now") */
 } sample_t;
+
+/* sample_t.fault_flags */
+#define FF_ACTIVE 1u /* the fault is active at this sample */
+#define FF_FRAME(i)                                                                                          \
+    (2u << (i))      /* frame i (0 sprung, 1 unsprung, 2 cmd) dropped/modified/duplicated/held/delayed */
+#define FF_VALUE 16u /* an accelerometer value was changed (stuck, sat, bias) */
 
 typedef struct {
     uint64_t frames_sent, frames_tx_failed;
@@ -198,6 +217,9 @@ static const char *const DIAG_NAMES[D_N] = {"status",
                                             "uptime_s"};
 
 static run_stats_t g_st; /* large (histogram): static, not on the stack */
+static hf_fault_t g_fault;
+static int g_lockstep = 1;
+static uint64_t g_next_out_k; /* lock-step: the oldest sample still waiting for its output */
 static sample_t g_ring[RING];
 static mrobs_plant_t g_plant;
 static char g_rec_buf[1 << 20];
@@ -308,12 +330,12 @@ static void finalize(ctx_t *cx, sample_t *s)
         }
         fprintf(cx->rec,
                 "%" PRIu64 ",%.6f,%u,%.6g,%.6g,%.9g,%.6g,%s,%s,%s,%" PRId64 ",%" PRId64 ",%" PRId64
-                ",%.9g,%.9g,%.9g,%d,%s,%" PRId64 ",%u,%u,%u,%.6g,%.6g,%" PRId64 "\n",
+                ",%.9g,%.9g,%.9g,%d,%s,%" PRId64 ",%u,%u,%u,%.6g,%.6g,%" PRId64 ",%u,%" PRId64 "\n",
                 s->k, s->t_s, (unsigned)s->counter, s->a_s_bus, s->a_u_bus, s->cmd_A, s->cmd_bus_A, tx0, tx1,
                 tx2, s->tx_ts_ns[0], s->tx_ts_ns[1], s->tx_ts_ns[2], o->v_rel_true_mps, o->x_rel_true_m,
                 o->current_true_A, s->rx, rxh, s->rx ? s->rx_ts_ns : (int64_t)0, s->status, s->flags,
-                s->sample_counter, s->rx ? s->v_est : 0.0, s->rx ? s->x_est : 0.0,
-                s->rx ? s->latency_us : -1);
+                s->sample_counter, s->rx ? s->v_est : 0.0, s->rx ? s->x_est : 0.0, s->rx ? s->latency_us : -1,
+                s->fault_flags, s->tick_ns);
     }
 #ifdef MROBS_HAVE_LCM
     if (cx->log || cx->live) {
@@ -354,9 +376,40 @@ static void finalize(ctx_t *cx, sample_t *s)
     s->used = 0;
 }
 
-/* The in-flight sample whose sprung counter is c (newest first), or NULL. */
+/* Lock-step: the ECU steps once per sample, in order, so its outputs come in sample order: the
+ * output is the oldest sample still waiting whose sprung counter is c, or, for c = 15 (the step
+ * had no accepted sprung frame: dropped, corrupt, repeated), the oldest one waiting. */
+static sample_t *match_sequential(uint64_t next_k, uint8_t c)
+{
+    uint64_t j = g_next_out_k;
+    if (next_k > 32u && j < next_k - 32u) {
+        j = next_k - 32u;
+    }
+    for (; j < next_k; ++j) {
+        sample_t *s = &g_ring[j & (RING - 1u)];
+        if (!s->used || s->k != j || s->rx) {
+            continue;
+        }
+        if (c == 15u || s->counter == c) {
+            g_next_out_k = j + 1u;
+            return s;
+        }
+    }
+    return NULL;
+}
+
+/* The in-flight sample whose sprung counter is c (newest first), or NULL. Real time, c = 15 (no
+ * sprung frame in that step): the newest sample, if it has no output yet (the ECU steps at whole
+ * ms on the frames host_sim sent 400 us before, so an output arrives before the next sample). */
 static sample_t *match_counter(uint64_t next_k, uint8_t c)
 {
+    if (g_lockstep) {
+        return match_sequential(next_k, c);
+    }
+    if (c == 15u) {
+        sample_t *s = next_k ? &g_ring[(next_k - 1u) & (RING - 1u)] : NULL;
+        return (s && s->used && !s->rx) ? s : NULL;
+    }
     for (uint32_t back = 1; back <= 15u && back <= next_k; ++back) {
         sample_t *s = &g_ring[(next_k - back) & (RING - 1u)];
         if (s->used && s->counter == c) {
@@ -558,6 +611,102 @@ static void build_frames(sample_t *s, const mrobs_plant_output_t *o, double cmd_
     }
 }
 
+/* ---- fault campaign: sending, the delay queue, the link, the lock-step wait ---- */
+typedef struct {
+    mrobs_can_frame_t f;
+    uint64_t due_k;
+} queued_t;
+#define QLEN 512u
+static queued_t g_q[QLEN];
+static uint32_t g_q_n;
+static uint64_t g_q_last_due[3];
+static mrobs_can_frame_t g_held[3];
+static int g_held_have[3];
+
+static void send_counted(mrobs_hs_can_t *can, const mrobs_can_frame_t *f)
+{
+    if (mrobs_hs_can_send(can, f) == 0) {
+        g_st.frames_sent++;
+    } else {
+        g_st.frames_tx_failed++;
+    }
+}
+
+static int enqueue(const mrobs_can_frame_t *f, uint64_t due_k)
+{
+    if (g_q_n >= QLEN) {
+        return -1;
+    }
+    g_q[g_q_n].f = *f;
+    g_q[g_q_n].due_k = due_k;
+    g_q_n++;
+    return 0;
+}
+
+/* Send the queued frames due at sample k, in the order they were queued. */
+static void flush_queue(mrobs_hs_can_t *can, uint64_t k)
+{
+    uint32_t keep = 0u;
+    for (uint32_t i = 0u; i < g_q_n; ++i) {
+        if (g_q[i].due_k <= k) {
+            send_counted(can, &g_q[i].f);
+        } else {
+            g_q[keep++] = g_q[i];
+        }
+    }
+    g_q_n = keep;
+}
+
+/* The interface up or down (SIOCSIFFLAGS; needs CAP_NET_ADMIN: root in the vcan guest). */
+static int set_link(const char *ifname, int up)
+{
+    int fd = socket(AF_INET, SOCK_DGRAM, 0);
+    if (fd < 0) {
+        return -1;
+    }
+    struct ifreq ifr;
+    memset(&ifr, 0, sizeof ifr);
+    snprintf(ifr.ifr_name, sizeof ifr.ifr_name, "%s", ifname);
+    int rc = ioctl(fd, SIOCGIFFLAGS, &ifr);
+    if (rc == 0) {
+        if (up) {
+            ifr.ifr_flags = (short)(ifr.ifr_flags | IFF_UP);
+        } else {
+            ifr.ifr_flags = (short)(ifr.ifr_flags & ~IFF_UP);
+        }
+        rc = ioctl(fd, SIOCSIFFLAGS, &ifr);
+    }
+    const int e = errno;
+    close(fd);
+    errno = e;
+    return rc;
+}
+
+/* Lock-step: receive until want has its output or wait_ns passed. 0, or -1 on a CAN error. */
+static int lockstep_wait(mrobs_hs_can_t *can, rx_state_t *rs, sample_t *want, uint64_t next_k,
+                         int64_t wait_ns, double period_us)
+{
+    const int64_t end = mono_ns() + wait_ns;
+    while (!want->rx && !g_stop) {
+        const int64_t left = end - mono_ns();
+        if (left <= 0) {
+            break;
+        }
+        mrobs_can_frame_t f;
+        int64_t ts;
+        int own;
+        const int r = mrobs_hs_can_recv(can, &f, &ts, &own, left);
+        if (r < 0) {
+            return -1;
+        }
+        if (r == 0) {
+            break;
+        }
+        (void)handle_frame(&f, ts, own, next_k, rs, want, period_us);
+    }
+    return 0;
+}
+
 static int parse_num(const char *opt, const char *s, double *v, double lo, double hi)
 {
     char *end = NULL;
@@ -603,6 +752,9 @@ int main(int argc, char **argv)
         O_LCMURL,
         O_QUIET,
         O_CHECK,
+        O_FAULT,
+        O_FSEED,
+        O_EXEC,
         O_HELP
     };
     static const struct option opts[] = {{"can", required_argument, 0, O_CAN},
@@ -626,10 +778,14 @@ int main(int argc, char **argv)
                                          {"quiet", no_argument, 0, O_QUIET},
                                          {"help", no_argument, 0, O_HELP},
                                          {"check", no_argument, 0, O_CHECK},
+                                         {"fault", required_argument, 0, O_FAULT},
+                                         {"fault-seed", required_argument, 0, O_FSEED},
+                                         {"exec-at", required_argument, 0, O_EXEC},
                                          {0, 0, 0, 0}};
     const char *ifname = NULL, *scen = "paper-2hz-low", *plant_name = NULL, *design = NULL, *spencer = NULL,
                *params = NULL, *current = NULL, *rec_path = NULL, *stats_path = NULL, *lcm_log = NULL,
-               *lcm_url = NULL;
+               *lcm_url = NULL, *fault_spec = NULL, *exec_at = NULL;
+    double fault_seed = 1.0, exec_at_s = -1.0;
     double duration = -1.0, reply_ms = 1000.0, start_ms = 10000.0, seedd = 1.0, phase_us = 600.0;
     int realtime = 0, quiet = 0, check = 0;
     opterr = 0;
@@ -681,6 +837,28 @@ int main(int argc, char **argv)
         case O_CHECK:
             check = 1;
             break;
+        case O_FAULT:
+            fault_spec = optarg;
+            break;
+        case O_FSEED:
+            if (parse_num("--fault-seed", optarg, &fault_seed, 0.0, 9007199254740992.0) != 0 ||
+                fault_seed != floor(fault_seed)) {
+                return die2("--fault-seed: '%s' is not an unsigned integer%s", optarg, "");
+            }
+            break;
+        case O_EXEC: {
+            char *colon = strchr(optarg, ':');
+            char *end = NULL;
+            if (colon) {
+                *colon = '\0';
+                exec_at_s = strtod(optarg, &end);
+            }
+            if (!colon || end == optarg || *end != '\0' || !(exec_at_s >= 0.0) || colon[1] == '\0') {
+                return die2("--exec-at: '%s' is not S:COMMAND (S >= 0 simulated seconds)%s", optarg, "");
+            }
+            exec_at = colon + 1;
+            break;
+        }
         case O_HELP:
             printf(USAGE, mrobs_scenario_names());
             return 0;
@@ -715,6 +893,23 @@ int main(int argc, char **argv)
         return die2("unexpected argument '%s'%s", argv[optind], "");
     if (!ifname && !check)
         return die2("--can IFACE is required (e.g. --can vcan0)%s%s", "", "");
+    {
+        char ferr[256];
+        if (hf_parse(fault_spec, (uint64_t)fault_seed, &g_fault, ferr, sizeof ferr) != 0)
+            return die2("%s%s", ferr, "");
+        const hf_kind_t fk = g_fault.kind;
+        /* lock-step: the ECU's clock is the accelerometer frames (a step per sample with both
+         * halves or the next sample's first frame), so timing faults have no meaning there */
+        if (!realtime && (fk == HF_DUP || fk == HF_REORDER || fk == HF_DELAY || fk == HF_LINKDOWN))
+            return die2("--fault %s: needs --realtime (lock-step steps on the frames themselves)%s",
+                        hf_kind_name(fk), "");
+        if (!realtime && fk == HF_DROP && g_fault.p >= 1.0 && (g_fault.ch_mask & 3u) == 3u)
+            return die2(
+                "--fault drop,ch=%s with p=1: no accelerometer frame at all stops the lock-step ECU's "
+                "clock; use --realtime%s",
+                (g_fault.ch_mask & 4u) ? "all" : "accel", "");
+    }
+    g_lockstep = !realtime;
 
     mrobs_err_t err = {{0}};
     mrobs_plant_params_t p;
@@ -808,7 +1003,7 @@ int main(int argc, char **argv)
         fputs("k,t_s,counter,accel_sprung_mps2,accel_unsprung_mps2,current_cmd_A,current_cmd_bus_A,"
               "tx_sprung,tx_unsprung,tx_cmd,tx_sprung_ts_ns,tx_unsprung_ts_ns,tx_cmd_ts_ns,"
               "v_rel_true_mps,x_rel_true_m,current_true_A,rx,rx_output,rx_ts_ns,status,input_flags,"
-              "sample_counter,v_rel_est_mps,x_rel_est_m,latency_us\n",
+              "sample_counter,v_rel_est_mps,x_rel_est_m,latency_us,fault_flags,tick_ns\n",
               cx.rec);
     }
     signal(SIGINT, on_signal);
@@ -845,6 +1040,12 @@ int main(int argc, char **argv)
     uint64_t k = 0;
     double next_progress_s = 5.0;
     uint32_t silent = 0u; /* lock-step: consecutive samples without an output */
+    int open_half = -1;   /* lock-step: the accelerometer frame (0/1) sent alone in the last sample */
+    double link_down_t = -1.0, link_up_t = -1.0, exec_t = -1.0;
+    const uint16_t data_ids[3] = {mrobs_can_e2e_accel_sprung.data_id, mrobs_can_e2e_accel_unsprung.data_id,
+                                  mrobs_can_e2e_damper_current_cmd.data_id};
+    if (exec_at)
+        signal(SIGCHLD, SIG_IGN); /* --exec-at children are reaped by the kernel */
     mrobs_plant_output_t o;
     for (k = 0; k < n && !g_stop; ++k) {
         if (realtime) {
@@ -893,65 +1094,163 @@ int main(int argc, char **argv)
         s->truth = o;
         s->cmd_A = cmd;
         s->latency_us = -1;
+        {
+            struct timespec tr;
+            clock_gettime(CLOCK_REALTIME, &tr);
+            s->tick_ns = (int64_t)tr.tv_sec * 1000000000 + (int64_t)tr.tv_nsec;
+        }
+        /* fault campaign hooks: the interface down/up, a command at a given time */
+        if (g_fault.kind == HF_LINKDOWN) {
+            const int act = hf_active(&g_fault, o.t_s);
+            if (act && link_down_t < 0.0) {
+                if (set_link(ifname, 0) != 0)
+                    fprintf(stderr, "mrobs-hostsim: warning: cannot set %s down: %s\n", ifname,
+                            strerror(errno));
+                link_down_t = o.t_s;
+            } else if (!act && link_down_t >= 0.0 && link_up_t < 0.0) {
+                if (set_link(ifname, 1) != 0)
+                    fprintf(stderr, "mrobs-hostsim: warning: cannot set %s up: %s\n", ifname,
+                            strerror(errno));
+                link_up_t = o.t_s;
+            }
+        }
+        if (exec_at && exec_t < 0.0 && o.t_s >= exec_at_s - 1e-9) {
+            const pid_t pid = fork();
+            if (pid == 0) {
+                execl("/bin/sh", "sh", "-c", exec_at, (char *)NULL);
+                _exit(127);
+            }
+            if (pid < 0)
+                fprintf(stderr, "mrobs-hostsim: warning: --exec-at: fork failed: %s\n", strerror(errno));
+            exec_t = o.t_s;
+        }
+        mrobs_plant_output_t ob = o; /* what the sensors put on the bus (truth stays in s->truth) */
+        if (hf_apply_values(&g_fault, o.t_s, &ob.accel_sprung_mps2, &ob.accel_unsprung_mps2) != 0u)
+            s->fault_flags |= FF_VALUE;
+        if (hf_active(&g_fault, o.t_s))
+            s->fault_flags |= FF_ACTIVE;
         mrobs_can_frame_t fr[3];
-        build_frames(s, &o, cmd, tx, fr);
+        build_frames(s, &ob, cmd, tx, fr);
+        uint32_t act[3];
+        for (int i = 0; i < 3; ++i)
+            act[i] = hf_frame_action(&g_fault, o.t_s, i, fr[i].data, fr[i].len, mrobs_e2e_crc, data_ids);
+        /* lock-step cannot represent a sample with no accelerometer frame at all (the ECU's clock
+         * is the frames): a random loss of both in one sample keeps the unsprung frame */
+        if (!realtime && (act[0] & HF_A_DROP) && (act[1] & HF_A_DROP))
+            act[1] &= ~HF_A_DROP;
+        for (int i = 0; i < 3; ++i) {
+            if (act[i] != 0u || hf_delay_would_apply(&g_fault, o.t_s, i))
+                s->fault_flags |= FF_FRAME(i);
+            memcpy(s->tx[i], fr[i].data, 4); /* the bytes actually sent (echo matching, record) */
+        }
+        s->counter = (uint8_t)(fr[0].data[1] & 0x0Fu); /* as sent (freeze): what SampleCounter echoes */
         /* command first: the ECU's lock-step steps as soon as both accelerometer frames are in
          * (firmware/port/linux/README.md), so the command must already be there */
         static const int order[3] = {2, 0, 1};
-        for (int j = 0; j < 3; ++j) {
-            const int i = order[j];
-            if (mrobs_hs_can_send(&can, &fr[i]) == 0) {
-                g_st.frames_sent++;
-            } else {
-                g_st.frames_tx_failed++;
+        if (realtime) {
+            for (int j = 0; j < 3; ++j) {
+                const int i = order[j];
+                if (act[i] & HF_A_DROP)
+                    continue;
+                if (g_fault.kind == HF_DELAY && (g_fault.ch_mask & (1u << i))) {
+                    /* delayed in whole ms, order per id kept (the bus is FIFO) */
+                    uint64_t due = k + hf_delay_ms(&g_fault, o.t_s, i);
+                    if (due < g_q_last_due[i])
+                        due = g_q_last_due[i];
+                    g_q_last_due[i] = due;
+                    if (enqueue(&fr[i], due) != 0)
+                        g_st.frames_tx_failed++;
+                    continue;
+                }
+                if (act[i] & HF_A_HOLD) {
+                    g_held[i] = fr[i];
+                    g_held_have[i] = 1;
+                    continue;
+                }
+                send_counted(&can, &fr[i]);
+                if (act[i] & HF_A_DUP)
+                    send_counted(&can, &fr[i]);
+                if (g_held_have[i]) { /* reorder: the held older frame after the newer one */
+                    send_counted(&can, &g_held[i]);
+                    g_held_have[i] = 0;
+                }
             }
-        }
-        if (!realtime) {
-            /* lock-step: wait for this sample's output (the ECU's protocol, firmware/port/linux) */
-            const int64_t wait_ns = (int64_t)((k == 0 ? start_ms : reply_ms) * 1e6);
-            const int64_t end = mono_ns() + wait_ns;
-            for (;;) {
-                const int64_t left = end - mono_ns();
-                if (left <= 0 || g_stop)
-                    break;
-                mrobs_can_frame_t f;
-                int64_t ts;
-                int own;
-                const int r = mrobs_hs_can_recv(&can, &f, &ts, &own, left);
-                if (r < 0) {
+            flush_queue(&can, k);
+        } else {
+            const uint32_t sent = ((act[0] & HF_A_DROP) ? 0u : 1u) | ((act[1] & HF_A_DROP) ? 0u : 2u);
+            if (open_half >= 0 && !(sent & (1u << open_half))) {
+                /* the open sample's partner id does not come in this sample either: the ECU closes
+                 * it after its --lockstep-wait-ms; wait for that output before sending */
+                sample_t *prev = &g_ring[(k - 1u) & (RING - 1u)];
+                if (k > 0 && prev->used && prev->k == k - 1u && !prev->rx &&
+                    lockstep_wait(&can, &rs, prev, k, (int64_t)(reply_ms * 1e6), period_us) != 0) {
                     fprintf(stderr, "mrobs-hostsim: error: CAN receive on %s: %s\n", ifname, strerror(errno));
                     rc = 1;
                     break;
                 }
-                if (r == 0)
-                    break;
-                if (handle_frame(&f, ts, own, k + 1u, &rs, s, period_us))
-                    break;
+                open_half = -1;
             }
-            if (rc)
-                break;
-            /* our own echoes come before the output; pick up any still queued (poll only) */
-            for (int spin = 0; spin < 8 && (s->tx_ts_ns[0] == 0 || s->tx_ts_ns[1] == 0); ++spin) {
-                mrobs_can_frame_t f;
-                int64_t ts;
-                int own;
-                if (mrobs_hs_can_recv(&can, &f, &ts, &own, 0) != 1)
-                    break;
-                (void)handle_frame(&f, ts, own, k + 1u, &rs, s, period_us);
+            /* after a sample with one accelerometer frame missing, the id that did arrive goes first:
+             * a second frame of an id makes the ECU step the open sample (with its partner missing)
+             * before it takes this one, so every sample is stepped once and the command of this
+             * sample is in before this sample's step (firmware/port/linux/src/lockstep.h) */
+            int seq[3] = {order[0], order[1], order[2]};
+            if (open_half >= 0) {
+                seq[0] = open_half;
+                seq[1] = 2;
+                seq[2] = 1 - open_half;
             }
-            if (s->rx) {
-                finalize(&cx, s);
-                silent = 0u;
-            } else if (++silent >= MAX_SILENT_SAMPLES) {
-                /* the ECU is gone or deaf: waiting --reply-timeout-ms per sample would take hours */
-                fprintf(stderr,
+            for (int j = 0; j < 3; ++j) {
+                const int i = seq[j];
+                if (act[i] & HF_A_DROP)
+                    continue;
+                send_counted(&can, &fr[i]);
+            }
+            if (sent != 3u) {
+                /* this sample's output comes when the next sample's first frame arrives; the
+                 * previous one's (if it was open too) is due now: wait for it, so that host_sim
+                 * stays in lock-step one sample behind instead of racing ahead of the ECU */
+                sample_t *prev = &g_ring[(k - 1u) & (RING - 1u)];
+                if (open_half >= 0 && k > 0 && prev->used && prev->k == k - 1u && !prev->rx &&
+                    lockstep_wait(&can, &rs, prev, k + 1u, (int64_t)(reply_ms * 1e6), period_us) != 0) {
+                    fprintf(stderr, "mrobs-hostsim: error: CAN receive on %s: %s\n", ifname, strerror(errno));
+                    rc = 1;
+                    break;
+                }
+                open_half = (sent & 1u) ? 0 : 1;
+            } else {
+                open_half = -1;
+                /* lock-step: wait for this sample's output (the ECU's protocol, firmware/port/linux) */
+                const int64_t wait_ns = (int64_t)((k == 0 ? start_ms : reply_ms) * 1e6);
+                if (lockstep_wait(&can, &rs, s, k + 1u, wait_ns, period_us) != 0) {
+                    fprintf(stderr, "mrobs-hostsim: error: CAN receive on %s: %s\n", ifname, strerror(errno));
+                    rc = 1;
+                    break;
+                }
+                /* our own echoes come before the output; pick up any still queued (poll only) */
+                for (int spin = 0; spin < 8 && (s->tx_ts_ns[0] == 0 || s->tx_ts_ns[1] == 0); ++spin) {
+                    mrobs_can_frame_t f;
+                    int64_t ts;
+                    int own;
+                    if (mrobs_hs_can_recv(&can, &f, &ts, &own, 0) != 1)
+                        break;
+                    (void)handle_frame(&f, ts, own, k + 1u, &rs, s, period_us);
+                }
+                if (s->rx) {
+                    finalize(&cx, s);
+                    silent = 0u;
+                } else if (++silent >= MAX_SILENT_SAMPLES) {
+                    /* the ECU is gone or deaf: waiting --reply-timeout-ms per sample would take hours */
+                    fprintf(
+                        stderr,
                         "mrobs-hostsim: error: no ObserverOutput for %u consecutive samples (last t = %.3f "
                         "s): is "
                         "mrobs-ecu --lockstep running on %s?\n",
                         (unsigned)silent, o.t_s, ifname);
-                rc = 1;
-                ++k;
-                break;
+                    rc = 1;
+                    ++k;
+                    break;
+                }
             }
         }
         if ((k + 1u) % STATS_PERIOD_SAMPLES == 0u)
@@ -970,6 +1269,16 @@ int main(int argc, char **argv)
         }
     }
     const uint64_t samples = k;
+    /* lock-step: the last sample was half complete: the ECU steps it after its wait */
+    if (!realtime && rc == 0 && open_half >= 0 && samples > 0) {
+        sample_t *last = &g_ring[(samples - 1u) & (RING - 1u)];
+        if (last->used && !last->rx)
+            (void)lockstep_wait(&can, &rs, last, samples, (int64_t)(reply_ms * 1e6), period_us);
+    }
+    if (link_down_t >= 0.0 && link_up_t < 0.0) { /* never leave the interface down */
+        (void)set_link(ifname, 1);
+        link_up_t = (double)samples * p.dt_s;
+    }
     /* drain: late outputs (real time) and the last diag frame */
     {
         const int64_t end = mono_ns() + (realtime ? 20000000 : 5000000);
@@ -1045,6 +1354,13 @@ int main(int argc, char **argv)
                     "},\n  \"not_valid_after_warmup\": %" PRIu64 ",\n",
                     g_st.status_count[0], g_st.status_count[1], g_st.status_count[2], g_st.status_count[3],
                     g_st.status_count[4], g_st.not_valid_after_warmup);
+            fprintf(
+                f,
+                "  \"fault\": {\"spec\": \"%s\", \"kind\": \"%s\", \"events\": %" PRIu64
+                ", \"link_down_t_s\": %.3f, \"link_up_t_s\": %.3f, \"exec_t_s\": %.3f, \"link_errors\": %u, "
+                "\"queued_unsent\": %u},\n",
+                fault_spec ? fault_spec : "none", hf_kind_name(g_fault.kind), g_fault.events, link_down_t,
+                link_up_t, exec_t, can.link_errors, g_q_n);
             fprintf(f, "  \"ecu_diag\": ");
             if (g_st.have_diag) {
                 fprintf(f, "{\"t_s\": %.3f", g_st.diag_t_s);

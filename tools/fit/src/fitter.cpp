@@ -31,6 +31,48 @@ static const ParamInfo kBW[kNumParams] = {
     {"c0d", 1e3, false, -100.0, 100.0},    // N s/(m A^3)
     {"m_visc", 1.0, false, 0.1, 1.5},      // power-law viscous exponent (BoucWenPow only)
 };
+
+// BoucWenObs (observer block): as kBW with slot lg -> z_max (mm scale) and beta/gamma in
+// [kObsBetaOverGammaMin, 1]: the certifiability rule of the observer synthesis as box bounds.
+static const ParamInfo kBWO[kNumParams] = {
+    {"c0a", 1e3, false, 0.0, 100.0},       // N s/m
+    {"c0b", 1e3, false, -50.0, 100.0},     // N s/(m A)
+    {"k0", 1e3, false, 0.0, 100.0},        // N/m (>= 0: no negative spring in the observer model)
+    {"alpha_a", 1e4, false, 0.0, 1e5},     // N/m
+    {"alpha_b", 1e4, false, -1e5, 1e5},    // N/(m A)
+    {"z_max", 1e-3, false, kObsZmaxMin_m / 1e-3, 10.0},  // m; gamma = A/(z_max^2 (1 + b))
+    {"beta_over_gamma", 1.0, false, kObsBetaOverGammaMin, 1.0},
+    {"n", 1.0, false, 1.0, 4.0},
+    {"A", 1.0, false, 1e-3, 1e4},
+    {"f0", 10.0, false, -200.0, 200.0},    // N
+    {"x0", 1e-3, false, -50.0, 50.0},      // m
+    {"eta", 100.0, false, 0.05, 50.0},     // 1/s
+    {"alpha_c", 1e4, false, -1e5, 1e5},    // N/(m A^2)
+    {"alpha_d", 1e4, false, -1e5, 1e5},    // N/(m A^3)
+    {"c0c", 1e3, false, -100.0, 100.0},    // N s/(m A^2)
+    {"c0d", 1e3, false, -100.0, 100.0},    // N s/(m A^3)
+    {"m_visc", 1.0, false, 0.1, 1.5},      // power-law viscous exponent (BoucWenPow only)
+};
+// BoucWenTanh: as kBW with c0c, c0d -> cs_a, cs_b (N, N/A) and m_visc -> v_s (m/s).
+static const ParamInfo kBWT[kNumParams] = {
+    {"c0a", 1e3, false, 0.0, 100.0},       // N s/m
+    {"c0b", 1e3, false, -50.0, 100.0},     // N s/(m A)
+    {"k0", 1e3, false, -50.0, 100.0},      // N/m
+    {"alpha_a", 1e4, false, 0.0, 1e5},     // N/m
+    {"alpha_b", 1e4, false, -1e5, 1e5},    // N/(m A)
+    {"ln_gamma", 1.0, true, 0.0, 32.0},    // gamma = exp(.) in m^-n
+    {"beta_over_gamma", 1.0, false, -1.0, 1.0},
+    {"n", 1.0, false, 1.0, 4.0},
+    {"A", 1.0, false, 1e-3, 1e4},
+    {"f0", 10.0, false, -200.0, 200.0},    // N
+    {"x0", 1e-3, false, -50.0, 50.0},      // m
+    {"eta", 100.0, false, 0.05, 50.0},     // 1/s
+    {"alpha_c", 1e4, false, -1e5, 1e5},    // N/(m A^2)
+    {"alpha_d", 1e4, false, -1e5, 1e5},    // N/(m A^3)
+    {"cs_a", 100.0, false, -50.0, 50.0},   // N
+    {"cs_b", 100.0, false, -50.0, 50.0},   // N/A
+    {"v_s", 0.01, false, 0.1, 10.0},       // m/s (1-100 mm/s)
+};
 static const ParamInfo kSP[kNumParams] = {
     {"c0a", 1e3, false, 1e-3, 100.0},      // N s/m
     {"c0b", 1e3, false, 0.0, 100.0},       // N s/(m A) (or per V)
@@ -51,7 +93,9 @@ static const ParamInfo kSP[kNumParams] = {
     {"unused16", 1.0, false, -1.0, 1.0},
 };
 
-const ParamInfo* param_table(ModelKind kind) { return is_bw(kind) ? kBW : kSP; }
+const ParamInfo* param_table(ModelKind kind) {
+  return kind == ModelKind::BoucWenTanh ? kBWT : kind == ModelKind::BoucWenObs ? kBWO : is_bw(kind) ? kBW : kSP;
+}
 
 Plan make_plan(const Trace& tr, double h_max_s, double dx_max_m, int warm_passes, double warm_s,
                double score_from_s, double score_to_s, double huber) {
@@ -198,7 +242,7 @@ FitResult fit(const FitSpec& spec, const Params& p0, const std::vector<Plan>& pl
   opt.linear_solver_type = ceres::DENSE_QR;
   opt.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
   opt.max_num_iterations = spec.max_iterations;
-  opt.function_tolerance = 1e-9;
+  opt.function_tolerance = spec.function_tolerance;
   opt.parameter_tolerance = 1e-10;
   opt.gradient_tolerance = 1e-12;
   opt.num_threads = spec.threads;

@@ -18,6 +18,7 @@ struct FitSpec {
   bool n_is_2 = true;            // use the exact n = 2 form of (2) (n held at 2)
   std::vector<int> fixed;        // internal indices held constant
   int max_iterations = 100;
+  double function_tolerance = 1e-9;  // ceres: stop when |d cost|/cost < this
   int threads = 2;
   bool progress = true;
 };

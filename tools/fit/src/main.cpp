@@ -4,6 +4,15 @@
 // sine tests, compare with Spencer's published table on the NEES white-noise test, and write
 // the machine-readable result (gains/fit/damper_fit.json) plus traces and a report under out/.
 //
+// Initialisation of the observer's model (Bouc-Wen, linear laws, n = 2): a variable-projection
+// grid over the loop scale z_max and shape beta/gamma (the force is linear in every other
+// parameter), which maps the whole cost landscape; ceres refines the best point of every basin
+// (see vp_profile). Variants: cubic current laws, a power-law viscous term, a saturating
+// viscous term cs(i)*tanh(v/v_s), and Spencer's model, all reported with the same scores.
+// The observer's block, bouc_wen_observer: the same model and objective under the observer
+// synthesis' certifiability constraints z_max >= 0.5 mm, 0 <= beta/gamma <= 1 (fit_bw_observer);
+// "observer_model" in the JSON names it.
+//
 //   mrobs-fit [--data DIR] [--json FILE] [--out DIR] [--train LIST] [--heldout LIST]
 //             [--nees FILE|none] [--models bw,bwx,spencer] [--starts N] [--threads N]
 //   mrobs-fit synth --out DIR [--model bouc_wen] [--set name=value,...] [--noise-rel r]
@@ -105,14 +114,17 @@ struct Named {
   bool fixed;
 };
 
-enum class Variant { BWLinear, BWCubic, BWPow, Spencer };
+enum class Variant { BWLinear, BWCubic, BWPow, BWTanh, Spencer, BWObserver };
 
 // Physical parameters with delta-method standard errors: the map internal -> physical is
 // differentiated exactly with Jets (to_phys is templated).
 std::vector<Named> physical(Variant var, const Params& p, const std::vector<double>& cov,
                             const std::vector<int>& fixed, const char* cur_unit) {
   using J = ceres::Jet<double, kNumParams>;
-  const ModelKind kind = var == Variant::Spencer ? ModelKind::Spencer : ModelKind::BoucWen;
+  const ModelKind kind = var == Variant::Spencer      ? ModelKind::Spencer
+                         : var == Variant::BWTanh     ? ModelKind::BoucWenTanh
+                         : var == Variant::BWObserver ? ModelKind::BoucWenObs
+                                                      : ModelKind::BoucWen;
   J pj[kNumParams];
   for (int k = 0; k < kNumParams; ++k) pj[k] = J(p[static_cast<size_t>(k)], k);
   const Phys<J> q = to_phys(kind, pj);
@@ -129,6 +141,13 @@ std::vector<Named> physical(Variant var, const Params& p, const std::vector<doub
       list.push_back({"alpha_d_N_per_m" + u3, q.ad});
       list.push_back({"c0c_Ns_per_m" + u2, q.c0c});
       list.push_back({"c0d_Ns_per_m" + u3, q.c0d});
+    }
+    if (var == Variant::BWTanh) {
+      list.push_back({"alpha_c_N_per_m" + u2, q.ac});
+      list.push_back({"alpha_d_N_per_m" + u3, q.ad});
+      list.push_back({"cs_a_N", q.csa});
+      list.push_back({"cs_b_N_per_" + u, q.csb});
+      list.push_back({"v_s_m_per_s", q.vs});
     }
     if (var == Variant::BWPow) {
       list.push_back({"m_visc", q.mv});
@@ -199,6 +218,7 @@ struct ModelReport {
   double fit_time_s = 0;
   std::string eta_source;
   double bar = 0;
+  std::string extra_json;  // model-specific keys (",\n    \"key\": value" fragments)
 };
 
 std::string params_json(const std::vector<Named>& ps, bool err, const std::string& ind) {
@@ -240,7 +260,7 @@ std::string model_json(const ModelReport& m) {
   o << "], \"covariance_ok\": " << (m.fr.cov_ok ? "true" : "false")
     << ", \"residual_autocorrelation_inflation\": " << jnum(m.fr.tau)
     << ", \"integrator_check_max_abs_dnrmse\": " << jnum(m.integ_check)
-    << ", \"time_s\": " << jnum(m.fit_time_s) << "},\n";
+    << ", \"time_s\": " << jnum(m.fit_time_s) << "}" << m.extra_json << ",\n";
   o << ind << "\"per_file\": [";
   for (size_t k = 0; k < m.files.size(); ++k) {
     const auto& f = m.files[k];
@@ -262,7 +282,7 @@ struct Options {
   std::vector<std::string> heldout = {"25mm0x25Hz", "10mm1Hz"};
   std::string nees = "mr-dyno-whitenoise/ranran_50_converted.csv";
   std::vector<std::string> models = {"bw", "bwx", "spencer"};
-  int starts = 6;     // Bouc-Wen multi-start
+  int starts = 4;     // Bouc-Wen multi-start (basins of the variable-projection profile)
   int sp_starts = 4;  // Spencer multi-start
   int threads = 2;
   double train_cycles = 2.0;
@@ -393,70 +413,135 @@ void score(ModelReport& m, ModelKind kind, bool n2, const SineSet& S, const std:
   m.held_pooled = nhe ? std::sqrt(he_se / he_sm) : std::nan("");
 }
 
-// Justified initialisation of Bouc-Wen: above the yield (|v| > 0.4 max|v|) z is saturated at
-// z_max = sqrt(A/(gamma+beta)), so F = c0(i) v + k0 x + alpha(i) z_max sign(v) + f0 is linear in
-// the unknowns; a least-squares regression per current and a line through the currents give
-// c0a, c0b, k0, alpha*z_max (a, b), f0. The multi-start then varies the unknown yield scale
-// z_max (0.5, 2, 8 mm) and the loop shape beta/gamma (0, 0.7).
-struct BWInit {
-  double c0a, c0b, k0, Fya, Fyb, f0;
+// ------------------------------------------------------------- variable-projection profile
+// With A = 1 fixed, z of eq. (2) depends only on gamma, beta and the displacement path (the
+// z-law is rate independent), and the force (1) is LINEAR in the remaining unknowns
+// (c0a, c0b, k0, alpha_a, alpha_b, f0; x0 folds into f0). So for each (gamma, beta) the best
+// of those is one weighted linear least-squares solve, and a grid over the loop scale
+// z_max = sqrt(A/(gamma+beta)) and shape b = beta/gamma maps the whole cost landscape of the
+// linear-law n = 2 model: the global optimum of the (non-robust) simulation-error cost lies
+// within one grid cell of the best grid point. The ceres fits then start from the best
+// points of distinct basins (and the Huber loss, bounds, covariance apply there).
+struct VPPoint {
+  double zmax_m, b, cost;
+  Params p;  // internal parameters of the linear solution (A = 1, n = 2, x0 = 0)
 };
-BWInit regress_init(const SineSet& S) {
-  std::map<double, std::vector<const Trace*>> bycur;
-  for (size_t k = 0; k < S.dec.size(); ++k)
-    if (S.role[k] == "train") bycur[S.dec[k].current_A].push_back(&S.dec[k]);
-  std::vector<double> I, C0, FY, K0, F0;
-  for (auto& [i, ts] : bycur) {
-    std::vector<std::array<double, 5>> rows;
-    for (const Trace* t : ts) {
-      double vmax = 0;
-      for (double v : t->v_mps) vmax = std::max(vmax, std::fabs(v));
-      for (size_t j = 0; j < t->t_s.size(); ++j)
-        if (std::fabs(t->v_mps[j]) > 0.4 * vmax)
-          rows.push_back({t->v_mps[j], t->x_m[j], t->v_mps[j] > 0 ? 1.0 : -1.0, 1.0, t->F_N[j]});
-    }
-    if (rows.size() < 8) continue;
-    Eigen::MatrixXd M(static_cast<Eigen::Index>(rows.size()), 4);
-    Eigen::VectorXd y(static_cast<Eigen::Index>(rows.size()));
-    for (size_t r = 0; r < rows.size(); ++r) {
-      for (int c = 0; c < 4; ++c) M(static_cast<Eigen::Index>(r), c) = rows[r][static_cast<size_t>(c)];
-      y(static_cast<Eigen::Index>(r)) = rows[r][4];
-    }
-    const Eigen::VectorXd s = M.colPivHouseholderQr().solve(y);
-    I.push_back(i);
-    C0.push_back(s(0));
-    K0.push_back(s(1));
-    FY.push_back(s(2));
-    F0.push_back(s(3));
-  }
-  auto line = [&](const std::vector<double>& Y, double* a, double* b) {
-    const size_t n = I.size();
-    double mi = 0, my = 0;
-    for (size_t k = 0; k < n; ++k) {
-      mi += I[k] / n;
-      my += Y[k] / n;
-    }
-    double sxy = 0, sxx = 0;
-    for (size_t k = 0; k < n; ++k) {
-      sxy += (I[k] - mi) * (Y[k] - my);
-      sxx += (I[k] - mi) * (I[k] - mi);
-    }
-    *b = sxx > 0 ? sxy / sxx : 0.0;
-    *a = my - *b * mi;
+
+// n = 1 form of (2) over a signed travel s (xd of one sign), exact: with zt = sign(s)*z,
+// dzt/dst = A - q*zt (zt < 0, q = gamma - beta) until zt = 0, then A - p*zt (p = gamma + beta):
+// exponential relaxations towards A/q and z_max = A/p. Used for the n = 1 profile only.
+double bw1_travel(double z, double s, double A, double gamma, double beta) {
+  if (s == 0.0) return z;
+  const double sg = s < 0.0 ? -1.0 : 1.0;
+  double zt = sg * z, st = std::fabs(s);
+  auto relax = [](double z0, double rate, double A_, double len) {  // dz/ds = A - rate*z
+    return rate * len < 1e-12 ? z0 + (A_ - rate * z0) * len
+                              : A_ / rate + (z0 - A_ / rate) * std::exp(-rate * len);
   };
-  BWInit r{};
-  if (I.empty()) return {1000, 3000, 0, 100, 1000, 0};
-  line(C0, &r.c0a, &r.c0b);
-  line(FY, &r.Fya, &r.Fyb);
-  r.k0 = 0;
-  r.f0 = 0;
-  for (size_t k = 0; k < I.size(); ++k) {
-    r.k0 += K0[k] / I.size();
-    r.f0 += F0[k] / I.size();
+  if (zt < 0.0) {
+    const double q = gamma - beta;
+    const double s_cross = q * (-zt) / A < 1e-12 ? -zt / A : std::log1p(-zt * q / A) / q;
+    if (s_cross >= st) return sg * relax(zt, q, A, st);
+    zt = 0.0;
+    st -= s_cross;
   }
-  r.c0a = std::max(r.c0a, 10.0);
-  r.Fya = std::max(r.Fya, 1.0);
-  return r;
+  return sg * relax(zt, gamma + beta, A, st);
+}
+
+// z over a plan's scored samples for n = 1 (alpha = 1), the same input handling as simulate()'s
+// exact n = 2 branch (piecewise-linear velocity, split at its sign changes, warm-up passes).
+std::vector<double> z_path_n1(const Plan& pl, double gamma, double beta) {
+  const Trace& tr = *pl.tr;
+  double z = 0.0;
+  auto step = [&](int k) {
+    const size_t a = static_cast<size_t>(k), b = a + 1;
+    const double dt = tr.t_s[b] - tr.t_s[a], va = tr.v_mps[a], vb = tr.v_mps[b];
+    if (va * vb >= 0.0) {
+      z = bw1_travel(z, 0.5 * (va + vb) * dt, 1.0, gamma, beta);
+    } else {
+      const double tc = dt * va / (va - vb);
+      z = bw1_travel(z, 0.5 * va * tc, 1.0, gamma, beta);
+      z = bw1_travel(z, 0.5 * vb * (dt - tc), 1.0, gamma, beta);
+    }
+  };
+  for (int p = 0; p < pl.warm_passes; ++p)
+    for (int k = 0; k < pl.warm_end; ++k) step(k);
+  std::vector<double> out;
+  for (int k = 0; k < pl.score_end; ++k) {
+    if (k >= pl.score_begin) out.push_back(z);
+    if (k + 1 < pl.score_end) step(k);
+  }
+  return out;
+}
+
+// Solve the linear part for one (gamma, b). Weighted as the ceres residuals (per file
+// 1/RMS(F)/sqrt(#samples)); cost = 0.5*sum r^2 like ceres' (without the Huber loss).
+VPPoint vp_solve(const std::vector<Plan>& plans, double zmax, double b, int n = 2) {
+  // z_max = (A/(gamma+beta))^(1/n)
+  const double A = 1.0, gamma = A / ((n == 1 ? zmax : zmax * zmax) * (1.0 + b));
+  const Params unit = bw_internal(0.0, 0.0, 0.0, 1.0, 0.0, gamma, b, 2.0, A, 0.0, 190.0);
+  Eigen::Matrix<double, 6, 6> N = Eigen::Matrix<double, 6, 6>::Zero();
+  Eigen::Matrix<double, 6, 1> r = Eigen::Matrix<double, 6, 1>::Zero();
+  double yy = 0.0;
+  for (const Plan& pl : plans) {
+    const std::vector<double> z = n == 1 ? z_path_n1(pl, gamma, b * gamma)
+                                         : predict(ModelKind::BoucWen, true, unit, pl);  // alpha = 1: F = z
+    const double w = pl.inv_rmsF * pl.weight, i = pl.tr->current_A;
+    for (int k = pl.score_begin; k < pl.score_end; ++k) {
+      const size_t s = static_cast<size_t>(k);
+      const double zk = z[static_cast<size_t>(k - pl.score_begin)];
+      Eigen::Matrix<double, 6, 1> a;
+      a << pl.tr->v_mps[s], i * pl.tr->v_mps[s], pl.tr->x_m[s], zk, i * zk, 1.0;
+      a *= w;
+      const double y = pl.tr->F_N[s] * w;
+      N.noalias() += a * a.transpose();
+      r += a * y;
+      yy += y * y;
+    }
+  }
+  // column-equilibrated normal equations (the columns differ by 6 decades in size)
+  Eigen::Matrix<double, 6, 1> d = N.diagonal().cwiseMax(1e-300).cwiseSqrt().cwiseInverse();
+  const Eigen::Matrix<double, 6, 6> Ns = d.asDiagonal() * N * d.asDiagonal();
+  const Eigen::Matrix<double, 6, 1> th = d.asDiagonal() * Ns.ldlt().solve(d.asDiagonal() * r);
+  VPPoint o;
+  o.zmax_m = zmax;
+  o.b = b;
+  o.cost = 0.5 * std::max(yy - th.dot(r), 0.0);
+  o.p = bw_internal(th(0), th(1), th(2), th(3), th(4), gamma, b, static_cast<double>(n), A, th(5), 190.0);
+  return o;
+}
+
+struct VPProfile {
+  std::vector<double> zmax;           // grid, log-spaced
+  std::vector<double> b;              // grid of beta/gamma
+  std::vector<std::vector<double>> cost;  // [zmax][b]
+  std::vector<VPPoint> best_per_zmax;
+  double time_s = 0;
+};
+
+VPProfile vp_profile(const std::vector<Plan>& plans, int n = 2) {
+  const double t0 = elapsed();
+  VPProfile P;
+  // z_max from 0.05 mm (a near-rigid-plastic element) to 10 mm (the loop rounds over the
+  // whole stroke of the small tests); b over the admissible |beta| <= gamma, denser towards
+  // -1 (fast unloading, slow loading: where this damper's optimum lies).
+  const int nz = 16;
+  for (int k = 0; k < nz; ++k) P.zmax.push_back(0.05e-3 * std::pow(10e-3 / 0.05e-3, k / (nz - 1.0)));
+  P.b = {-0.995, -0.98, -0.95, -0.9, -0.7, -0.5, -0.25, 0.0, 0.25, 0.5, 0.7, 0.9};
+  for (double zm : P.zmax) {
+    std::vector<double> row;
+    VPPoint best;
+    best.cost = 1e300;
+    for (double b : P.b) {
+      const VPPoint q = vp_solve(plans, zm, b, n);
+      row.push_back(q.cost);
+      if (q.cost < best.cost) best = q;
+    }
+    P.cost.push_back(row);
+    P.best_per_zmax.push_back(best);
+  }
+  P.time_s = elapsed() - t0;
+  return P;
 }
 
 void print_model(const ModelReport& m, const char* title) {
@@ -477,12 +562,31 @@ void print_model(const ModelReport& m, const char* title) {
   std::fflush(stdout);
 }
 
+// Jacobian bounds of the n = 2 z-law (2), g(v, z), over |z| <= z_max and |v| <= v_env: what the
+// observer synthesis' polytope spans. J1 = dg/dv = A - gamma sign(v) z|z| - beta z^2 reaches
+// A + (gamma - beta) z_max^2 (unloading); J2 = dg/dz = -2 (gamma |v||z| + beta v z) reaches
+// -2 (gamma + |beta|) z_max v_env.
+struct ZJacobian { double zmax_m, b, J1_max, J2_min_per_s; };
+ZJacobian z_jacobian(const Phys<double>& q, double v_env) {
+  ZJacobian j;
+  j.zmax_m = std::sqrt(q.A / (q.gamma + q.beta));
+  j.b = q.beta / q.gamma;
+  j.J1_max = q.A + std::max(q.gamma - q.beta, 0.0) * j.zmax_m * j.zmax_m;
+  j.J2_min_per_s = -2.0 * (q.gamma + std::fabs(q.beta)) * j.zmax_m * v_env;
+  return j;
+}
+std::string z_jacobian_json(const ZJacobian& j) {
+  return "{\"z_max_m\": " + jnum(j.zmax_m) + ", \"beta_over_gamma\": " + jnum(j.b) + ", \"J1_max\": " + jnum(j.J1_max) +
+         ", \"J2_min_per_s\": " + jnum(j.J2_min_per_s) + ", \"v_env_mps\": " + jnum(kObsVenv_mps) + "}";
+}
+
 struct Run {
   Options o;
   SineSet S;
   Trace nees_full, nees_dec;
-  ModelReport bw, bwc, bwx, spn;
+  ModelReport bw, bwc, bwx, bwt, spn, bwo;
   NeesReport nees;
+  VPProfile vp;
   double runtime = 0;
   std::string sine_dir;
 };
@@ -514,7 +618,9 @@ void write_json(const Run& R, const std::string& path) {
        "\"force_nrmse\": \"RMS(F_model - F_meas)/RMS(F_meas) over the whole record after a one-period warm-up; "
        "train/heldout_force_nrmse = mean over files, *_pooled = over all samples\"},\n";
   if (R.bw.done) o << "  \"bouc_wen\": " << model_json(R.bw) << ",\n";
+  if (R.bwo.done) o << "  \"bouc_wen_observer\": " << model_json(R.bwo) << ",\n";
   if (R.bwx.done) o << "  \"bouc_wen_extended\": " << model_json(R.bwx) << ",\n";
+  if (R.bwt.done) o << "  \"bouc_wen_tanh_viscous\": " << model_json(R.bwt) << ",\n";
   if (R.bwc.done) o << "  \"bouc_wen_cubic_law\": " << model_json(R.bwc) << ",\n";
   if (R.spn.done) o << "  \"spencer\": " << model_json(R.spn) << ",\n";
   if (R.nees.done) {
@@ -532,9 +638,63 @@ void write_json(const Run& R, const std::string& path) {
       << "    \"stderr\": " << params_json(n.params, true, "    ") << ",\n"
       << "    \"published_params\": " << params_json(n.pub_params, false, "    ") << "\n  },\n";
   }
-  o << "  \"observer_model\": \"bouc_wen\",\n";
-  o << "  \"observer_model_note\": \"the observer core implements the linear laws (3)-(4) with n = 2: it uses the "
-       "bouc_wen block (law linear, n = 2), whose held-out NRMSE is reported above as is\",\n";
+  o << "  \"observer_model\": " << jstr(R.bwo.done ? "bouc_wen_observer" : "bouc_wen") << ",\n";
+  {
+    // say plainly which block the observer uses, why, what it costs, and which block meets its bar
+    std::string met, notmet;
+    const std::pair<const ModelReport*, const char*> blocks[6] = {
+        {&R.bw, "bouc_wen"},          {&R.bwo, "bouc_wen_observer"}, {&R.bwc, "bouc_wen_cubic_law"},
+        {&R.bwx, "bouc_wen_extended"}, {&R.bwt, "bouc_wen_tanh_viscous"}, {&R.spn, "spencer"}};
+    for (const auto& [m, key] : blocks) {
+      if (!m->done) continue;
+      char b[200];
+      std::snprintf(b, sizeof b, "%s %.1f %% (bar %.0f %%)%s", key, 100 * m->held_mean, 100 * m->bar,
+                    m == &R.bwt ? " - but its cs(i) tanh(v/v_s) term is not in the core's eq. (1)" : "");
+      std::string& dst = m->held_mean <= m->bar ? met : notmet;
+      dst += (dst.empty() ? "" : ", ") + std::string(b);
+    }
+    std::string note;
+    if (R.bwo.done) {
+      const ZJacobian ju = z_jacobian(to_phys(ModelKind::BoucWen, R.bw.p.data()), kObsVenv_mps);
+      const ZJacobian jo = z_jacobian(to_phys(ModelKind::BoucWenObs, R.bwo.p.data()), kObsVenv_mps);
+      char b[1200];
+      std::snprintf(b, sizeof b,
+                    "the observer uses the bouc_wen_observer block: the paper's eqs. (1)-(5) with linear laws (3)-(4) "
+                    "and n = 2 (what the core implements), fitted under the synthesis' certifiability constraints "
+                    "z_max >= %.2f mm and 0 <= beta/gamma <= 1. The unconstrained optimum (bouc_wen: z_max %.3f mm, "
+                    "beta/gamma %.3f) is not certifiable: over the %.1f m/s envelope its z-step Jacobian reaches "
+                    "J1 = dg/dv = %.1f and J2 = dg/dz = %.3g 1/s (the observer block: z_max %.3f mm, beta/gamma %.3f, "
+                    "J1 <= %.2f, J2 >= %.3g 1/s). Cost: held-out mean NRMSE %.1f %% instead of %.1f %% (+%.1f points). ",
+                    1e3 * kObsZmaxMin_m, 1e3 * ju.zmax_m, ju.b, kObsVenv_mps, ju.J1_max, ju.J2_min_per_s,
+                    1e3 * jo.zmax_m, jo.b, jo.J1_max, jo.J2_min_per_s, 100 * R.bwo.held_mean, 100 * R.bw.held_mean,
+                    100 * (R.bwo.held_mean - R.bw.held_mean));
+      note = b;
+    } else {
+      note = "the observer core implements the linear laws (3)-(4) with n = 2: it uses the bouc_wen block (law linear, "
+             "n = 2) as is. ";
+    }
+    note += "Held-out NRMSE: ";
+    note += met.empty() ? "no model meets its bar" : "meets its bar: " + met;
+    if (!notmet.empty()) note += "; misses its bar: " + notmet;
+    if (R.bw.done && !R.vp.best_per_zmax.empty()) {
+      const auto& pz = R.vp.best_per_zmax;
+      size_t kmin = 0;
+      int nloc = 0;
+      for (size_t k = 0; k < pz.size(); ++k) {
+        if (pz[k].cost < pz[kmin].cost) kmin = k;
+        if ((k == 0 || pz[k].cost < pz[k - 1].cost) && (k + 1 == pz.size() || pz[k].cost < pz[k + 1].cost)) ++nloc;
+      }
+      double worst = 0;
+      for (double c : R.bw.start_costs) worst = std::max(worst, std::isfinite(c) ? c / R.bw.fr.cost - 1.0 : 1e9);
+      char b[320];
+      std::snprintf(b, sizeof b,
+                    ". bouc_wen.variable_projection_profile (the cost over the loop scale z_max, 0.05-10 mm) has %d local "
+                    "minimum(s), the lowest at z_max %.3f mm; the %zu multi-start fits end within %.2g %% of the best cost",
+                    nloc, 1e3 * pz[kmin].zmax_m, R.bw.start_costs.size(), 100 * worst);
+      note += b;
+    }
+    o << "  \"observer_model_note\": " << jstr(note) << ",\n";
+  }
   o << "  \"runtime_s\": " << jnum(R.runtime) << "\n}\n";
   const std::string tmp = path + ".tmp";
   {
@@ -556,13 +716,17 @@ void write_traces(const Run& R) {
     f << "# role " << R.S.role[k] << " current_A " << t.current_A << " freq_Hz " << t.freq_Hz << "\n";
     f << "t_s,x_m,v_mps,F_meas_N";
     if (R.bw.done) f << ",F_bouc_wen_N";
+    if (R.bwo.done) f << ",F_bouc_wen_observer_N";
     if (R.bwx.done) f << ",F_bouc_wen_extended_N";
+    if (R.bwt.done) f << ",F_bouc_wen_tanh_viscous_N";
     if (R.spn.done) f << ",F_spencer_N";
     f << "\n";
     for (size_t j = 0; j < t.t_s.size(); ++j) {
       f << jnum(t.t_s[j]) << "," << jnum(t.x_m[j]) << "," << jnum(t.v_mps[j]) << "," << jnum(t.F_N[j]);
       if (R.bw.done) f << "," << jnum(R.bw.files[k].F[j]);
+      if (R.bwo.done) f << "," << jnum(R.bwo.files[k].F[j]);
       if (R.bwx.done) f << "," << jnum(R.bwx.files[k].F[j]);
+      if (R.bwt.done) f << "," << jnum(R.bwt.files[k].F[j]);
       if (R.spn.done) f << "," << jnum(R.spn.files[k].F[j]);
       f << "\n";
     }
@@ -594,48 +758,107 @@ void fit_bw_linear(Run& R) {
   m.var = Variant::BWLinear;
   m.law = "linear";
   m.bar = 0.10;
-  m.fixed = {bw::n, bw::A, bw::x0, bw::eta, bw::ac, bw::ad, bw::c0c, bw::c0d};
-  const BWInit in = regress_init(R.S);
-  std::printf("\n[bouc-wen linear] regression init: c0a %.0f c0b %.0f k0 %.0f alpha*zmax a %.1f b %.1f f0 %.1f\n",
-              in.c0a, in.c0b, in.k0, in.Fya, in.Fyb, in.f0);
-  const std::vector<Plan> coarse = train_plans(R.S, 1.0, 2 * kDx, kHmaxBW, 1, kHuber);
+  m.fixed = {bw::n, bw::A, bw::x0, bw::eta, bw::ac, bw::ad, bw::c0c, bw::c0d, bw::mv};
   const std::vector<Plan> fine = train_plans(R.S, R.o.train_cycles, kDx, kHmaxBW, 1, kHuber);
-  struct Start { Params p; double cost; };
-  std::vector<Start> st;
-  const double zm[3] = {0.5e-3, 2e-3, 8e-3};
-  const double bb[2] = {0.0, 0.7};
-  int idx = 0;
-  for (double z : zm)
-    for (double b : bb) {
-      if (idx >= R.o.starts) break;
-      ++idx;
-      const double A = 1.0, gamma = A / (z * z * (1 + b));
-      Params p = bw_internal(in.c0a, in.c0b, in.k0, in.Fya / z, in.Fyb / z, gamma, b, 2.0, A, in.f0, 190.0);
-      FitSpec fs;
-      char lab[64];
-      std::snprintf(lab, sizeof lab, "bw start %d (zmax %.1f mm, b %.1f)", idx, z * 1e3, b);
-      fs.label = lab;
-      fs.kind = ModelKind::BoucWen;
-      fs.fixed = m.fixed;
-      fs.max_iterations = 40;
-      fs.threads = R.o.threads;
-      FitResult r = fit(fs, p, coarse, false);
-      st.push_back({r.p, r.usable ? r.cost : 1e300});
-      m.start_costs.push_back(r.cost);
-    }
-  std::sort(st.begin(), st.end(), [](const Start& a, const Start& b) { return a.cost < b.cost; });
+  const double nfiles = static_cast<double>(fine.size());
+  // cost -> RMS over files of the per-file NRMSE (each file's residuals sum to NRMSE^2)
+  auto rms_nrmse = [&](double cost) { return std::sqrt(2.0 * cost / nfiles); };
+  std::printf("\n[bouc-wen linear] variable-projection profile over z_max x beta/gamma (%zu x %zu grid), "
+              "linear parameters solved exactly at each point:\n", size_t{16}, size_t{12});
+  std::fflush(stdout);
+  R.vp = vp_profile(fine);
+  const VPProfile& P = R.vp;
+  std::printf("  %10s %8s %12s %10s %12s %12s\n", "z_max mm", "best b", "cost", "rms NRMSE", "alpha(1A)*zmax", "c0(1A) Ns/m");
+  for (const VPPoint& q : P.best_per_zmax) {
+    const Phys<double> ph = to_phys(ModelKind::BoucWen, q.p.data());
+    std::printf("  %10.3f %8.3f %12.5f %9.2f%% %12.0f N %12.0f\n", q.zmax_m * 1e3, q.b, q.cost, 100 * rms_nrmse(q.cost),
+                (ph.aa + ph.ab) * q.zmax_m, ph.c0a + ph.c0b);
+  }
+  std::printf("  (%.1f s)\n", P.time_s);
+  // the exponent: the same profile for n = 1 (exact exponential form of (2)); n is not the
+  // limitation if its best cost is not clearly below the n = 2 one
+  const VPProfile P1 = vp_profile(fine, 1);
+  const VPPoint* b1 = &P1.best_per_zmax[0];
+  const VPPoint* b2 = &P.best_per_zmax[0];
+  for (const VPPoint& q : P1.best_per_zmax) if (q.cost < b1->cost) b1 = &q;
+  for (const VPPoint& q : P.best_per_zmax) if (q.cost < b2->cost) b2 = &q;
+  std::printf("  n = 1 profile: best cost %.5f (rms NRMSE %.2f%%) at z_max %.3f mm, b %.3f; n = 2: %.5f (%.2f%%) at "
+              "%.3f mm (%.1f s)\n",
+              b1->cost, 100 * rms_nrmse(b1->cost), 1e3 * b1->zmax_m, b1->b, b2->cost, 100 * rms_nrmse(b2->cost),
+              1e3 * b2->zmax_m, P1.time_s);
+  // Starts: the best grid point overall, then the best with z_max >= 0.5 mm and >= 2 mm (the
+  // mm-scale basin a yield force with rounded corners suggests), then the other local minima
+  // of the profile: every basin of the landscape is refined, not only the lowest.
+  std::vector<const VPPoint*> starts;
+  auto add = [&](const VPPoint* q) {
+    if (!q) return;
+    for (const VPPoint* s : starts)
+      if (s == q) return;
+    starts.push_back(q);
+  };
+  auto best_from = [&](double zmin) {
+    const VPPoint* b = nullptr;
+    for (const VPPoint& q : P.best_per_zmax)
+      if (q.zmax_m >= zmin * (1 - 1e-9) && (!b || q.cost < b->cost)) b = &q;
+    return b;
+  };
+  add(best_from(0.0));
+  add(best_from(0.5e-3));
+  add(best_from(2e-3));
+  for (size_t k = 0; k < P.best_per_zmax.size(); ++k) {
+    const double c = P.best_per_zmax[k].cost;
+    const bool lm = (k == 0 || c < P.best_per_zmax[k - 1].cost) &&
+                    (k + 1 == P.best_per_zmax.size() || c < P.best_per_zmax[k + 1].cost);
+    if (lm) add(&P.best_per_zmax[k]);
+  }
+  if (static_cast<int>(starts.size()) > R.o.starts) starts.resize(static_cast<size_t>(R.o.starts));
   FitResult best;
   best.cost = 1e300;
-  for (size_t k = 0; k < std::min<size_t>(2, st.size()); ++k) {
+  std::ostringstream sj;
+  sj << ",\n    \"starts\": [";
+  for (size_t k = 0; k < starts.size(); ++k) {
+    const VPPoint& q = *starts[k];
     FitSpec fs;
-    fs.label = "bw refine " + std::to_string(k + 1);
+    char lab[96];
+    std::snprintf(lab, sizeof lab, "bw start %zu (z_max %.2f mm, b %.3f)", k + 1, q.zmax_m * 1e3, q.b);
+    fs.label = lab;
     fs.kind = ModelKind::BoucWen;
     fs.fixed = m.fixed;
     fs.max_iterations = 100;
     fs.threads = R.o.threads;
-    FitResult r = fit(fs, st[k].p, fine, true);
+    FitResult r = fit(fs, q.p, fine, true);
+    const Phys<double> ph = to_phys(ModelKind::BoucWen, r.p.data());
+    const double zf = std::sqrt(ph.A / (ph.gamma + ph.beta));
+    std::printf("    -> cost %.5f (rms NRMSE %.2f%%), z_max %.3f mm, b %.3f\n", r.cost, 100 * rms_nrmse(r.cost), zf * 1e3,
+                ph.beta / ph.gamma);
+    std::fflush(stdout);
+    m.start_costs.push_back(r.usable ? r.cost : std::nan(""));
+    sj << (k ? ", " : "") << "{\"zmax_m\": " << jnum(q.zmax_m) << ", \"beta_over_gamma\": " << jnum(q.b)
+       << ", \"grid_cost\": " << jnum(q.cost) << ", \"cost\": " << jnum(r.cost) << ", \"final_zmax_m\": " << jnum(zf)
+       << ", \"final_beta_over_gamma\": " << jnum(ph.beta / ph.gamma) << "}";
     if (r.usable && r.cost < best.cost) best = r;
   }
+  sj << "],\n    \"variable_projection_profile\": {\"note\": \"for each z_max the best beta/gamma of the grid and the "
+        "exact least-squares optimum of the linear parameters (no robust loss); cost as ceres' 0.5*sum r^2\", "
+        "\"zmax_m\": [";
+  for (size_t k = 0; k < P.best_per_zmax.size(); ++k) sj << (k ? ", " : "") << jnum(P.best_per_zmax[k].zmax_m);
+  sj << "], \"best_beta_over_gamma\": [";
+  for (size_t k = 0; k < P.best_per_zmax.size(); ++k) sj << (k ? ", " : "") << jnum(P.best_per_zmax[k].b);
+  sj << "], \"cost\": [";
+  for (size_t k = 0; k < P.best_per_zmax.size(); ++k) sj << (k ? ", " : "") << jnum(P.best_per_zmax[k].cost);
+  sj << "], \"rms_file_nrmse\": [";
+  for (size_t k = 0; k < P.best_per_zmax.size(); ++k) sj << (k ? ", " : "") << jnum(rms_nrmse(P.best_per_zmax[k].cost));
+  sj << "]},\n    \"variable_projection_profile_n1\": {\"note\": \"the same profile with n = 1 in (2), z_max = A/(gamma+beta)\", "
+        "\"zmax_m\": [";
+  for (size_t k = 0; k < P1.best_per_zmax.size(); ++k) sj << (k ? ", " : "") << jnum(P1.best_per_zmax[k].zmax_m);
+  sj << "], \"best_beta_over_gamma\": [";
+  for (size_t k = 0; k < P1.best_per_zmax.size(); ++k) sj << (k ? ", " : "") << jnum(P1.best_per_zmax[k].b);
+  sj << "], \"cost\": [";
+  for (size_t k = 0; k < P1.best_per_zmax.size(); ++k) sj << (k ? ", " : "") << jnum(P1.best_per_zmax[k].cost);
+  sj << "], \"rms_file_nrmse\": [";
+  for (size_t k = 0; k < P1.best_per_zmax.size(); ++k) sj << (k ? ", " : "") << jnum(rms_nrmse(P1.best_per_zmax[k].cost));
+  sj << "]}";
+  m.extra_json = sj.str();
   m.fr = best;
   m.p = best.p;
   const std::vector<Plan> ev = eval_plans(R.S, kDx, kHmaxBW, 1);
@@ -648,6 +871,139 @@ void fit_bw_linear(Run& R) {
   print_model(m, "Bouc-Wen, paper eqs. (1)-(5), n = 2");
 }
 
+// The observer's model: the paper's Bouc-Wen (1)-(5), linear laws, n = 2, with the objective,
+// robust loss, integration, data and covariance of fit_bw_linear, under the synthesis'
+// certifiability rule z_max >= kObsZmaxMin_m, 0 <= beta/gamma <= 1 (box bounds of the
+// BoucWenObs parametrization). Starts: the constraint corner (z_max_min, beta/gamma = 0) and the
+// best admissible point of the variable-projection grid, linear parameters solved exactly at
+// each; iterations capped (the landscape is monotone towards the corner, see the profile).
+void fit_bw_observer(Run& R) {
+  const double t0 = elapsed();
+  ModelReport& m = R.bwo;
+  m.var = Variant::BWObserver;
+  m.law = "linear";
+  m.bar = 0.10;
+  m.fixed = R.bw.fixed;
+  const ParamInfo* pt = param_table(ModelKind::BoucWenObs);
+  const std::vector<Plan> fine = train_plans(R.S, R.o.train_cycles, kDx, kHmaxBW, 1, kHuber);
+  const double nfiles = static_cast<double>(fine.size());
+  auto rms_nrmse = [&](double cost) { return std::sqrt(2.0 * cost / nfiles); };
+  auto to_obs = [&](const VPPoint& q) {
+    Params p = q.p;  // BoucWen internal -> BoucWenObs internal: only the lg slot differs
+    p[bw::lg] = q.zmax_m / pt[bw::lg].scale;
+    for (int k = 0; k < kNumParams; ++k) p[static_cast<size_t>(k)] = std::clamp(p[static_cast<size_t>(k)], pt[k].lo, pt[k].hi);
+    return p;
+  };
+  std::vector<VPPoint> starts = {vp_solve(fine, kObsZmaxMin_m, kObsBetaOverGammaMin)};
+  {
+    const VPProfile& P = R.vp;
+    double bc = 1e300;
+    double gz = 0.0, gb = 0.0;
+    for (size_t a = 0; a < P.zmax.size(); ++a)
+      for (size_t c = 0; c < P.b.size(); ++c)
+        if (P.zmax[a] >= kObsZmaxMin_m * (1 - 1e-9) && P.b[c] >= kObsBetaOverGammaMin && P.cost[a][c] < bc) {
+          bc = P.cost[a][c];
+          gz = P.zmax[a];
+          gb = P.b[c];
+        }
+    if (bc < 1e300 && (std::fabs(gz / kObsZmaxMin_m - 1) > 1e-6 || std::fabs(gb - kObsBetaOverGammaMin) > 1e-12))
+      starts.push_back(vp_solve(fine, gz, gb));
+  }
+  std::printf("\n[bouc-wen observer] certifiable fit: z_max >= %.2f mm, beta/gamma >= %.2f\n", 1e3 * kObsZmaxMin_m,
+              kObsBetaOverGammaMin);
+  FitResult best;
+  best.cost = 1e300;
+  std::ostringstream sj;
+  sj << ",\n    \"starts\": [";
+  for (size_t k = 0; k < starts.size(); ++k) {
+    const VPPoint& q = starts[k];
+    FitSpec fs;
+    char lab[96];
+    std::snprintf(lab, sizeof lab, "bw-observer start %zu (z_max %.2f mm, b %.3f, grid rms NRMSE %.2f%%)", k + 1,
+                  q.zmax_m * 1e3, q.b, 100 * rms_nrmse(q.cost));
+    fs.label = lab;
+    fs.kind = ModelKind::BoucWenObs;
+    fs.fixed = m.fixed;
+    fs.max_iterations = 50;  // ~1 s; the cost moves < 1e-7 (relative) after 30
+    fs.threads = R.o.threads;
+    FitResult r = fit(fs, to_obs(q), fine, false);
+    const ZJacobian j = z_jacobian(to_phys(ModelKind::BoucWenObs, r.p.data()), kObsVenv_mps);
+    std::printf("    -> cost %.5f (rms NRMSE %.2f%%), z_max %.3f mm, b %.3f\n", r.cost, 100 * rms_nrmse(r.cost),
+                1e3 * j.zmax_m, j.b);
+    std::fflush(stdout);
+    m.start_costs.push_back(r.usable ? r.cost : std::nan(""));
+    sj << (k ? ", " : "") << "{\"zmax_m\": " << jnum(q.zmax_m) << ", \"beta_over_gamma\": " << jnum(q.b)
+       << ", \"grid_cost\": " << jnum(q.cost) << ", \"cost\": " << jnum(r.cost) << ", \"final_zmax_m\": " << jnum(j.zmax_m)
+       << ", \"final_beta_over_gamma\": " << jnum(j.b) << "}";
+    if (r.usable && r.cost < best.cost) best = r;
+  }
+  sj << "]";
+  // Covariance at the optimum conditional on the active constraints: a parameter sitting on its
+  // bound is held there (ceres' covariance ignores bounds; the curvature across an active bound
+  // is not an uncertainty of the fit).
+  std::vector<std::string> active;
+  if (best.usable) {
+    FitSpec fs;
+    fs.label = "bw-observer covariance";
+    fs.kind = ModelKind::BoucWenObs;
+    fs.fixed = m.fixed;
+    for (int k : {static_cast<int>(bw::lg), static_cast<int>(bw::b)}) {
+      const double v = best.p[static_cast<size_t>(k)];
+      if (std::fabs(v - pt[k].lo) <= 1e-6 * std::max(1.0, std::fabs(pt[k].lo)) ||
+          std::fabs(v - pt[k].hi) <= 1e-6 * std::max(1.0, std::fabs(pt[k].hi))) {
+        fs.fixed.push_back(k);
+        active.push_back(k == bw::lg ? "z_max" : "beta_over_gamma");
+      }
+    }
+    {
+      fs.max_iterations = 5;
+      fs.progress = false;
+      fs.threads = R.o.threads;
+      FitResult r = fit(fs, best.p, fine, true);
+      if (r.usable && r.cov_ok && r.cost <= best.cost * (1 + 1e-6)) {
+        r.iterations += best.iterations;
+        best = r;
+        m.fixed = fs.fixed;
+      }
+    }
+  }
+  m.fr = best;
+  m.p = best.p;
+  const ZJacobian ju = z_jacobian(to_phys(ModelKind::BoucWen, R.bw.p.data()), kObsVenv_mps);
+  const ZJacobian jo = z_jacobian(to_phys(ModelKind::BoucWenObs, m.p.data()), kObsVenv_mps);
+  char why[900];
+  std::snprintf(why, sizeof why,
+                "certifiability rule of the observer synthesis (tools/mrobs synth, DMVT LMIs over the Jacobian polytope "
+                "of the implicit-Euler z step): beta >= 0 keeps J1 = dg/dv <= A + (gamma - beta) z_max^2 <= 2, and "
+                "|J2| = |dg/dz| <= 2 (gamma + |beta|) z_max v_env = 2 A v_env / z_max <= %.0f 1/s over the %.1f m/s "
+                "envelope needs z_max >= 2 A v_env / %.0f = %.2f mm. The unconstrained optimum (block bouc_wen: z_max "
+                "%.3f mm, beta/gamma %.3f) has J1 up to %.1f and J2 down to %.3g 1/s and is not certifiable",
+                kObsJ2Max_per_s, kObsVenv_mps, kObsJ2Max_per_s, 1e3 * kObsZmaxMin_m, 1e3 * ju.zmax_m, ju.b, ju.J1_max,
+                ju.J2_min_per_s);
+  sj << ",\n    \"constraints\": {\"z_max_min_m\": " << jnum(kObsZmaxMin_m)
+     << ", \"beta_over_gamma_min\": " << jnum(kObsBetaOverGammaMin) << ", \"beta_over_gamma_max\": 1"
+     << ", \"J2_max_per_s\": " << jnum(kObsJ2Max_per_s) << ", \"v_env_mps\": " << jnum(kObsVenv_mps)
+     << ", \"reason\": " << jstr(why) << ", \"active_at_optimum\": [";
+  for (size_t k = 0; k < active.size(); ++k) sj << (k ? ", " : "") << jstr(active[k]);
+  sj << "], \"stderr_note\": \"covariance conditional on the active constraints (a parameter on its bound is held "
+        "there; gamma and beta are then fixed by z_max and beta/gamma)\"}";
+  sj << ",\n    \"z_jacobian\": " << z_jacobian_json(jo);
+  sj << ",\n    \"z_jacobian_unconstrained\": " << z_jacobian_json(ju);
+  sj << ",\n    \"cost_vs_bouc_wen\": {\"note\": \"held-out mean force NRMSE of this block minus that of bouc_wen\", "
+        "\"heldout_force_nrmse_increase\": ";
+  m.extra_json = sj.str();  // completed after scoring
+  score(m, ModelKind::BoucWenObs, true, R.S, eval_plans(R.S, kDx, kHmaxBW, 1), eval_plans(R.S, kDx, kHmaxBW, 1, true));
+  m.extra_json += jnum(m.held_mean - R.bw.held_mean) + "}";
+  m.params = physical(m.var, m.p, m.fr.cov, m.fixed, "A");
+  m.eta_source = R.bw.eta_source;
+  m.fit_time_s = elapsed() - t0;
+  m.done = true;
+  print_model(m, "Bouc-Wen observer model: eqs. (1)-(5), n = 2, certifiability constraints");
+  std::printf("  z_max %.3f mm, beta/gamma %.3f: J1 <= %.2f, J2 >= %.4g 1/s (unconstrained optimum: J1 %.1f, J2 %.4g 1/s)\n",
+              1e3 * jo.zmax_m, jo.b, jo.J1_max, jo.J2_min_per_s, ju.J1_max, ju.J2_min_per_s);
+  std::fflush(stdout);
+}
+
 // Bouc-Wen with another law, started from `from` (and from `alt` if given), n = 2.
 void fit_bw_variant(Run& R, ModelReport& m, const ModelReport& from, Variant var, const std::string& law,
                     const std::vector<Params>& starts, const char* title, const char* label) {
@@ -655,9 +1011,11 @@ void fit_bw_variant(Run& R, ModelReport& m, const ModelReport& from, Variant var
   m.var = var;
   m.law = law;
   m.bar = 0.10;
-  const ModelKind kind = var == Variant::BWPow ? ModelKind::BoucWenPow : ModelKind::BoucWen;
+  const ModelKind kind = var == Variant::BWPow    ? ModelKind::BoucWenPow
+                         : var == Variant::BWTanh ? ModelKind::BoucWenTanh
+                                                  : ModelKind::BoucWen;
   m.fixed = {bw::n, bw::A, bw::x0, bw::eta};
-  if (var != Variant::BWPow) m.fixed.push_back(bw::mv);
+  if (var != Variant::BWPow && var != Variant::BWTanh) m.fixed.push_back(bw::mv);
   const std::vector<Plan> fine = train_plans(R.S, R.o.train_cycles, kDx, kHmaxBW, 1, kHuber);
   FitResult best;
   best.cost = 1e300;
@@ -722,6 +1080,34 @@ void fit_bw_extended(Run& R) {
                  "Bouc-Wen, extended: cubic current laws, c0(i)*v_ref*sign(v)*|v/v_ref|^m, n = 2", "bw-extended");
 }
 
+// Saturating viscous term (see models.hpp, BoucWenTanh): from the cubic-law optimum, with
+// cs(i) = 0.3 of its yield force alpha(i)*z_max, at v_s = 5, 10, 20 mm/s; and at the
+// variable-projection grid's z_max = 0.4 mm, beta/gamma = -0.8 (where a grid scan of this
+// model put its optimum) with v_s = 10 mm/s.
+void fit_bw_tanh(Run& R) {
+  const ModelReport& c = R.bwc.done ? R.bwc : R.bw;
+  const ParamInfo* pt = param_table(ModelKind::BoucWenTanh);
+  const Phys<double> q = to_phys(ModelKind::BoucWen, c.p.data());
+  const double zm0 = std::sqrt(q.A / (q.gamma + q.beta));
+  std::vector<Params> starts;
+  auto make = [&](double zmax, double b, double vs) {
+    Params p = c.p;  // kBW and kBWT share slots and scales except c0c, c0d, mv
+    const double s = zm0 / zmax;
+    for (int k : {bw::aa, bw::ab, bw::ac, bw::ad}) p[static_cast<size_t>(k)] *= s;  // keep alpha*z_max
+    p[bw::lg] = std::log(q.A / (zmax * zmax * (1.0 + b)));
+    p[bw::b] = b;
+    p[bw::c0c] = 0.3 * q.aa * zm0 / pt[bw::c0c].scale;
+    p[bw::c0d] = 0.3 * q.ab * zm0 / pt[bw::c0d].scale;
+    p[bw::mv] = vs / pt[bw::mv].scale;
+    return p;
+  };
+  const double b0 = q.beta / q.gamma;
+  for (double vs : {0.005, 0.01, 0.02}) starts.push_back(make(zm0, b0, vs));
+  starts.push_back(make(0.4e-3, -0.8, 0.01));
+  fit_bw_variant(R, R.bwt, c, Variant::BWTanh, "cubic alpha(i), linear c0(i) and cs(i), saturating viscous cs*tanh(v/v_s)",
+                 starts, "Bouc-Wen + saturating viscous term cs(i)*tanh(v/v_s), cubic alpha(i), n = 2", "bw-tanh");
+}
+
 void fit_spencer(Run& R) {
   const double t0 = elapsed();
   ModelReport& m = R.spn;
@@ -735,36 +1121,49 @@ void fit_spencer(Run& R) {
   const Phys<double> b = to_phys(ModelKind::BoucWen, R.bw.p.data());
   struct Start { Params p; double cost; };
   std::vector<Start> st;
-  // starts: series dashpot c1/c0 in {5, 15, 40} (the measured low-velocity slope of F(v)
-  // is 10-20 times the post-yield slope) at the Bouc-Wen yield scale and loop shape; then the
-  // same yield scale with a classical loop shape beta/gamma = +0.2 (the other basin: Bouc-Wen's
-  // optimum sits at beta/gamma = -1), and (--sp-starts 5, 6) a 10x larger yield scale.
-  const double starts[6][2] = {{5.0, 1.0}, {15.0, 1.0}, {40.0, 1.0}, {15.0, -1.0}, {15.0, 10.0}, {40.0, 10.0}};
+  // starts (series dashpot c1 = 15 c0: the measured low-velocity slope of F(v) is 10-20
+  // times the post-yield slope): the Bouc-Wen optimum's yield scale and loop shape; the same
+  // yield scale with a classical loop shape beta/gamma = +0.2; the mm-scale basin: the
+  // variable-projection optimum of the Bouc-Wen element at z_max = 1.2 and 3.5 mm (alpha =
+  // yield force / z_max, its best beta/gamma and c0); with --sp-starts 5, 6 also c1/c0 = 5, 40.
+  // Every one of them has reached the same basin (cost within 0.5 %) after 15 iterations.
+  struct SpStart { double mu; int kind; double zmax; };  // kind 0: bw optimum, 1: classical, 2: vp grid
+  const SpStart sps[6] = {{15, 0, 0}, {15, 1, 0}, {15, 2, 1.2e-3}, {15, 2, 3.5e-3}, {5, 0, 0}, {40, 0, 0}};
   int idx = 0;
-  for (const auto& sv : starts) {
-      const double mu = sv[0], zs = std::fabs(sv[1]);
-      const bool classical = sv[1] < 0.0;
-      if (idx >= R.o.sp_starts) break;
-      ++idx;
-      // series dashpot c1 = mu*c0; yield scale z_max -> zs*z_max (alpha/zs, gamma/zs^2)
-      // same z_max = sqrt(A/(gamma+beta)) with a new beta/gamma: gamma = (gamma+beta)/(1+b)
-      const double bg = classical ? 0.2 : zs > 1.0 ? 0.5 : b.beta / b.gamma;
-      const double gam = classical ? (b.gamma + b.beta) / 1.2 : b.gamma / (zs * zs);
-      Params p = sp_internal(std::max(b.c0a, 50.0), std::max(b.c0b, 0.0), 100.0, mu * std::max(b.c0a, 50.0),
-                             mu * std::max(b.c0b, 0.0), b.k0, std::max(b.aa, 1.0) / zs, std::max(b.ab, 0.0) / zs,
-                             gam, bg, 2.0, 1.0, b.f0, 190.0);
-      FitSpec fs;
-      char lab[64];
-      std::snprintf(lab, sizeof lab, "spencer start %d (c1/c0 %.0f, zmax x%.2f, b %s)", idx, mu, zs, classical ? "+0.2" : "as bw");
-      fs.label = lab;
-      fs.kind = ModelKind::Spencer;
-      fs.fixed = m.fixed;
-      fs.max_iterations = 25;
-      fs.threads = R.o.threads;
-      FitResult r = fit(fs, p, coarse, false);
-      st.push_back({r.p, r.usable ? r.cost : 1e300});
-      m.start_costs.push_back(r.cost);
+  for (const SpStart& sv : sps) {
+    if (idx >= R.o.sp_starts) break;
+    ++idx;
+    Phys<double> q = b;
+    std::string what = "bw optimum";
+    if (sv.kind == 1) {
+      // same z_max = sqrt(A/(gamma+beta)) with beta/gamma = 0.2: gamma = (gamma+beta)/1.2
+      q.gamma = (b.gamma + b.beta) / 1.2;
+      q.beta = 0.2 * q.gamma;
+      what = "bw yield scale, b +0.2";
+    } else if (sv.kind == 2 && !R.vp.best_per_zmax.empty()) {
+      const VPPoint* v = &R.vp.best_per_zmax[0];
+      for (const VPPoint& c : R.vp.best_per_zmax)
+        if (std::fabs(std::log(c.zmax_m / sv.zmax)) < std::fabs(std::log(v->zmax_m / sv.zmax))) v = &c;
+      q = to_phys(ModelKind::BoucWen, v->p.data());
+      char w[64];
+      std::snprintf(w, sizeof w, "vp grid z_max %.2f mm, b %.3f", v->zmax_m * 1e3, v->b);
+      what = w;
     }
+    const double c0a = std::max(q.c0a, 50.0), c0b = std::max(q.c0b, 0.0);
+    Params p = sp_internal(c0a, c0b, 100.0, sv.mu * c0a, sv.mu * c0b, q.k0, std::max(q.aa, 1.0), std::max(q.ab, 0.0),
+                           q.gamma, q.beta / q.gamma, 2.0, 1.0, q.f0, 190.0);
+    FitSpec fs;
+    char lab[128];
+    std::snprintf(lab, sizeof lab, "spencer start %d (c1/c0 %.0f, %s)", idx, sv.mu, what.c_str());
+    fs.label = lab;
+    fs.kind = ModelKind::Spencer;
+    fs.fixed = m.fixed;
+    fs.max_iterations = 15;
+    fs.threads = R.o.threads;
+    FitResult r = fit(fs, p, coarse, false);
+    st.push_back({r.p, r.usable ? r.cost : 1e300});
+    m.start_costs.push_back(r.cost);
+  }
   std::sort(st.begin(), st.end(), [](const Start& a, const Start& c) { return a.cost < c.cost; });
   FitResult best;
   best.cost = 1e300;
@@ -774,6 +1173,9 @@ void fit_spencer(Run& R) {
     fs.kind = ModelKind::Spencer;
     fs.fixed = m.fixed;
     fs.max_iterations = 100;
+    // the refinement's last 30 iterations changed the cost by 1e-4 (relative): stop at 1e-6
+    // per iteration (the held-out NRMSE then moves in the 5th digit)
+    fs.function_tolerance = 1e-6;
     fs.threads = R.o.threads;
     FitResult r = fit(fs, st[k].p, fine, true);
     if (r.usable && r.cost < best.cost) best = r;
@@ -820,7 +1222,7 @@ void fit_nees(Run& R) {
   fs.label = "nees spencer fit";
   fs.kind = ModelKind::Spencer;
   fs.fixed = fixed;
-  fs.max_iterations = 60;
+  fs.max_iterations = 45;  // iterations 45-60 changed the cost by 0.05 % (NRMSE by 0.02 %)
   fs.threads = 1;
   FitResult r = fit(fs, pub, tr, true);
   n.fr = r;
@@ -857,10 +1259,10 @@ void apply_nees_eta(Run& R) {
     }
   const std::string src = "not identifiable from the constant-current sine tests; taken from the Spencer fit on the NEES "
                           "random-voltage test (command voltage -> current driver lag of the 1997 prototype)";
-  for (ModelReport* m : {&R.bw, &R.bwc, &R.bwx, &R.spn}) {
+  for (ModelReport* m : {&R.bw, &R.bwo, &R.bwc, &R.bwx, &R.bwt, &R.spn}) {
     if (!m->done) continue;
     const int ie = m->var == Variant::Spencer ? static_cast<int>(sp::eta) : static_cast<int>(bw::eta);
-    m->p[static_cast<size_t>(ie)] = eta / param_table(m->var == Variant::Spencer ? ModelKind::Spencer : ModelKind::BoucWen)[ie].scale;
+    m->p[static_cast<size_t>(ie)] = eta / param_table(m->var == Variant::Spencer ? ModelKind::Spencer : ModelKind::BoucWen)[ie].scale;  // eta's scale is the same in every BW table
     for (auto& p : m->params)
       if (p.name == "eta_per_s") {
         p.value = eta;
@@ -947,6 +1349,7 @@ int run_fit(int argc, char** argv) {
   mkdirs(o.out);
   const std::string partial = o.out + "/damper_fit.partial.json";
   fit_bw_linear(R);
+  fit_bw_observer(R);
   R.runtime = elapsed();
   write_json(R, partial);
   if (o.nees != "none") {
@@ -966,23 +1369,26 @@ int run_fit(int argc, char** argv) {
     apply_nees_eta(R);
     fit_bw_extended(R);
     apply_nees_eta(R);
+    fit_bw_tanh(R);
+    apply_nees_eta(R);
   }
   write_traces(R);
   R.runtime = elapsed();
   write_json(R, o.json);
   std::remove(partial.c_str());
   std::printf("\n== summary ==\n");
-  for (const ModelReport* m : {&R.bw, &R.bwc, &R.bwx, &R.spn})
+  for (const ModelReport* m : {&R.bw, &R.bwo, &R.bwc, &R.bwx, &R.bwt, &R.spn})
     if (m->done)
       std::printf("  %-30s held-out NRMSE mean %6.2f%% (pooled %6.2f%%, worst %6.2f%%), train %6.2f%%  bar %2.0f%% %s\n",
-                  m == &R.bw ? "bouc_wen (linear law, n = 2)" : m == &R.bwc ? "bouc_wen_cubic_law" : m == &R.bwx ? "bouc_wen_extended" : "spencer (linear law)",
+                  m == &R.bw ? "bouc_wen (linear law, n = 2)" : m == &R.bwo ? "bouc_wen_observer (certifiable)" : m == &R.bwc ? "bouc_wen_cubic_law" : m == &R.bwx ? "bouc_wen_extended" : m == &R.bwt ? "bouc_wen_tanh_viscous" : "spencer (linear law)",
                   100 * m->held_mean, 100 * m->held_pooled, 100 * m->held_max, 100 * m->train_mean, 100 * m->bar,
                   m->held_mean <= m->bar ? "met" : "NOT met");
   if (R.nees.done)
     std::printf("  NEES: published Spencer NRMSE %.2f%% (test half %.2f%%), project fit %.2f%% (test half %.2f%%)\n",
                 100 * R.nees.pub_all, 100 * R.nees.pub_test, 100 * R.nees.fit_all, 100 * R.nees.fit_test);
-  std::printf("  observer model: bouc_wen (linear laws (3)-(4), n = 2)\n  runtime %.1f s\n", R.runtime);
-  for (const ModelReport* m : {&R.bw, &R.bwc, &R.bwx, &R.spn})
+  std::printf("  observer model: %s (linear laws (3)-(4), n = 2%s)\n  runtime %.1f s\n",
+              R.bwo.done ? "bouc_wen_observer" : "bouc_wen", R.bwo.done ? ", certifiability constraints" : "", R.runtime);
+  for (const ModelReport* m : {&R.bw, &R.bwo, &R.bwc, &R.bwx, &R.bwt, &R.spn})
     if (m->done && !m->fr.usable) return 3;
   return 0;
 }

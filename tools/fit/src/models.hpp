@@ -38,9 +38,27 @@ constexpr int kNumParams = 17;  // one fixed-size internal parameter block for e
 // BoucWenPow: Bouc-Wen with the viscous term c0(i)*xd replaced by the power law
 // c0(i)*v_ref*sign(xd)*|xd/v_ref|^m (v_ref = 50 mm/s; m = 1 is the paper's model), the
 // "extended" diagnostic variant.
-enum class ModelKind { BoucWen, Spencer, BoucWenPow };
+// BoucWenTanh: Bouc-Wen (2) with a saturating viscous term added to eq. (1):
+//   F = c0(i)*xd + cs(i)*tanh(xd/v_s) + k0*(x - x0) + alpha(i)*z + f0,  cs = cs_a + cs_b*i,
+// alpha cubic in i (alpha_c, alpha_d); internal slots c0c, c0d hold cs_a, cs_b and mv holds
+// v_s (table kBWT). The measured post-yield force rises steeply up to |xd| ~ 30 mm/s and
+// slowly above: a rate dependence the rate-independent z-law (2) cannot give.
+// BoucWenObs: the paper's Bouc-Wen (1)-(5), linear laws, n = 2, with the loop scale as the
+// internal variable (slot lg holds z_max in mm; gamma = A/(z_max^2 (1 + beta/gamma))) so that
+// the observer synthesis' certifiability rule becomes box bounds (table kBWO):
+// z_max >= kObsZmaxMin_m and 0 <= beta/gamma <= 1.
+enum class ModelKind { BoucWen, Spencer, BoucWenPow, BoucWenTanh, BoucWenObs };
 inline bool is_bw(ModelKind k) { return k != ModelKind::Spencer; }
 constexpr double kVref = 0.05;  // m/s, reference velocity of the power-law viscous term
+// Certifiability rule of the observer synthesis (tools/mrobs synth: DMVT LMIs over the Jacobian
+// polytope of the implicit-Euler z step). With beta >= 0, J1 = dg/dv <= A + (gamma - beta) z_max^2
+// <= 2 A, and |J2| = |dg/dz| <= 2 (gamma + beta) z_max v_env = 2 A v_env / z_max; the lead's
+// synthesis runs certified |J2| <= 1e4 1/s over the 2.5 m/s envelope, hence
+// z_max >= 2 A v_env / J2_max = 0.5 mm (A = 1).
+constexpr double kObsVenv_mps = 2.5;
+constexpr double kObsJ2Max_per_s = 1e4;
+constexpr double kObsZmaxMin_m = 2.0 * kObsVenv_mps / kObsJ2Max_per_s;
+constexpr double kObsBetaOverGammaMin = 0.0;
 enum class Law { Linear, Cubic };
 
 // Internal parameter indices. Internal values are O(1): physical = scale * internal, except
@@ -87,6 +105,7 @@ template <typename T>
 struct Phys {
   // Bouc-Wen and Spencer share names where they mean the same thing.
   T c0a, c0b, c0c, c0d, k0, c1a, c1b, k1, aa, ab, ac, ad, gamma, beta, n, A, f0, x0, eta, mv;
+  T csa, csb, vs;  // BoucWenTanh only (zero otherwise)
 };
 
 template <typename T>
@@ -103,6 +122,16 @@ Phys<T> to_phys(ModelKind kind, const T* p) {
     q.aa = s(bw::aa); q.ab = s(bw::ab); q.ac = s(bw::ac); q.ad = s(bw::ad);
     q.gamma = exp(p[bw::lg]); q.beta = p[bw::b] * q.gamma;
     q.n = s(bw::n); q.A = s(bw::A); q.f0 = s(bw::f0); q.x0 = s(bw::x0); q.eta = s(bw::eta);
+    if (kind == ModelKind::BoucWenObs) {
+      const T zmax = s(bw::lg);  // m
+      q.gamma = q.A / (zmax * zmax * (T(1.0) + p[bw::b]));
+      q.beta = p[bw::b] * q.gamma;
+    }
+    q.csa = zero; q.csb = zero; q.vs = T(1.0);
+    if (kind == ModelKind::BoucWenTanh) {
+      q.csa = q.c0c; q.csb = q.c0d; q.vs = q.mv;
+      q.c0c = zero; q.c0d = zero; q.mv = T(1.0);
+    }
   } else {
     q.mv = T(1.0);
     q.c0a = s(sp::c0a); q.c0b = s(sp::c0b); q.c0c = zero; q.c0d = zero;
@@ -110,6 +139,7 @@ Phys<T> to_phys(ModelKind kind, const T* p) {
     q.aa = s(sp::aa); q.ab = s(sp::ab); q.ac = zero; q.ad = zero;
     q.gamma = exp(p[sp::lg]); q.beta = p[sp::b] * q.gamma;
     q.n = s(sp::n); q.A = s(sp::A); q.f0 = s(sp::f0); q.x0 = zero; q.eta = s(sp::eta);
+    q.csa = zero; q.csb = zero; q.vs = T(1.0);
   }
   return q;
 }
@@ -241,12 +271,16 @@ void simulate(ModelKind kind, const Phys<T>& q, bool n_is_2, const Plan& pl, Emi
   auto force = [&](int k) -> T {
     const T x(tr.x_m[static_cast<size_t>(k)]);
     const T v(tr.v_mps[static_cast<size_t>(k)]);
-    if (kind == ModelKind::BoucWen) return c0 * v + q.k0 * (x - q.x0) + alpha * z + q.f0;
+    if (kind == ModelKind::BoucWen || kind == ModelKind::BoucWenObs) return c0 * v + q.k0 * (x - q.x0) + alpha * z + q.f0;
     if (kind == ModelKind::BoucWenPow) {
       using std::pow;
       const double av = std::fabs(tr.v_mps[static_cast<size_t>(k)]);
       const T visc = av > 0.0 ? T(std::copysign(kVref, val(v))) * pow(T(av / kVref), q.mv) : T(0.0);
       return c0 * visc + q.k0 * (x - q.x0) + alpha * z + q.f0;
+    }
+    if (kind == ModelKind::BoucWenTanh) {
+      using std::tanh;
+      return c0 * v + (q.csa + q.csb * u) * tanh(v / q.vs) + q.k0 * (x - q.x0) + alpha * z + q.f0;
     }
     const T rd = (c1 * v - q.k0 * r - alpha * z) / (c0 + c1);
     return c1 * (v - rd) + q.k1 * x + q.f0;  // F = c1*yd + k1*x + f0

@@ -18,63 +18,90 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[3]
 
-TRUTH = {  # SI, z in m; of the size the real damper fit gives (z_max = sqrt(A/(gamma+beta)) = 1 mm)
-    "c0a": 800.0, "c0b": 4000.0, "k0": 300.0, "alpha_a": 1.2e5, "alpha_b": 9e5,
-    "gamma": 8e5, "beta": 2e5, "A": 1.0, "f0": 5.0,
+# Two truths (SI, z in m, A = 1), each simulated by `mrobs-fit synth` and fitted by the normal
+# pipeline (variable-projection grid -> multi-start ceres -> covariance):
+# - "real": constants like this damper's optimum (z_max = sqrt(A/(gamma+beta)) = 0.25 mm,
+#   beta/gamma = -0.9: fast unloading, slow loading; yield force alpha(1 A)*z_max = 1.1 kN);
+# - "mm": the same yield force carried by a mm-scale loop (z_max = 2.5 mm, beta/gamma = +0.3,
+#   corners rounded over millimetres), the basin a rounded force-displacement loop suggests.
+# The fitter must land in the right basin for both: the start grid spans z_max 0.05-10 mm.
+TRUTHS = {
+    "real": {"c0a": 1450.0, "c0b": 8500.0, "k0": 900.0, "alpha_a": 6.0e5, "alpha_b": 3.8e6,
+             "gamma": 1.6e8, "beta": -1.44e8, "A": 1.0, "f0": 5.0},
+    "mm": {"c0a": 800.0, "c0b": 5000.0, "k0": 300.0, "alpha_a": 6.0e4, "alpha_b": 3.8e5,
+           "gamma": 1.2307692e5, "beta": 3.6923077e4, "A": 1.0, "f0": 5.0},
 }
 JSON_KEY = {"c0a": "c0a_Ns_per_m", "c0b": "c0b_Ns_per_mA", "k0": "k0_N_per_m",
             "alpha_a": "alpha_a_N_per_m", "alpha_b": "alpha_b_N_per_mA",
             "gamma": "gamma_per_m_n", "beta": "beta_per_m_n", "f0": "f0_N"}
-# Tolerances. With 2 % white noise on 12 tests the fit's standard errors are 0.2 % (c0, alpha),
-# 0.3 % (gamma), 2.5 % (beta), 2 % (k0), 1 % (f0); over seeds 1-5 and 11 the largest errors seen
-# were 0.7 % (c0a), 0.4 % (alpha), 0.7 % (gamma), 8 % (beta), 3 % (k0), 2 % (f0). The bounds
-# below leave a factor 2-3 on that, and are far below what a wrong optimum or a wrong
-# integrator gives (a 10 % change of gamma+beta moves the held-out NRMSE above the floor).
-TOL_REL = {"c0a": 0.02, "c0b": 0.02, "alpha_a": 0.02, "alpha_b": 0.02, "gamma": 0.03, "beta": 0.20}
-# k0 (300 N/m x 25 mm = 7.5 N) and f0 (5 N) are small against forces of ~1 kN: absolute bounds.
-TOL_ABS = {"k0": 50.0, "f0": 0.5}
+# Tolerances, relative (per truth: the identifiability differs). With 2 % white force noise on
+# 12 tests the largest errors seen over seeds 1-5 and 11 were, "real": c0 0.8 %, alpha 0.7 %,
+# gamma 1.6 %, beta 1.9 %, k0 11 N/m, f0 0.17 N; "mm": c0 0.6 %, alpha 0.2 %, gamma 0.5 %,
+# beta 3.7 % (beta is small against gamma there), k0 12 N/m, f0 0.08 N; never more than
+# 3.1 reported standard errors. The bounds leave a factor 2-3 on that and stay far below what
+# the wrong basin gives (z_max off by one grid cell, a factor 1.42, moves gamma+beta by 2x).
+TOL_REL = {
+    "real": {"c0a": 0.02, "c0b": 0.02, "alpha_a": 0.02, "alpha_b": 0.02, "gamma": 0.05, "beta": 0.06},
+    "mm": {"c0a": 0.015, "c0b": 0.015, "alpha_a": 0.01, "alpha_b": 0.01, "gamma": 0.015, "beta": 0.10},
+}
+# k0 (900 N/m x 25 mm = 22 N) and f0 (5 N) are small against forces of ~1 kN: absolute bounds.
+TOL_ABS = {"k0": 40.0, "f0": 0.5}
 
 
 def run(cmd, **kw):
     return subprocess.run([str(c) for c in cmd], capture_output=True, text=True, timeout=120, **kw)
 
 
-@pytest.fixture(scope="module")
-def synthetic_fit(fitter, tmp_path_factory):
-    d = tmp_path_factory.mktemp("synth")
-    sets = ",".join(f"{k}={v}" for k, v in TRUTH.items())
+@pytest.fixture(scope="module", params=sorted(TRUTHS))
+def synthetic_fit(request, fitter, tmp_path_factory):
+    name = request.param
+    d = tmp_path_factory.mktemp("synth_" + name)
+    sets = ",".join(f"{k}={v}" for k, v in TRUTHS[name].items())
     r = run([fitter, "synth", "--out", d, "--set", sets, "--noise-rel", "0.02", "--seed", "11"])
     assert r.returncode == 0, r.stderr
     r = run([fitter, "--data", d, "--train", "25mm0x5Hz,5mm3Hz,2mm5Hz", "--heldout", "10mm1Hz",
              "--nees", "none", "--models", "bw", "--json", d / "fit.json", "--out", d / "out"])
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr
-    return json.loads((d / "fit.json").read_text()), json.loads((d / "truth.json").read_text())
+    return name, json.loads((d / "fit.json").read_text()), json.loads((d / "truth.json").read_text())
 
 
 def test_synth_truth_file_matches_requested_parameters(synthetic_fit):
-    _, truth = synthetic_fit
+    name, _, truth = synthetic_fit
     for k, key in JSON_KEY.items():
-        assert truth["params"][key] == pytest.approx(TRUTH[k], rel=1e-9)
+        assert truth["params"][key] == pytest.approx(TRUTHS[name][k], rel=1e-9)
 
 
 def test_fit_recovers_known_parameters(synthetic_fit):
-    fit, _ = synthetic_fit
+    name, fit, _ = synthetic_fit
     bw = fit["bouc_wen"]
     for k, key in JSON_KEY.items():
-        got, want, err = bw["params"][key], TRUTH[k], bw["stderr"][key]
-        if k in TOL_REL:
-            assert abs(got - want) <= TOL_REL[k] * abs(want), f"{key}: {got} vs {want} (stderr {err})"
+        got, want, err = bw["params"][key], TRUTHS[name][k], bw["stderr"][key]
+        if k in TOL_REL[name]:
+            assert abs(got - want) <= TOL_REL[name][k] * abs(want), f"{name} {key}: {got} vs {want} (stderr {err})"
         else:
-            assert abs(got - want) <= TOL_ABS[k], f"{key}: {got} vs {want} (stderr {err})"
+            assert abs(got - want) <= TOL_ABS[k], f"{name} {key}: {got} vs {want} (stderr {err})"
         # the reported uncertainty must be honest: truth within 5 reported standard errors
         # (the errors include the autocorrelation inflation, which is ~1 for white noise)
-        assert err > 0 and abs(got - want) <= 5 * err + 1e-12 * abs(want), f"{key}: |{got}-{want}| > 5*{err}"
+        assert err > 0 and abs(got - want) <= 5 * err + 1e-12 * abs(want), f"{name} {key}: |{got}-{want}| > 5*{err}"
+
+
+def test_start_grid_finds_the_true_basin(synthetic_fit):
+    # the variable-projection profile (best cost per z_max) has its minimum within one grid
+    # cell (factor 1.42) of the true z_max, and the reported starts include it
+    name, fit, _ = synthetic_fit
+    t = TRUTHS[name]
+    zmax = math.sqrt(t["A"] / (t["gamma"] + t["beta"]))
+    prof = fit["bouc_wen"]["variable_projection_profile"]
+    k = min(range(len(prof["cost"])), key=lambda j: prof["cost"][j])
+    assert abs(math.log(prof["zmax_m"][k] / zmax)) <= math.log(1.42) + 1e-6, (prof["zmax_m"][k], zmax)
+    starts = fit["bouc_wen"]["starts"]
+    assert any(abs(math.log(s["final_zmax_m"] / zmax)) < 0.05 for s in starts), starts
 
 
 def test_fit_reaches_the_noise_floor_on_held_out_tests(synthetic_fit):
     # 2 % white noise is the floor: NRMSE = sqrt(model error^2 + 0.02^2). A correct model and
     # optimum give 0.020-0.021 on the held-out 10 mm / 1 Hz tests, never seen in training.
-    fit, _ = synthetic_fit
+    _, fit, _ = synthetic_fit
     bw = fit["bouc_wen"]
     assert 0.018 <= bw["heldout_force_nrmse"] <= 0.022
     for f in bw["per_file"]:
@@ -133,7 +160,7 @@ def test_committed_fit_has_the_schema_its_readers_use():
     p = ROOT / "gains" / "fit" / "damper_fit.json"
     fit = json.loads(p.read_text())
     assert fit["schema"] == "mrobs.damperfit/1" and fit["generated_by"] == "tools/mrobs fit"
-    assert fit["observer_model"] == "bouc_wen"
+    assert fit["observer_model"] in fit and fit[fit["observer_model"]]["law"] == "linear"
     bw = fit["bouc_wen"]
     assert bw["law"] == "linear" and bw["params"]["n"] == 2
     for key in ("c0a_Ns_per_m", "c0b_Ns_per_mA", "k0_N_per_m", "alpha_a_N_per_m", "alpha_b_N_per_mA",
@@ -151,6 +178,87 @@ def test_committed_fit_has_the_schema_its_readers_use():
         assert {f["file"] for f in blk["per_file"] if f["role"] == "heldout"} == set(fit["data"]["heldout"])
     n = fit["nees"]
     assert n["spencer_fit_force_nrmse"] < n["spencer_published_force_nrmse"]
+    # the start grid: the reported optimum is the lowest basin of the profile (within one grid
+    # cell of its argmin) and no refined start ended lower than the reported optimum
+    prof = bw["variable_projection_profile"]
+    z_opt = math.sqrt(bw["params"]["A"] / (bw["params"]["gamma_per_m_n"] + bw["params"]["beta_per_m_n"]))
+    k = min(range(len(prof["cost"])), key=lambda j: prof["cost"][j])
+    assert abs(math.log(prof["zmax_m"][k] / z_opt)) <= math.log(1.42) + 1e-6
+    assert min(st["cost"] for st in bw["starts"]) >= bw["fit"]["cost"] * (1 - 1e-9)
+    # the design record must say plainly which blocks meet their bar
+    for m in ("bouc_wen", "spencer"):
+        blk = fit[m]
+        assert blk["meets_bar"] == (blk["heldout_force_nrmse"] <= blk["heldout_bar"])
+        note, tag = fit["observer_model_note"], f"{m} {100 * blk['heldout_force_nrmse']:.1f} %"
+        pos, mis = note.find(tag), note.find("misses its bar")
+        assert pos >= 0, (tag, note)
+        assert (mis >= 0 and pos > mis) == (not blk["meets_bar"]), note
+
+
+def z_jacobian(params, v_env):
+    """Independent recomputation of the z-law (2) Jacobian bounds (n = 2) over |z| <= z_max,
+    |v| <= v_env: J1 = dg/dv = A - gamma sign(v) z|z| - beta z^2, J2 = dg/dz = -2 (gamma |v||z| +
+    beta v z), by brute force over a grid of (v, z) (the extremes sit on the grid's corners)."""
+    A, g, b = params["A"], params["gamma_per_m_n"], params["beta_per_m_n"]
+    zmax = math.sqrt(A / (g + b))
+    j1, j2 = -math.inf, math.inf
+    for k in range(-20, 21):
+        z = zmax * k / 20
+        for v in (-v_env, -1e-9, 1e-9, v_env):
+            sv = math.copysign(1.0, v)
+            j1 = max(j1, A - g * sv * z * abs(z) - b * z * z)
+            j2 = min(j2, -2 * (g * abs(v) * abs(z) + b * v * z))
+    return zmax, b / g, j1, j2
+
+
+def test_committed_observer_block_is_certifiable_and_reported():
+    fit = json.loads((ROOT / "gains" / "fit" / "damper_fit.json").read_text())
+    # the observer uses the constrained block, and the note says so with its held-out NRMSE
+    assert fit["observer_model"] == "bouc_wen_observer"
+    obs, bw = fit["bouc_wen_observer"], fit["bouc_wen"]
+    c = obs["constraints"]
+    assert c["z_max_min_m"] == pytest.approx(5e-4, rel=1e-12) and c["beta_over_gamma_min"] == 0.0
+    p = obs["params"]
+    assert obs["law"] == "linear" and p["n"] == 2 and p["A"] == 1
+    for key in ("c0a_Ns_per_m", "c0b_Ns_per_mA", "k0_N_per_m", "alpha_a_N_per_m", "alpha_b_N_per_mA",
+                "beta_per_m_n", "gamma_per_m_n", "eta_per_s", "f0_N"):
+        assert math.isfinite(p[key]) and key in obs["stderr"], key
+    assert p["eta_per_s"] == bw["params"]["eta_per_s"] and p["k0_N_per_m"] >= 0
+    # the constraints hold on the reported physical parameters (not only on the internal ones);
+    # 1e-9 relative: the JSON carries 10 significant digits
+    zmax, ratio, j1, j2 = z_jacobian(p, c["v_env_mps"])
+    assert zmax >= c["z_max_min_m"] * (1 - 1e-9), zmax
+    assert c["beta_over_gamma_min"] - 1e-12 <= ratio <= 1.0
+    # hence the synthesis' rule: J1 <= 2 A, |J2| <= 2 A v_env / z_max_min (= J2_max)
+    assert j1 <= 2 * p["A"] * (1 + 1e-9) and -j2 <= c["J2_max_per_s"] * (1 + 1e-9)
+    assert obs["z_jacobian"]["J1_max"] == pytest.approx(j1, rel=1e-8)
+    assert obs["z_jacobian"]["J2_min_per_s"] == pytest.approx(j2, rel=1e-8)
+    # the unconstrained optimum violates the rule, and the reason quotes its computed numbers
+    zu, ru, j1u, j2u = z_jacobian(bw["params"], c["v_env_mps"])
+    assert zu < c["z_max_min_m"] or ru < 0
+    assert -j2u > c["J2_max_per_s"]
+    ju = obs["z_jacobian_unconstrained"]
+    assert ju["J1_max"] == pytest.approx(j1u, rel=1e-8) and ju["J2_min_per_s"] == pytest.approx(j2u, rel=1e-8)
+    assert f"J1 up to {j1u:.1f}" in c["reason"] and f"J2 down to {j2u:.3g} 1/s" in c["reason"], c["reason"]
+    # same data and objective as bouc_wen on a subset of its parameter space: the training cost
+    # cannot be lower than the unconstrained optimum's
+    assert obs["fit"]["cost"] >= bw["fit"]["cost"] * (1 - 1e-9)
+    assert obs["fit"]["covariance_ok"]
+    # its held-out NRMSE is reported: per held-out file, their mean, and in the note
+    held = [f for f in obs["per_file"] if f["role"] == "heldout"]
+    assert {f["file"] for f in held} == set(fit["data"]["heldout"])
+    mean = sum(f["force_nrmse"] for f in held) / len(held)
+    assert obs["heldout_force_nrmse"] == pytest.approx(mean, rel=1e-6) and 0 < mean < 1
+    assert obs["meets_bar"] == (obs["heldout_force_nrmse"] <= obs["heldout_bar"])
+    assert obs["cost_vs_bouc_wen"]["heldout_force_nrmse_increase"] == pytest.approx(
+        obs["heldout_force_nrmse"] - bw["heldout_force_nrmse"], abs=1e-9)
+    note = fit["observer_model_note"]
+    assert "uses the bouc_wen_observer block" in note
+    assert f"bouc_wen_observer {100 * obs['heldout_force_nrmse']:.1f} %" in note
+    assert f"held-out mean NRMSE {100 * obs['heldout_force_nrmse']:.1f} % instead of " \
+           f"{100 * bw['heldout_force_nrmse']:.1f} %" in note
+    if "bouc_wen_tanh_viscous" in fit:
+        assert "not in the core's eq. (1)" in note
 
 
 def test_simulator_matches_an_independent_stiff_ode_solution(fitter, tmp_path):

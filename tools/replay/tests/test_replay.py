@@ -23,7 +23,10 @@ BUILD = Path(os.environ.get("MROBS_BUILD_DIR", ROOT / "build" / "host-release"))
 WRAPPER = ROOT / "tools" / "replay" / "mrobs_replay.py"
 TRACE = BUILD / "test" / "golden" / "traces" / "paper-2hz-high"
 HEADER = "t_s,accel_sprung_mps2,accel_unsprung_mps2,current_cmd_A"
-WARMUP = 2000  # samples: MROBS_WARMUP_S = 2 s at 1 kHz (firmware/core/include/mrobs/observer.h)
+# samples reported DEGRADED after init: max(MROBS_WARMUP_S = 2 s at 1 kHz, the table's acquisition
+# phase acq_samples) (firmware/core/include/mrobs/observer.h, gain_table.h step 4)
+WARMUP = max(2000, int(json.loads((ROOT / "gains" / "default" / "design.json").read_text())
+                       ["table"]["fields"]["acq_samples"]))
 
 
 def read_trace(name: Path, n: int | None = None):
@@ -317,7 +320,8 @@ def test_candump_log_replays_like_the_csv(tmp_path, trace):
         return f"{m.frame_id:03X}##1{bytes(data).hex().upper()}"
 
     _, rows = trace
-    n, lost = 3000, 2500
+    n = WARMUP + 1000
+    lost = WARMUP + 500      # one lost sample after the warm-up
     lines = []
     for k in range(n):
         if k == lost:

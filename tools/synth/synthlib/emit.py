@@ -31,7 +31,7 @@ def hexf(x: float) -> str:
 def _fmt_field(name: str, kind: str, cnt: int, v) -> str:
     if kind == "u":
         return f"    .{name} = {int(v)}u,"
-    if name == "gain":
+    if name in T.GAIN_FIELDS:
         rows = ",\n".join("        { " + ", ".join(hexf(x) for x in row) + " }" for row in v)
         return f"    .{name} = {{\n{rows}\n    }},"
     if cnt > 1:

@@ -138,13 +138,18 @@ def load_fit(path: Path) -> FitInput:
     if not isinstance(doc, dict) or doc.get("schema") != FIT_SCHEMA:
         got = doc.get("schema") if isinstance(doc, dict) else type(doc).__name__
         raise InputError(f"{path}: field 'schema' must be '{FIT_SCHEMA}', got {got!r}")
-    bw = doc.get("bouc_wen")
+    # the block the observer uses: 'observer_model' names it (tools/mrobs fit writes it, e.g. the
+    # certifiability-constrained 'bouc_wen_observer'); 'bouc_wen' when the file does not say
+    block = doc.get("observer_model", "bouc_wen")
+    if not isinstance(block, str) or not block.startswith("bouc_wen"):
+        raise InputError(f"{path}: field 'observer_model' must name a Bouc-Wen block, got {block!r}")
+    bw = doc.get(block)
     if not isinstance(bw, dict):
-        raise InputError(f"{path}: missing object 'bouc_wen'")
+        raise InputError(f"{path}: missing object '{block}' (named by 'observer_model')")
     par = bw.get("params")
     if not isinstance(par, dict):
-        raise InputError(f"{path}: missing object 'bouc_wen.params'")
-    w = f"{path} bouc_wen.params"
+        raise InputError(f"{path}: missing object '{block}.params'")
+    w = f"{path} {block}.params"
     vals = {}
     for k in BW_KEYS:
         vals[k] = _num(w, par, k, positive=k in ("c0a_Ns_per_m", "A", "n", "eta_per_s"),
@@ -159,7 +164,7 @@ def load_fit(path: Path) -> FitInput:
                          f"(got gamma {vals['gamma_per_m_n']:g}, beta {vals['beta_per_m_n']:g})")
     imax = doc.get("current_max_A", 1.0)
     imax = _num(str(path), {"current_max_A": imax}, "current_max_A", positive=True)
-    rec = {"file": str(path), "schema": doc.get("schema"),
+    rec = {"file": str(path), "schema": doc.get("schema"), "block": block,
            "current_law": bw.get("current_law", bw.get("law", doc.get("current_law", "linear")))}
     if "note" in doc:
         rec["note"] = doc["note"]
@@ -170,8 +175,25 @@ def load_fit(path: Path) -> FitInput:
             rec[k] = bw[k]
     for k, v in bw.items():
         if k != "params" and ("nrmse" in k.lower() or k in ("law", "stderr", "fixed", "eta_source",
-                                                              "meets_bar", "heldout_bar")):
+                                                              "meets_bar", "heldout_bar", "constraints")):
             rec[k] = v
+    if block != "bouc_wen" and isinstance(doc.get("bouc_wen"), dict):
+        # what the unconstrained best fit of the same model reaches, next to the observer's block
+        ub = doc["bouc_wen"]
+        rec["unconstrained_bouc_wen"] = {k: ub.get(k) for k in ("heldout_force_nrmse", "train_force_nrmse",
+                                                                 "heldout_force_nrmse_max", "meets_bar")}
+    if "observer_model_note" in doc:
+        rec["observer_model_note"] = doc["observer_model_note"]
+    others = {}
+    for k, v in doc.items():
+        if isinstance(v, dict) and "heldout_force_nrmse" in v and k != block:
+            others[k] = {"law": v.get("law"), "heldout_force_nrmse": v.get("heldout_force_nrmse"),
+                         "meets_bar": v.get("meets_bar"), "heldout_bar": v.get("heldout_bar")}
+    if others:
+        rec["other_blocks"] = others
+    if isinstance(doc.get("nees"), dict):
+        rec["nees"] = {k: doc["nees"].get(k) for k in ("file", "spencer_published_force_nrmse",
+                                                        "spencer_fit_force_nrmse", "fit_beats_published")}
     if "heldout_force_nrmse" not in rec:
         rec["heldout_force_nrmse"] = doc.get("heldout_force_nrmse")
     if "data" not in rec:

@@ -18,6 +18,8 @@ from .inputs import FitInput, Vehicle
 from .model import sectors, z_max
 
 DESIGN_SCHEMA = "mrobs.design/1"
+FORM_NAMES = {T.FORM_DMVT_BLENDED: "MROBS_FORM_DMVT_BLENDED",
+              T.FORM_DMVT_BLENDED_IMPLICIT_Z: "MROBS_FORM_DMVT_BLENDED_IMPLICIT_Z"}
 ACCURACY_TARGET = 0.02   # NRMSE bar of the brief (EKF reference: 0.8-1.5 %)
 
 VARIANTS = {
@@ -95,14 +97,21 @@ def common_record(veh: Vehicle, fit: FitInput, sec, root: Path, veh_path: Path, 
     }
 
 
-def firmware_table(veh: Vehicle, fit: FitInput, sec, K: list, n_states: int, z_step: str) -> dict:
+def firmware_table(veh: Vehicle, fit: FitInput, sec, K: list, n_states: int, z_step: str,
+                   K_acq: list | None = None, acq_samples: int = 0) -> dict:
     d = fit.damper
     bmax = max(10.0 * veh.bias_max_mps2, 0.5)
-    gain = [[float(k[q]) if q < n_states else 0.0 for q in range(T.MAX_STATES)] for k in K]
+
+    def rows(KK):
+        return [[float(k[q]) if q < n_states else 0.0 for q in range(T.MAX_STATES)] for k in KK]
+
+    gain = rows(K)
+    gain_acq = rows(K_acq) if (K_acq is not None and acq_samples > 0) else [[0.0] * T.MAX_STATES] * T.N_VERTICES
     tab = {
         "schema_version": T.SCHEMA_VERSION, "n_states": n_states,
         "form": T.FORM_DMVT_BLENDED if z_step == "linearly-implicit" else T.FORM_DMVT_BLENDED_IMPLICIT_Z,
         "n_vertices": T.N_VERTICES, "invalid_after_samples": veh.invalid_after_samples,
+        "acq_samples": int(acq_samples) if K_acq is not None else 0,
         "Ts_s": veh.Ts_s, "m_s_kg": veh.m_s_kg, "k_s_N_per_m": veh.k_s_N_per_m,
         "c0a_Ns_per_m": d.c0a_Ns_per_m, "c0b_Ns_per_mA": d.c0b_Ns_per_mA, "k0_N_per_m": d.k0_N_per_m,
         "alpha_a_N_per_m": d.alpha_a_N_per_m, "alpha_b_N_per_mA": d.alpha_b_N_per_mA, "A": d.A,
@@ -112,7 +121,7 @@ def firmware_table(veh: Vehicle, fit: FitInput, sec, K: list, n_states: int, z_s
         "premise_min": [0.0, sec.J1[0], sec.J2[0]], "premise_max": [fit.current_max_A, sec.J1[1], sec.J2[1]],
         "state_min": [-sec.x1_max, -sec.v_max, -sec.z_max, -bmax if n_states == 4 else 0.0],
         "state_max": [sec.x1_max, sec.v_max, sec.z_max, bmax if n_states == 4 else 0.0],
-        "gain": gain,
+        "gain": gain, "gain_acq": gain_acq,
     }
     return T.round_table(tab)
 
@@ -184,10 +193,37 @@ def build_dmvt(veh: Vehicle, fit: FitInput, cfg: DesignConfig, root: Path, veh_p
         f"{prob.theta_z_strict[1]:.9g}); marginal J2 in ({prob.j2_strict:.6g}, 0]")
     res = synthesize(prob, cfg, log=log)
     n_states = prob.n_states
+    acq = None
+    if profile is not None and profile.acq_cfg is not None:
+        # acquisition phase: its own design and certificate over the same sectors (gain_table.h step 4)
+        if profile.acq_cfg.z_step != cfg.z_step or profile.acq_cfg.bias_state != cfg.bias_state:
+            raise DesignError(f"variant '{cfg.name}': the acquisition phase must keep z_step and bias_state")
+        prob_acq = build_problem(fit.damper, veh, sec, profile.acq_cfg)
+        log(f"synth[{cfg.name}]: acquisition phase: first {profile.acq_seconds:g} s after (re)initialisation")
+        res_acq = synthesize(prob_acq, profile.acq_cfg, log=log)
+        acq = {"prob": prob_acq, "res": res_acq, "samples": int(round(profile.acq_seconds / veh.Ts_s))}
     # the certificate is checked on the gains the firmware runs: float32-rounded
-    tab = firmware_table(veh, fit, sec, res["K"], n_states, cfg.z_step)
+    tab = firmware_table(veh, fit, sec, res["K"], n_states, cfg.z_step,
+                         K_acq=acq["res"]["K"] if acq else None, acq_samples=acq["samples"] if acq else 0)
     K32 = [np.array(row[:n_states], dtype=float) for row in tab["gain"]]
     cert = certify.check(prob, K32, res["P_scaled"])
+    if acq is not None:
+        K32a = [np.array(row[:n_states], dtype=float) for row in tab["gain_acq"]]
+        acq["cert"] = certify.check(acq["prob"], K32a, acq["res"]["P_scaled"])
+        ca = acq["cert"]
+        # the one switch acquisition -> steady: V_steady(e) <= kappa V_acq(e) with
+        # kappa = lambda_max(P_acq^-1/2 P_steady P_acq^-1/2) (same state scaling S in both)
+        Pa, Ps = np.asarray(acq["res"]["P_scaled"]), np.asarray(res["P_scaled"])
+        La = np.linalg.cholesky(Pa)
+        Li = np.linalg.inv(La)
+        acq["switch_kappa"] = float(np.max(np.linalg.eigvalsh(Li @ Ps @ Li.T)))
+        log(f"synth[{cfg.name}]: acquisition certificate (numpy, float32 gains): worst lambda_max = "
+            f"{ca['strict_lambda_max']:.6g} at {ca['strict_worst_block']}, rho = {acq['prob'].rho:.9f}/step, "
+            f"spectral radii " + " ".join(f"{r:.6f}" for r in ca["vertex_spectral_radius"])
+            + f"; switch to the steady gains: V_steady <= {acq['switch_kappa']:.4g} V_acq")
+        if not ca["passed"]:
+            raise DesignError(f"variant '{cfg.name}': acquisition-phase certificate failed at gain vertex "
+                              f"{ca['strict_worst_block']} (lambda_max {ca['strict_lambda_max']:.3g} >= 0)")
     det = certify.detectability(prob, sec)
     log(f"synth[{cfg.name}]: certificate (numpy, float32 gains): P eig in [{cert['P_min_eig']:.6g}, "
         f"{cert['P_max_eig']:.6g}] (scaled), {cert['n_strict_blocks']} strict blocks, worst "
@@ -240,7 +276,7 @@ def build_dmvt(veh: Vehicle, fit: FitInput, cfg: DesignConfig, root: Path, veh_p
     crc = T.crc32(tab)
     src = f"{_rel(veh_path, root)}, {_rel(fit_path, root)}" + (f", {_rel(profile.path, root)}" if profile else "")
     stamp = (f"generated by tools/mrobs synth from {src} "
-             f"\u2014 do not edit (schema {T.SCHEMA_VERSION}, form DMVT_BLENDED, {n_states} states, "
+             f"\u2014 do not edit (schema {T.SCHEMA_VERSION}, form {FORM_NAMES[tab['form']][len('MROBS_FORM_'):]}, {n_states} states, "
              f"{T.N_VERTICES} vertices, CRC-32 0x{crc:08X})")
     outdir.mkdir(parents=True, exist_ok=True)
     comments = {"Ts_s": "quarter car and Bouc-Wen damper (eqs. 1-5), SI, z in metres",
@@ -256,7 +292,7 @@ def build_dmvt(veh: Vehicle, fit: FitInput, cfg: DesignConfig, root: Path, veh_p
         "provisional": provisional,
         "provisional_reason": ("the damper parameters are not a tools/mrobs fit result (see fit.note)"
                                if provisional else None),
-        "form": "MROBS_FORM_DMVT_BLENDED" if cfg.z_step == "linearly-implicit" else "DMVT_BLENDED_IMPLICIT_Z (proposed)", "form_id": T.FORM_DMVT_BLENDED, "n_states": n_states,
+        "form": FORM_NAMES[tab["form"]], "form_id": tab["form"], "n_states": n_states,
         "states": ["x1_m", "v_mps", "z_m", "b_mps2"][:n_states],
         "table": {"c_symbol": emit.c_ident(cfg.name), "files": [f.name for f in files],
                   "crc32": f"0x{crc:08X}", "bytes_before_crc": T.TABLE_BYTES_BEFORE_CRC,
@@ -316,6 +352,23 @@ def build_dmvt(veh: Vehicle, fit: FitInput, cfg: DesignConfig, root: Path, veh_p
                            "results": acc,
                            "model_mismatch_not_gated": mism},
     })
+    if acq is not None:
+        pa, ra, ca = acq["prob"], acq["res"], acq["cert"]
+        rec["acquisition"] = {
+            "seconds": profile.acq_seconds, "samples": acq["samples"],
+            "what": "gain_acq runs for the first 'samples' steps after every (re)initialisation "
+                    "(gain_table.h step 4), then the steady gains; status is DEGRADED throughout",
+            "config": _config_record(profile.acq_cfg),
+            "rho_per_step": pa.rho, "solver": ra["solver"], "solver_status": ra["status"],
+            "h2_objective_mean_trace": ra["objective_h2_mean_trace"],
+            "P_scaled": ra["P_scaled"], "P_physical": ra["P"],
+            "certificate": {k: v for k, v in ca.items() if k != "blocks"},
+            "switch_to_steady_kappa": acq["switch_kappa"],
+            "switch_bound": "V_steady(e) <= kappa V_acq(e) at the one switch (kappa = largest eigenvalue of "
+                            "P_acq^-1/2 P_steady P_acq^-1/2, scaled states): a single bounded jump, after "
+                            "which the steady certificate applies",
+        }
+        rec["certificate"]["passed"] = bool(cert["passed"] and ca["passed"])
     if profile is not None:
         rec["profile"] = profile.record()
         rec["design"]["performance_channels"] = performance_channels(prob, cfg, sec, veh)

@@ -15,14 +15,15 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .design import DesignConfig
+from .model import Z_STEPS
 from .inputs import InputError, Vehicle
 
 PROFILE_SCHEMA = "mrobs.synthprofile/1"
 ENVELOPE_KEYS = {"v_max_mps", "x1_max_m"}
 SENSOR_KEYS = {"accel_limit_mps2", "noise_rms_mps2", "bias_max_mps2"}
-# DesignConfig fields a profile may set (name comes from the profile's top-level name; z_step and
-# the implicit-z corner cut are not form 1 and stay out)
-DESIGN_KEYS = {f.name for f in dataclasses.fields(DesignConfig)} - {"name", "z_step", "strict_corner_cut"}
+# DesignConfig fields a profile may set (name comes from the profile's top-level name); z_step selects
+# the firmware form: "linearly-implicit" (form 1) or "implicit" (form 2, gain_table.h)
+DESIGN_KEYS = {f.name for f in dataclasses.fields(DesignConfig)} - {"name"}
 
 
 @dataclass(frozen=True)
@@ -35,13 +36,17 @@ class Profile:
     cfg: DesignConfig
     ungate_bias_scenarios: bool
     ungate_reason: str
+    # acquisition phase (gain_table.h step 4): gain_acq for acq_seconds after (re)initialisation,
+    # synthesised with acq_cfg (the steady cfg with the [acquisition] overrides); None = no phase
+    acq_seconds: float | None = None
+    acq_cfg: DesignConfig | None = None
 
     def vehicle(self, veh: Vehicle) -> Vehicle:
         return dataclasses.replace(veh, **self.envelope, **self.sensors)
 
     def record(self) -> dict:
         return {"name": self.name, "description": self.description, "envelope_overrides": self.envelope,
-                "sensor_overrides": self.sensors,
+                "sensor_overrides": self.sensors, "acquisition_seconds": self.acq_seconds,
                 "accuracy_gate": {"bias_scenarios_gated": not self.ungate_bias_scenarios,
                                   "reason": self.ungate_reason or None}}
 
@@ -62,6 +67,32 @@ def _positive(path: Path, sec: str, key: str, val) -> float:
     return float(val)
 
 
+def _design_fields(path: Path, sec: str, des: dict) -> dict:
+    """Validated DesignConfig keyword arguments of a [design]-like section."""
+    types = {f.name: f.type for f in dataclasses.fields(DesignConfig)}
+    kw = {}
+    for k, v in des.items():
+        t = types[k]
+        if t in (bool, "bool"):
+            if not isinstance(v, bool):
+                raise InputError(f"{path} [{sec}]: field '{k}' must be true or false, got {v!r}")
+        elif t in (int, "int"):
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise InputError(f"{path} [{sec}]: field '{k}' must be an integer >= 1, got {v!r}")
+        elif t in (float, "float"):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+                raise InputError(f"{path} [{sec}]: field '{k}' must be a finite number >= 0, got {v!r}")
+            v = float(v)
+        elif not isinstance(v, str):
+            raise InputError(f"{path} [{sec}]: field '{k}' must be a string, got {v!r}")
+        if k == "z_step" and v not in Z_STEPS:
+            raise InputError(f"{path} [{sec}]: field 'z_step' must be one of {', '.join(Z_STEPS)}, got {v!r}")
+        kw[k] = v
+    if kw.get("decay_rate_per_s", 1.0) <= 0:
+        raise InputError(f"{path} [{sec}]: field 'decay_rate_per_s' must be > 0")
+    return kw
+
+
 def load_profile(path: Path) -> Profile:
     path = Path(path)
     try:
@@ -73,32 +104,15 @@ def load_profile(path: Path) -> Profile:
     if doc.get("schema") != PROFILE_SCHEMA:
         raise InputError(f"{path}: field 'schema' must be '{PROFILE_SCHEMA}', got {doc.get('schema')!r}")
     for k in doc:
-        if k not in {"schema", "name", "description", "envelope", "sensors", "design", "accuracy"}:
+        if k not in {"schema", "name", "description", "envelope", "sensors", "design", "acquisition", "accuracy"}:
             raise InputError(f"{path}: unknown field '{k}'")
     name = doc.get("name")
     if not isinstance(name, str) or not name or not all(c.isalnum() or c in "-_" for c in name) \
-            or name in ("default", "paper-literal", "no-bias-state", "implicit-z"):
+            or name in ("paper-literal", "no-bias-state", "implicit-z"):
         raise InputError(f"{path}: field 'name' must be a new gain-set name of [A-Za-z0-9_-], got {name!r}")
     env = {k: _positive(path, "envelope", k, v) for k, v in _section(path, doc, "envelope", ENVELOPE_KEYS).items()}
     sen = {k: _positive(path, "sensors", k, v) for k, v in _section(path, doc, "sensors", SENSOR_KEYS).items()}
-    des = _section(path, doc, "design", DESIGN_KEYS)
-    types = {f.name: f.type for f in dataclasses.fields(DesignConfig)}
-    kw = {}
-    for k, v in des.items():
-        t = types[k]
-        if t in (bool, "bool"):
-            if not isinstance(v, bool):
-                raise InputError(f"{path} [design]: field '{k}' must be true or false, got {v!r}")
-        elif t in (int, "int"):
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise InputError(f"{path} [design]: field '{k}' must be an integer >= 1, got {v!r}")
-        elif t in (float, "float"):
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
-                raise InputError(f"{path} [design]: field '{k}' must be a finite number >= 0, got {v!r}")
-            v = float(v)
-        elif not isinstance(v, str):
-            raise InputError(f"{path} [design]: field '{k}' must be a string, got {v!r}")
-        kw[k] = v
+    kw = _design_fields(path, "design", _section(path, doc, "design", DESIGN_KEYS))
     if kw.get("decay_rate_per_s", 1.0) <= 0:
         raise InputError(f"{path} [design]: field 'decay_rate_per_s' must be > 0")
     acc = _section(path, doc, "accuracy", {"gate_bias_scenarios", "reason"})
@@ -108,6 +122,17 @@ def load_profile(path: Path) -> Profile:
     reason = acc.get("reason", "")
     if not gate and (not isinstance(reason, str) or len(reason.strip()) < 20):
         raise InputError(f"{path} [accuracy]: 'gate_bias_scenarios = false' needs a 'reason' (a sentence)")
+    cfg = DesignConfig(name=name, **kw)
+    acq_seconds, acq_cfg = None, None
+    acq = _section(path, doc, "acquisition", (DESIGN_KEYS | {"seconds"}) - {"z_step", "bias_state"})
+    if acq:
+        if "seconds" not in acq:
+            raise InputError(f"{path} [acquisition]: field 'seconds' missing (length of the phase)")
+        acq_seconds = _positive(path, "acquisition", "seconds", acq["seconds"])
+        if acq_seconds > 60.0:
+            raise InputError(f"{path} [acquisition]: field 'seconds' must be <= 60, got {acq_seconds!r}")
+        akw = _design_fields(path, "acquisition", {k: v for k, v in acq.items() if k != "seconds"})
+        acq_cfg = dataclasses.replace(cfg, name=name + "/acquisition", **akw)
     return Profile(path=path, name=name, description=str(doc.get("description", "")), envelope=env,
-                   sensors=sen, cfg=DesignConfig(name=name, **kw), ungate_bias_scenarios=not gate,
-                   ungate_reason=str(reason).strip())
+                   sensors=sen, cfg=cfg, ungate_bias_scenarios=not gate,
+                   ungate_reason=str(reason).strip(), acq_seconds=acq_seconds, acq_cfg=acq_cfg)

@@ -151,6 +151,8 @@ def run_observer(tab: dict, acc_s, acc_u, ucmd):
     pmin, pmax = tab["premise_min"], tab["premise_max"]
     smin, smax = tab["state_min"], tab["state_max"]
     Kcols = [[float(tab["gain"][j][q]) for j in range(8)] for q in range(4)]
+    Kacq = [[float(tab["gain_acq"][j][q]) for j in range(8)] for q in range(4)]
+    n_acq = int(tab.get("acq_samples", 0))
     implicit = tab["form"] == 2
     n = len(acc_s)
     vhat = np.empty(n)
@@ -195,7 +197,7 @@ def run_observer(tab: dict, acc_s, acc_u, ucmd):
              l0 * l1 * u2, u0 * l1 * u2, l0 * u1 * u2, u0 * u1 * u2)
         y = -((ks + k0) * x1p + (c0a + c0b * i) * vp + (aa + ab * i) * zp) / ms
         r_ = float(acc_s[k]) - y
-        kk = [sum(hj * kj for hj, kj in zip(h, col)) for col in Kcols]
+        kk = [sum(hj * kj for hj, kj in zip(h, col)) for col in (Kacq if k < n_acq else Kcols)]
         x1 = min(max(x1p + kk[0] * r_, smin[0]), smax[0])
         v = min(max(vp + kk[1] * r_, smin[1]), smax[1])
         z = min(max(zp + kk[2] * r_, smin[2]), smax[2])

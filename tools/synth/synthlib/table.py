@@ -7,9 +7,9 @@ import zlib
 
 import numpy as np
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2   # 2: acquisition-phase gains (acq_samples, gain_acq)
 FORM_DMVT_BLENDED = 1
-# Proposed (not in gain_table.h yet): form 1 with the exact implicit-Euler z step, see model.phi_implicit
+# form 1 with the exact implicit-Euler z step (gain_table.h), see model.phi_implicit
 FORM_DMVT_BLENDED_IMPLICIT_Z = 2
 N_PREMISES = 3
 N_VERTICES = 8
@@ -18,15 +18,16 @@ MAX_STATES = 4
 # (name, kind, count) in declaration order of mrobs_gain_table_t; kind 'u' = uint32, 'f' = float32
 LAYOUT = [
     ("schema_version", "u", 1), ("form", "u", 1), ("n_states", "u", 1), ("n_vertices", "u", 1),
-    ("invalid_after_samples", "u", 1),
+    ("invalid_after_samples", "u", 1), ("acq_samples", "u", 1),
     ("Ts_s", "f", 1), ("m_s_kg", "f", 1), ("k_s_N_per_m", "f", 1), ("c0a_Ns_per_m", "f", 1),
     ("c0b_Ns_per_mA", "f", 1), ("k0_N_per_m", "f", 1), ("alpha_a_N_per_m", "f", 1),
     ("alpha_b_N_per_mA", "f", 1), ("A", "f", 1), ("beta_per_m2", "f", 1), ("gamma_per_m2", "f", 1),
     ("current_lag", "f", 1), ("current_max_A", "f", 1), ("accel_limit_mps2", "f", 1),
     ("premise_min", "f", N_PREMISES), ("premise_max", "f", N_PREMISES),
     ("state_min", "f", MAX_STATES), ("state_max", "f", MAX_STATES),
-    ("gain", "f", N_VERTICES * MAX_STATES),
+    ("gain", "f", N_VERTICES * MAX_STATES), ("gain_acq", "f", N_VERTICES * MAX_STATES),
 ]
+GAIN_FIELDS = ("gain", "gain_acq")   # [vertex][state] matrices
 TABLE_BYTES_BEFORE_CRC = 4 * sum(c for _, _, c in LAYOUT)
 
 
@@ -45,7 +46,7 @@ def round_table(tab: dict) -> dict:
         if kind != "f":
             out[name] = int(tab[name])
             continue
-        if name == "gain":
+        if name in GAIN_FIELDS:
             out[name] = [[f32(x) for x in row] for row in tab[name]]
         elif cnt > 1:
             out[name] = [f32(x) for x in tab[name]]
@@ -58,7 +59,7 @@ def flat_values(tab: dict) -> list[tuple[str, float | int]]:
     vals = []
     for name, kind, cnt in LAYOUT:
         v = tab[name]
-        if name == "gain":
+        if name in GAIN_FIELDS:
             flat = [x for row in v for x in row]
         elif cnt > 1:
             flat = list(v)

@@ -112,9 +112,11 @@ def test_unbounded_bouc_wen_in_fit(tmp_path, run):
 
 
 def test_infeasible_lmi_names_the_vertex(tmp_path, run):
-    # the first stiff fit of shared/data: the linearly implicit z step amplifies z errors
+    # the first stiff fit of shared/data (z_max 0.2 mm, beta/gamma -0.996): even the exact implicit
+    # z step of the default profile leaves a Jacobian polytope no single gain can certify
     def stiff(p):
         p.update(alpha_a_N_per_m=572257.7, alpha_b_N_per_mA=4373881.5, beta_per_m_n=-9612832574.0,
                  gamma_per_m_n=9648059545.0, c0a_Ns_per_m=1452.85, c0b_Ns_per_mA=8405.54)
     msg = _bad(run, tmp_path, fit=_fit(tmp_path, stiff))
-    assert "LMI infeasible" in msg and "Jacobian vertex" in msg and "dphi/dz" in msg
+    assert "LMI infeasible" in msg and ("Jacobian vert" in msg or "Jacobian polytope" in msg), msg
+    assert "variant 'default'" in msg and "rho" in msg

@@ -27,7 +27,12 @@ def _write(tmp_path, text):
 
 @pytest.mark.parametrize("edit, needle", [
     (lambda s: s.replace('schema = "mrobs.synthprofile/1"', 'schema = "x"'), "field 'schema'"),
-    (lambda s: s.replace('name = "robust"', 'name = "default"'), "field 'name'"),
+    (lambda s: s.replace('name = "robust"', 'name = "paper-literal"'), "field 'name'"),
+    (lambda s: s.replace('name = "robust"', 'name = "robust set"'), "field 'name'"),
+    (lambda s: s + '\n[acquisition]\nq_b_mps2_per_sqrt_s = 0.02\n', "field 'seconds' missing"),
+    (lambda s: s + '\n[acquisition]\nseconds = 90.0\n', "'seconds' must be <= 60"),
+    (lambda s: s + '\n[acquisition]\nseconds = 2.0\nz_step = "implicit"\n', "unknown field 'z_step'"),
+    (lambda s: s.replace("[design]", '[design]\nz_step = "explicit"'), "'z_step' must be one of"),
     (lambda s: s.replace("v_max_mps = 2.5", "v_max_mps = -1"), "'v_max_mps'"),
     (lambda s: s.replace("[design]", "[design]\nq_zz = 1.0"), "unknown field 'q_zz'"),
     (lambda s: s.replace("h2_vertex_P = true", "h2_vertex_P = 1"), "'h2_vertex_P' must be true or false"),
@@ -89,8 +94,8 @@ def test_robust_table_envelope_and_objective(robust):
 
 def test_robust_beats_default_under_damper_mismatch(robust):
     """Plant damper differs from the model (alpha x1.2, c0 x0.8, gamma/beta x2; 2 Hz paper road):
-    the robust set must stay below 2 % where the default gets 3.3-7.2 % (design.json records both),
-    and stay <= 2 % on the perfect model (the paper-test bar)."""
+    the robust set must stay below 2 % (the old form-1 default design on this damper got
+    3.3-7.2 %), and stay <= 2 % on the perfect model (the paper-test bar)."""
     rec, veh, fit, prob, K = robust
     tab = rec["table"]["fields"]
     sc = simcheck.Scenario(name="m", duration_s=20.0)
@@ -98,8 +103,6 @@ def test_robust_beats_default_under_damper_mismatch(robust):
     for _, dd in mismatch_dampers(fit.damper):
         worst = max(worst, simcheck.check(dd, veh, tab, [sc], j2_strict=prob.j2_strict)[0]["nrmse"])
     assert worst < 0.02
-    dflt = json.loads((ROOT / "gains" / "default" / "design.json").read_text())
-    assert worst < min(r["nrmse"] for r in dflt["accuracy_check"]["model_mismatch_not_gated"])
     perfect = simcheck.check(fit.damper, veh, tab, [sc], j2_strict=prob.j2_strict)[0]["nrmse"]
     assert perfect <= 0.02
 

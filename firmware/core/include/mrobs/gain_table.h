@@ -5,8 +5,8 @@
  * The table is generated offline (gains/<name>/gains.c, never typed by hand)
  * and validated by mrobs_observer_init() before the observer runs on it.
  *
- * Observer form MROBS_FORM_DMVT_BLENDED (schema 1)
- * -----------------------------------------------
+ * Observer forms MROBS_FORM_DMVT_BLENDED and _IMPLICIT_Z (schema 1)
+ * ---------------------------------------------------------------
  * Reduced-order realization of the paper's quarter car (eqs. 1-7) without
  * absolute velocities (see shared notes, "Observability", gap 1):
  *   state    x = [x1, v, z, b]     x1 = z_s - z_u [m], v = dz_s/dt - dz_u/dt [m/s],
@@ -24,8 +24,16 @@
  *      v-   = v_{k-1} + Ts (a_{k-1} + a_k) / 2              (trapezoid in the measured input)
  *      x1-  = x1_{k-1} + Ts (v_{k-1} + v-) / 2
  *      vm   = (v_{k-1} + v-) / 2
- *      z-   = z_{k-1} + Ts g(vm, z_{k-1}) / (1 - Ts J2(vm, z_{k-1}))   (linearly implicit Euler:
- *             stable for the stiff fitted constants), g(v,z) = A v - gamma |v| z|z| - beta v z^2
+ *      z-   = form MROBS_FORM_DMVT_BLENDED (1): linearly implicit Euler of eq. 2,
+ *               z_{k-1} + Ts g(vm, z_{k-1}) / (1 - Ts J2(vm, z_{k-1})),
+ *             form MROBS_FORM_DMVT_BLENDED_IMPLICIT_Z (2): implicit Euler of eq. 2 solved exactly,
+ *               z- = z_{k-1} + Ts g(vm, z-): with s = sign(vm), tau = Ts |vm|, c = s z_{k-1} + tau A,
+ *               K = gamma + beta if c >= 0 else beta - gamma (so K c >= 0),
+ *               z- = s 2 c / (1 + sqrt(1 + 4 tau K c)), and z- = z_{k-1} when vm = 0
+ *               (the one root of u + tau K(u) u^2 = c; its Jacobian d z-/d z = 1/(1 - Ts J2) is
+ *               in (0, 1] for ANY stiffness and any gamma >= |beta|, which form 1's is not when
+ *               gamma > beta),
+ *             g(v,z) = A v - gamma |v| z|z| - beta v z^2
  *      b-   = b_{k-1}
  *   3. premises at the prediction, each clamped to [premise_min, premise_max]:
  *        p0 = i_k                                   [A]
@@ -34,7 +42,12 @@
  *      memberships w_lo(p) = (p_max - p) / (p_max - p_min), w_hi = 1 - w_lo;
  *      vertex j (0..7): bit0 selects p0 hi, bit1 p1 hi, bit2 p2 hi; h_j = product of the three.
  *   4. innovation r = accel_sprung_k - y(x-, i_k)
- *      x+ = x- + (sum_j h_j gain[j]) r, then each state clamped to [state_min, state_max].
+ *      x+ = x- + (sum_j h_j G[j]) r, then each state clamped to [state_min, state_max], where
+ *      G = gain_acq for the first acq_samples steps after (re)initialisation (acquisition phase:
+ *      gains synthesised for a fast bias/state pull-in from x = 0) and G = gain afterwards
+ *      (steady phase). Each set has its own certificate (design.json); the one switch between
+ *      them bounds the Lyapunov jump by the ratio of the two P matrices. The warm-up (DEGRADED)
+ *      lasts at least as long as the acquisition phase.
  *
  * Clarifications (core, 2026-12-14; the core implements exactly these):
  *   - Step 2's a_{k-1} is the PREVIOUS sample's measured relative acceleration corrected with
@@ -54,7 +67,8 @@
  *   - While accel_sprung is rejected, step 4 is skipped (x+ = x-); while either accelerometer
  *     is rejected, am_k = am_{k-1} (last trusted relative acceleration held).
  *
- * Byte layout: every field is 32 bits (uint32_t or IEEE-754 binary32), no padding,
+ * Byte layout: every field is 32 bits (uint32_t or IEEE-754 binary32), no padding; the uint32_t
+ * fields come first, every field from Ts_s up to crc32 is a binary32;
  * little-endian targets only (x86-64 host, Cortex-M4F). crc32 is CRC-32/ISO-HDLC
  * (zlib.crc32: reflected poly 0xEDB88320, init and xorout 0xFFFFFFFF) over all
  * bytes of the struct that precede the crc32 field.
@@ -68,13 +82,14 @@
 extern "C" {
 #endif
 
-#define MROBS_GAIN_SCHEMA_VERSION 1u
-#define MROBS_MAX_STATES 4u /* x1, v, z, b */
-#define MROBS_N_PREMISES 3u /* current_A, J1, J2 */
-#define MROBS_N_VERTICES 8u /* 2^MROBS_N_PREMISES */
+#define MROBS_GAIN_SCHEMA_VERSION 2u /* 2: acquisition-phase gains (acq_samples, gain_acq) */
+#define MROBS_MAX_STATES 4u          /* x1, v, z, b */
+#define MROBS_N_PREMISES 3u          /* current_A, J1, J2 */
+#define MROBS_N_VERTICES 8u          /* 2^MROBS_N_PREMISES */
 
-/* Observer forms. The core refuses a form it does not implement. */
-#define MROBS_FORM_DMVT_BLENDED 1u
+/* Observer forms (they differ only in step 2's z update). The core refuses any other form. */
+#define MROBS_FORM_DMVT_BLENDED 1u            /* linearly implicit Euler z step */
+#define MROBS_FORM_DMVT_BLENDED_IMPLICIT_Z 2u /* exact implicit Euler z step (one sqrtf) */
 
 /* State indices into state_min/state_max/gain rows and the core's estimate. */
 #define MROBS_X_X1 0u /* z_s - z_u [m] */
@@ -93,6 +108,7 @@ typedef struct mrobs_gain_table {
     uint32_t n_states;              /* 3 (x1, v, z) or 4 (+ b) */
     uint32_t n_vertices;            /* == MROBS_N_VERTICES */
     uint32_t invalid_after_samples; /* consecutive rejected samples before status INVALID */
+    uint32_t acq_samples;           /* samples after (re)initialisation that use gain_acq (0: none) */
     float Ts_s;                     /* observer step [s] (0.001) */
     float m_s_kg;                   /* quarter-car sprung mass [kg] */
     float k_s_N_per_m;              /* suspension spring [N/m] */
@@ -111,7 +127,9 @@ typedef struct mrobs_gain_table {
     float premise_max[MROBS_N_PREMISES];
     float state_min[MROBS_MAX_STATES]; /* physical/sector clamps; unused rows 0 */
     float state_max[MROBS_MAX_STATES];
-    float gain[MROBS_N_VERTICES][MROBS_MAX_STATES]; /* K_j [state unit per m/s^2]; unused cols 0 */
+    float gain[MROBS_N_VERTICES][MROBS_MAX_STATES];     /* K_j [state unit per m/s^2]; unused cols 0 */
+    float gain_acq[MROBS_N_VERTICES][MROBS_MAX_STATES]; /* acquisition-phase K_j, same layout;
+                                                            all 0 when acq_samples == 0 */
     uint32_t crc32;
 } mrobs_gain_table_t;
 

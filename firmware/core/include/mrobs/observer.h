@@ -37,10 +37,10 @@ extern "C" {
 #define MROBS_ERR_RANGE (-7)      /* an entry is outside its sane range (see observer.c) */
 
 /* ---- per-sample validity flags (mrobs_input_t.valid_flags), set by the caller -------------- */
-#define MROBS_IN_SPRUNG_OK (1u << 0)   /* accel_sprung_mps2 is a fresh, healthy sensor value */
-#define MROBS_IN_UNSPRUNG_OK (1u << 1) /* accel_unsprung_mps2 likewise */
-#define MROBS_IN_CMD_OK (1u << 2)      /* current_cmd_A likewise */
-#define MROBS_IN_MEAS_OK (1u << 3)     /* current_meas_A is present and healthy (optional) */
+#define MROBS_IN_SPRUNG_OK ((uint32_t)1u << 0)   /* accel_sprung_mps2 is a fresh, healthy sensor value */
+#define MROBS_IN_UNSPRUNG_OK ((uint32_t)1u << 1) /* accel_unsprung_mps2 likewise */
+#define MROBS_IN_CMD_OK ((uint32_t)1u << 2)      /* current_cmd_A likewise */
+#define MROBS_IN_MEAS_OK ((uint32_t)1u << 3)     /* current_meas_A is present and healthy (optional) */
 #define MROBS_IN_REQUIRED (MROBS_IN_SPRUNG_OK | MROBS_IN_UNSPRUNG_OK | MROBS_IN_CMD_OK)
 
 /* ---- status ---------------------------------------------------------------------------------- */
@@ -54,22 +54,24 @@ extern "C" {
 #define MROBS_STATUS_INVALID 2u
 
 /* ---- per-step event flags (mrobs_output_t.flags) --------------------------------------------- */
-#define MROBS_F_REJ_SPRUNG (1u << 0)      /* accel_sprung rejected (flag off, NaN/Inf, |a| > limit) */
-#define MROBS_F_REJ_UNSPRUNG (1u << 1)    /* accel_unsprung rejected */
-#define MROBS_F_REJ_CMD (1u << 2)         /* current command rejected (flag off, NaN/Inf): held */
-#define MROBS_F_REJ_MEAS (1u << 3)        /* measured current flagged OK but NaN/Inf/implausible */
-#define MROBS_F_CMD_CLAMPED (1u << 4)     /* finite command outside [0, current_max_A], clamped */
-#define MROBS_F_PREMISE_CLAMPED (1u << 5) /* a premise hit its sector bound */
-#define MROBS_F_STATE_CLAMPED (1u << 6)   /* a state hit its physical bound */
-#define MROBS_F_NUMERIC_FAULT (1u << 7)   /* non-finite intermediate: state reset (never expected) */
-#define MROBS_F_REINIT (1u << 8)          /* state (re)initialised on this sample */
-#define MROBS_F_WARMUP (1u << 9)          /* within MROBS_WARMUP_S of (re)initialisation: DEGRADED */
+/* (uint32_t) casts: MISRA C 2012 rule 12.2 measures a shift against the essential type of 1u. */
+#define MROBS_F_REJ_SPRUNG ((uint32_t)1u << 0)      /* accel_sprung rejected (flag, NaN/Inf, |a| > limit) */
+#define MROBS_F_REJ_UNSPRUNG ((uint32_t)1u << 1)    /* accel_unsprung rejected */
+#define MROBS_F_REJ_CMD ((uint32_t)1u << 2)         /* current command rejected (flag off, NaN/Inf): held */
+#define MROBS_F_REJ_MEAS ((uint32_t)1u << 3)        /* measured current flagged OK but NaN/Inf/implausible */
+#define MROBS_F_CMD_CLAMPED ((uint32_t)1u << 4)     /* finite command outside [0, current_max_A], clamped */
+#define MROBS_F_PREMISE_CLAMPED ((uint32_t)1u << 5) /* a premise hit its sector bound */
+#define MROBS_F_STATE_CLAMPED ((uint32_t)1u << 6)   /* a state hit its physical bound */
+#define MROBS_F_NUMERIC_FAULT ((uint32_t)1u << 7)   /* non-finite intermediate: state reset (not expected) */
+#define MROBS_F_REINIT ((uint32_t)1u << 8)          /* state (re)initialised on this sample */
+#define MROBS_F_WARMUP ((uint32_t)1u << 9)          /* within the warm-up after (re)init: DEGRADED */
 
 /* Warm-up after init and after every re-initialisation: the estimate starts from x = 0 and is
- * reported DEGRADED for round(MROBS_WARMUP_S / Ts) samples. Measured with the default gains
- * (CRC 0x7C18B34D) on the golden 2 Hz / 1 A trace after a 100 ms accelerometer dropout, RMS error
- * of v against the time since the re-init: 97 mm/s at 0-0.2 s, 37 mm/s at 0.2-0.5 s, 5.1 mm/s at
- * 0.5-1 s, 4.0 mm/s at 1-2 s (2.1 % of RMS v), 0.55 mm/s after 2 s (steady state 0.40 mm/s). */
+ * reported DEGRADED for max(round(MROBS_WARMUP_S / Ts), table acq_samples) samples, i.e. at least
+ * as long as the table's acquisition phase (gain_table.h step 4). Measured with the schema-1
+ * default gains (CRC 0x7C18B34D) on the golden 2 Hz / 1 A trace after a 100 ms accelerometer
+ * dropout, RMS error of v against the time since the re-init: 97 mm/s at 0-0.2 s, 37 mm/s at
+ * 0.2-0.5 s, 5.1 mm/s at 0.5-1 s, 4.0 mm/s at 1-2 s (2.1 % of RMS v), 0.55 mm/s after 2 s. */
 #define MROBS_WARMUP_S 2.0f
 
 /* One sample of input. Accelerations: vertical, gravity removed, positive up, [m/s^2]; a value is
@@ -136,7 +138,7 @@ typedef struct mrobs_observer {
     uint32_t have_prev;              /* am_prev_mps2 holds a sample since (re)init */
     uint32_t invalid;                /* 1 while in INVALID after consecutive rejections */
     uint32_t samples_since_init;
-    uint32_t warmup_samples; /* round(MROBS_WARMUP_S / Ts) */
+    uint32_t warmup_samples; /* max(round(MROBS_WARMUP_S / Ts), table acq_samples) */
     mrobs_health_t health;
 } mrobs_observer_t;
 

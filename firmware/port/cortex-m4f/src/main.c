@@ -53,9 +53,10 @@ int main(void)
     (void)mrobs_app_init(&g_app, ECU_GAINS, NULL, mrobs_board_clock_us());
     last_tick = mrobs_board_ticks_ms();
     for (;;) {
-        uint32_t now;
-        while ((now = mrobs_board_ticks_ms()) == last_tick) {
+        uint32_t now = mrobs_board_ticks_ms();
+        while (now == last_tick) { /* MISRA 13.4: no assignment inside the condition */
             __asm__ volatile("wfi");
+            now = mrobs_board_ticks_ms();
         }
         if ((now - last_tick) > 1u) {
             g_app.stats.platform_deadline_misses += (now - last_tick) - 1u;

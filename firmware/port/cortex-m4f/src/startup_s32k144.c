@@ -60,8 +60,9 @@ __attribute__((naked)) void Reset_Handler(void)
 void mrobs_s32k_reset_c(void)
 {
     const uint32_t *src = &__data_load;
-    for (uint32_t *dst = &__data_start; dst < &__data_end; ++dst, ++src) {
+    for (uint32_t *dst = &__data_start; dst < &__data_end; ++dst) {
         *dst = *src;
+        ++src; /* MISRA 12.3: no comma operator in the loop header */
     }
     for (uint32_t *dst = &__bss_start; dst < &__bss_end; ++dst) {
         *dst = 0u; /* already 0 from the ECC pass; kept so the image does not rely on it */

@@ -2,7 +2,7 @@
  * mrobs-ecu: the mrobs ECU application as a Linux process on SocketCAN.
  *
  *   mrobs-ecu --can vcan0 [--lockstep [--lockstep-wait-ms 100]] [--duration-s S] [--max-steps N]
- *             [--stats-json FILE] [--rcvbuf BYTES] [--rt-priority N] [--quiet]
+ *             [--stats-json FILE] [--rcvbuf BYTES] [--rt-priority N] [--gains-file FILE] [--quiet]
  *
  * Real-time mode (default): a 1 kHz absolute-deadline loop on a timerfd (CLOCK_MONOTONIC,
  * TFD_TIMER_ABSTIME); expirations > 1 per read are deadline misses. Frames are drained before
@@ -28,6 +28,7 @@
 #include "lockstep.h"
 #include "mrobs/app.h"
 #include "mrobs/can_msgs.h"
+#include "privilege.h"
 #include "socketcan.h"
 
 #ifdef MROBS_ECU_HAVE_DEFAULT_GAINS
@@ -55,7 +56,9 @@ typedef struct {
     const char *stats_json;
     int quiet;
     int rcvbuf;
-    int rt_priority; /* 0: normal scheduling */
+    int rt_priority;        /* 0: normal scheduling */
+    const char *gains_file; /* raw mrobs_gain_table_t bytes instead of the linked table */
+    const char *run_as;     /* --run-as UID[:GID]: drop root after the socket is open */
 } options_t;
 
 typedef struct {
@@ -102,7 +105,12 @@ static void usage(FILE *f)
             "  --max-steps N        stop after N observer steps\n"
             "  --stats-json FILE    also write the final statistics as JSON\n"
             "  --rcvbuf BYTES       socket receive buffer (SO_RCVBUF; default: the system's)\n"
-            "  --rt-priority N      SCHED_FIFO priority 1..99 and mlockall (needs CAP_SYS_NICE)\n");
+            "  --rt-priority N      SCHED_FIFO priority 1..99 and mlockall (needs CAP_SYS_NICE)\n"
+            "  --gains-file FILE    gain table as raw mrobs_gain_table_t bytes (gain_table.h layout)\n"
+            "                       instead of the linked gains/default; a table the core rejects, or\n"
+            "                       a file of the wrong size, runs in CONFIG_FAULT (fault campaign)\n"
+            "  --run-as UID[:GID]   after opening the socket (and --rt-priority), drop to this uid/gid\n"
+            "                       with no capabilities and no-new-privs (when started as root)\n");
 }
 
 static int parse_u64(const char *s, uint64_t *out)
@@ -179,6 +187,12 @@ static int parse_args(int argc, char **argv, options_t *o)
             }
             o->rt_priority = (int)n;
             ++i;
+        } else if (strcmp(a, "--run-as") == 0 && v != NULL) {
+            o->run_as = v;
+            ++i;
+        } else if (strcmp(a, "--gains-file") == 0 && v != NULL) {
+            o->gains_file = v;
+            ++i;
         } else if (strcmp(a, "--quiet") == 0) {
             o->quiet = 1;
         } else {
@@ -190,6 +204,30 @@ static int parse_args(int argc, char **argv, options_t *o)
         fprintf(stderr, "mrobs-ecu: error: --can IFACE is required (see --help)\n");
         return -1;
     }
+    return 0;
+}
+
+/* --gains-file: the table as it would sit in flash. Returns 0 with *table set (NULL if the file
+ * is not exactly one table: the app then reports CONFIG_FAULT), -1 if it cannot be read. */
+static int load_gains_file(const char *path, const mrobs_gain_table_t **table)
+{
+    static mrobs_gain_table_t loaded;
+    unsigned char extra;
+    size_t n;
+    FILE *f = fopen(path, "rb");
+    if (f == NULL) {
+        fprintf(stderr, "mrobs-ecu: error: --gains-file %s: %s\n", path, strerror(errno));
+        return -1;
+    }
+    n = fread(&loaded, 1u, sizeof(loaded), f);
+    if ((n != sizeof(loaded)) || (fread(&extra, 1u, 1u, f) != 0u)) {
+        fprintf(stderr, "mrobs-ecu: warning: --gains-file %s: not %u bytes (one mrobs_gain_table_t)\n", path,
+                (unsigned)sizeof(loaded));
+        *table = NULL;
+    } else {
+        *table = &loaded;
+    }
+    (void)fclose(f);
     return 0;
 }
 
@@ -444,7 +482,11 @@ int main(int argc, char **argv)
                              MROBS_CAN_DAMPER_CURRENT_CMD_FRAME_ID};
     int32_t init;
     int rc;
+    const mrobs_gain_table_t *gains = ECU_GAINS;
     if (parse_args(argc, argv, &o) != 0) {
+        return 2;
+    }
+    if ((o.gains_file != NULL) && (load_gains_file(o.gains_file, &gains) != 0)) {
         return 2;
     }
     if (mrobs_socketcan_open(&e.can, o.ifname, ids, 3u, o.rcvbuf, err, sizeof(err)) != 0) {
@@ -463,6 +505,11 @@ int main(int argc, char **argv)
             return 4;
         }
     }
+    if (mrobs_privilege_drop(o.run_as, err, sizeof(err)) != 0) {
+        fprintf(stderr, "mrobs-ecu: error: %s\n", err);
+        mrobs_socketcan_close(&e.can);
+        return 4;
+    }
     memset(&sa, 0, sizeof(sa));
     sa.sa_handler = on_signal;
     (void)sigemptyset(&sa.sa_mask);
@@ -470,12 +517,12 @@ int main(int argc, char **argv)
     (void)sigaction(SIGTERM, &sa, NULL);
     mrobs_latency_init(&g_lat);
     e.start_ns = mono_ns();
-    init = mrobs_app_init(&g_app, ECU_GAINS, NULL, o.lockstep ? 1000u : (uint32_t)(e.start_ns / 1000u));
+    init = mrobs_app_init(&g_app, gains, NULL, o.lockstep ? 1000u : (uint32_t)(e.start_ns / 1000u));
     if (init != MROBS_OK) {
         fprintf(stderr,
                 "mrobs-ecu: warning: gain table rejected (%s)%s: every output reports "
                 "CONFIG_FAULT\n",
-                mrobs_error_name(init), ECU_GAINS_NOTE);
+                mrobs_error_name(init), (o.gains_file != NULL) ? ", --gains-file" : ECU_GAINS_NOTE);
     }
     if (!o.quiet) {
         fprintf(stderr, "mrobs-ecu: %s on %s (CAN FD), %s\n", o.lockstep ? "lock-step" : "real-time 1 kHz",

@@ -1,0 +1,11 @@
+# The fault-injection campaign's quick subset (tools/faults, tools/mrobs faults --quick) over a real
+# vcan0 in one guest boot, plus independent checks of what it measured (test_faults_quick.py).
+if(NOT (MROBS_HOST AND MROBS_SYSTEM_TESTS))
+  return()
+endif()
+mrobs_add_pytest(NAME faults.quick PATH ${CMAKE_CURRENT_SOURCE_DIR}/test_faults_quick.py
+                 LABELS vcan faults TIMEOUT 400 ARGS -s)
+set_tests_properties(${MROBS_TEST_PREFIX}.faults.quick PROPERTIES RUN_SERIAL TRUE)
+# the campaign's measurements on synthetic records with independently known answers (no CAN)
+mrobs_add_pytest(NAME faults.metrics PATH ${CMAKE_CURRENT_SOURCE_DIR}/test_faults_metrics.py
+                 LABELS unit faults TIMEOUT 60)

@@ -1,0 +1,96 @@
+"""The campaign's measurements (tools/faults/mrobs_faults.py), on synthetic records whose answers
+are known independently: numpy's moving RMS, a brute-force recovery search, hand-built frames.
+No CAN, no guest: runs in a second."""
+from __future__ import annotations
+
+import math
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+
+SOURCE = Path(os.environ.get("MROBS_SOURCE_DIR", Path(__file__).resolve().parents[2]))
+sys.path.insert(0, str(SOURCE / "tools" / "faults"))
+import mrobs_faults as mf  # noqa: E402
+
+
+def record(n: int, v_true, v_est, status=None, flags=None, rx=None, tick=None, rx_ts=None) -> dict:
+    z = [0] * n
+    return {"k": list(range(n)), "t_s": [k / 1000 for k in range(n)], "rx": rx or [1] * n,
+            "status": status or [1] * n, "input_flags": flags or z, "sample_counter": z,
+            "v_rel_true_mps": list(v_true), "v_rel_est_mps": list(v_est), "x_rel_est_m": [0.0] * n,
+            "fault_flags": z, "rx_ts_ns": rx_ts or z, "tick_ns": tick or z,
+            "accel_sprung_mps2": [0.0] * n, "accel_unsprung_mps2": [0.0] * n}
+
+
+def test_moving_rms_matches_numpy():
+    rng = np.random.default_rng(3)
+    e = rng.normal(size=500)
+    got = mf.moving_rms(list(e), 20)
+    ref = np.sqrt(np.convolve(e * e, np.ones(20), "valid") / 20)
+    assert all(math.isinf(x) for x in got[:19])
+    np.testing.assert_allclose(got[19:], ref, rtol=1e-9, atol=1e-12)
+    e2 = list(e)
+    e2[100] = math.inf
+    got2 = mf.moving_rms(e2, 20)
+    assert all(math.isinf(got2[k]) for k in range(100, 120)) and not math.isinf(got2[120])
+
+
+def test_recovery_against_brute_force():
+    """Nominal error: a 2 Hz pattern; faulty: the same plus an exponential transient after the
+    clear. Reference: the last sample whose 20 ms RMS exceeds 2 x max(RMS, 20 ms RMS nominal),
+    searched with numpy."""
+    n, kc = 6000, 3000
+    t = np.arange(n) / 1000
+    v = 0.3 * np.sin(2 * np.pi * 2 * t)
+    e_nom = 3e-4 * np.sin(2 * np.pi * 4 * t + 0.3) + 1e-4
+    nom = mf.Nominal(record(n, v, v + e_nom), False, 2.5)
+    for tau in (0.01, 0.05, 0.2):
+        bump = np.where(t >= kc / 1000, 3e-3 * np.exp(-(t - kc / 1000) / tau), 0.0)
+        e = e_nom + bump
+        got = mf.recovered_after(list(e), nom, kc, n)
+        mr = np.full(n, np.inf)
+        mr[19:] = np.sqrt(np.convolve(e * e, np.ones(20), "valid") / 20)
+        mrn = np.full(n, np.inf)
+        mrn[19:] = np.sqrt(np.convolve(e_nom * e_nom, np.ones(20), "valid") / 20)
+        rms = np.sqrt(np.mean(e_nom[2500:] ** 2))
+        band = 2 * np.maximum(rms, np.where(np.isinf(mrn), 0, mrn))
+        bad = np.nonzero(mr[kc:] > band[kc:])[0]
+        want = kc if len(bad) == 0 else kc + bad[-1] + 1
+        assert got == want, (tau, got, want)
+        assert want > kc            # the transient is large enough to count
+    # an identical run recovers at once; a permanent offset never does
+    assert mf.recovered_after(list(e_nom), nom, kc, n) == kc
+    assert mf.recovered_after(list(e_nom + 2e-3), nom, kc, n) is None
+
+
+def test_nan_outputs_counts_clipped_in_range_only():
+    n = 10
+    flags = [0] * n
+    est = [0.1] * n
+    flags[2] = mf.F_CLIPPED          # NaN mapped to 0 by the app: clipped, value in range
+    est[2] = 0.0
+    flags[5] = mf.F_CLIPPED          # a real overrange: clipped at the range end
+    est[5] = 3.2767
+    rec = record(n, [0.0] * n, est, flags=flags)
+    assert mf.nan_outputs(rec) == 1
+
+
+def test_realtime_error_uses_arrival_time():
+    """An output that arrives 3 samples late is charged against the truth of its arrival sample."""
+    n = 50
+    tick = [1_000_000 * k for k in range(n)]
+    v = [0.01 * k for k in range(n)]
+    est = list(v)                          # the ECU estimates sample k exactly ...
+    rx_ts = [tick[k] + 3 * 1_000_000 + 500_000 for k in range(n)]   # ... but it arrives 3.5 ms later
+    err, e = mf.now_error(record(n, v, est, tick=tick, rx_ts=rx_ts), True)
+    for j in range(3, n - 1):
+        assert e[j] is not None and abs(err[j] - (v[j - 3] - v[j])) < 1e-12
+    assert all(e[j] is None for j in range(3))
+    herr = mf.held_error(record(n, v, est, tick=tick, rx_ts=rx_ts), e)
+    assert all(math.isinf(x) for x in herr[:3]) and abs(herr[10] + 0.03) < 1e-12
+
+
+def test_clusters():
+    assert mf.clusters([0, 2, 2, 0, 0, 4, 0, 2], 2 | 4) == [(1, 3), (5, 6), (7, 8)]

@@ -1,0 +1,136 @@
+"""tools/mrobs faults --quick: the quick subset of the fault campaign over vcan0, end to end.
+
+One run of tools/faults/mrobs_faults.py --quick --json (one guest boot: lock-step and real-time
+cases, the replay and gain-table cases), then checks of what it reports against independent
+references, not against itself:
+  - the exit code is 0 and the JSON has the schema of issue 7 for every quick case, all passing;
+  - host_sim's record of each lock-step case: every ObserverOutput frame it received, re-decoded
+    from its raw bytes with cantools from firmware/can/mrobs.dbc and its E2E CRC recomputed with
+    crccheck's Crc8SaeJ1850 (a second CRC implementation) over the DataID -- so Status, flags and
+    estimate in the record are what was on the bus;
+  - the injected faults are what the case says: in crc_random_2pct exactly the accelerometer
+    frames host_sim marks as corrupted fail the independent CRC (all others pass), as many as a
+    2 % Bernoulli draw over the 0.5 s window allows (binomial, 5 sigma); in loss_burst_5ms_sprung the
+    ECU process itself counted 5 frames fewer than a clean run (its own frames_rx);
+  - before the fault starts, every lock-step case's estimates equal the fault-free run's bit for
+    bit (the runs are deterministic and the fault changes nothing before t0);
+  - gain_table_crc: every output frame is CONFIG_FAULT with RelVelocity raw 0.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import cantools
+import pytest
+from crccheck.crc import Crc8SaeJ1850
+
+SOURCE = Path(os.environ.get("MROBS_SOURCE_DIR", Path(__file__).resolve().parents[2]))
+BUILD = Path(os.environ.get("MROBS_BUILD_DIR", SOURCE / "build" / "host-release"))
+DBC = cantools.database.load_file(str(SOURCE / "firmware" / "can" / "mrobs.dbc"))
+OUT = BUILD / "test" / "faults" / "quick"
+QUICK = {"loss_random_1pct", "loss_burst_5ms_sprung", "loss_cmd_50ms", "crc_random_2pct",
+         "duplicate_sprung_100ms", "vcan_down_5ms", "gain_table_crc", "replay_nan_garbage"}
+LOCKSTEP = ("loss_random_1pct", "loss_burst_5ms_sprung", "loss_cmd_50ms", "crc_random_2pct")
+
+
+def data_id(name: str) -> int:
+    m = DBC.get_message_by_name(name)
+    return int(m.dbc.attributes["MrobsE2EDataID"].value)
+
+
+def crc_ok(name: str, hexbytes: str) -> bool:
+    b = bytes.fromhex(hexbytes)
+    did = data_id(name)
+    return b[0] == Crc8SaeJ1850.calc(bytes([did & 0xFF, did >> 8]) + b[1:])
+
+
+@pytest.fixture(scope="module")
+def run() -> dict:
+    js = OUT / "result.json"
+    if os.environ.get("MROBS_FAULTS_REUSE") == "1" and js.exists():
+        return json.loads(js.read_text())
+    p = subprocess.run([sys.executable, str(SOURCE / "tools" / "faults" / "mrobs_faults.py"), "--quick",
+                        "--out", str(OUT), "--json", str(js)], capture_output=True, text=True, timeout=380)
+    sys.stderr.write(p.stderr[-4000:])
+    print(p.stdout)
+    assert p.returncode == 0, f"mrobs_faults.py --quick exit {p.returncode}: {p.stderr.strip().splitlines()[-3:]}"
+    return json.loads(js.read_text())
+
+
+def rows(case: str) -> list[dict]:
+    with open(OUT / "run" / case / "record.csv", newline="") as f:
+        return sorted(csv.DictReader(f), key=lambda r: int(r["k"]))
+
+
+def test_schema_and_all_pass(run):
+    names = {c["name"] for c in run["cases"]}
+    assert names == QUICK
+    for c in run["cases"]:
+        for key in ("name", "detected", "detect_ms", "nan_outputs", "recovered_ms", "pass"):
+            assert key in c, (c["name"], key)
+        assert c["pass"], (c["name"], c.get("reason"))
+        assert c["nan_outputs"] == 0
+
+
+@pytest.mark.parametrize("case", [*LOCKSTEP, "gain_table_crc"])
+def test_record_is_the_bus(run, case):
+    """Every received ObserverOutput: CRC by crccheck, fields by cantools == the record's columns."""
+    out_msg = DBC.get_message_by_name("ObserverOutput")
+    n = 0
+    for r in rows(case):
+        if r["rx"] != "1":
+            continue
+        assert crc_ok("ObserverOutput", r["rx_output"]), r["k"]
+        d = out_msg.decode(bytes.fromhex(r["rx_output"]), decode_choices=False)
+        assert int(d["Status"]) == int(r["status"]), r["k"]
+        flags = sum(int(d[s]) << i for i, s in enumerate(
+            ("SprungInvalid", "UnsprungInvalid", "CurrentInvalid", "SprungE2eError", "UnsprungE2eError",
+             "CurrentE2eError", "SensorFault", "OutputClipped")))
+        assert flags == int(r["input_flags"]), r["k"]
+        assert abs(float(d["RelVelocity"]) - float(r["v_rel_est_mps"])) < 0.5e-4, r["k"]
+        n += 1
+    assert n > 400
+
+
+def test_injected_faults_are_what_they_say(run):
+    marked, failed, n = set(), set(), 0
+    for r in rows("crc_random_2pct"):
+        k, ff = int(r["k"]), int(r["fault_flags"])
+        for bit, col, msg in ((2, "tx_sprung", "AccelSprung"), (4, "tx_unsprung", "AccelUnsprung")):
+            if ff & bit:
+                marked.add((k, msg))
+            if not crc_ok(msg, r[col]):
+                failed.add((k, msg))
+            n += 2500 <= k < 3000
+    assert marked == failed
+    assert all(2500 <= k < 3000 for k, _ in failed)
+    assert abs(len(failed) - 0.02 * n) < 5 * (0.02 * 0.98 * n) ** 0.5, (len(failed), n)
+    nom = json.loads((OUT / "run" / "nominal_lockstep" / "ecu_stats.json").read_text())
+    b5 = json.loads((OUT / "run" / "loss_burst_5ms_sprung" / "ecu_stats.json").read_text())
+    # the nominal run is as long as the longest lock-step case; the burst run has its own length
+    n_burst = len(rows("loss_burst_5ms_sprung"))
+    assert b5["frames_rx"] == 3 * n_burst - 5
+    assert nom["frames_rx"] == 3 * len(rows("nominal_lockstep"))
+
+
+def test_deterministic_before_the_fault(run):
+    nom = {r["k"]: r for r in rows("nominal_lockstep")}
+    for case in LOCKSTEP:
+        for r in rows(case):
+            if int(r["k"]) >= 2500:
+                break
+            assert r["rx_output"] == nom[r["k"]]["rx_output"], (case, r["k"])
+
+
+def test_config_fault_outputs(run):
+    out_msg = DBC.get_message_by_name("ObserverOutput")
+    got = [r for r in rows("gain_table_crc") if r["rx"] == "1"]
+    assert len(got) == len(rows("gain_table_crc"))
+    for r in got:
+        d = out_msg.decode(bytes.fromhex(r["rx_output"]), decode_choices=False, scaling=False)
+        assert d["Status"] == 4 and d["RelVelocity"] == 0 and d["RelDisplacement"] == 0, r["k"]

@@ -1,0 +1,13 @@
+# Soak (issue 7): tools/mrobs soak = host_sim + mrobs-ecu in real-time 1 kHz operation over vcan0,
+# bars: 0 frames lost, 0 deadline misses, flat memory (tools/soak/README.md).
+#   host.soak.bars  the soak's bar and memory logic on recorded stats (no CAN; seconds)
+#   host.soak.60s   the 60-second soak in the vcan guest, same bars as the 10-minute one (~90 s)
+if(NOT (MROBS_HOST AND MROBS_SYSTEM_TESTS))
+  return()
+endif()
+
+mrobs_add_pytest(NAME soak.bars PATH ${CMAKE_CURRENT_SOURCE_DIR}/test_soak_bars.py TIMEOUT 60)
+mrobs_add_pytest(NAME soak.60s PATH ${CMAKE_CURRENT_SOURCE_DIR}/test_soak_60s.py
+                 LABELS vcan TIMEOUT 420 ARGS -s)
+# one emulated CPU, timing-sensitive: never beside another vcan test
+set_tests_properties(${MROBS_TEST_PREFIX}.soak.60s PROPERTIES RUN_SERIAL TRUE)

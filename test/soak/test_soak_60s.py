@@ -1,0 +1,62 @@
+"""host.soak.60s: the 60-second soak (tools/mrobs soak --minutes 1) with the 10-minute soak's bars:
+mrobs-hostsim and mrobs-ecu in real-time 1 kHz operation over vcan0 (QEMU guest, icount clock),
+0 frames lost, 0 deadline misses, every output INIT/VALID, memory of both processes flat after a
+10 s warm-up. The tool's exit code is the verdict; the raw files it read are re-checked here
+independently (frame counts against 3 inputs per cycle, memory rows against the summary)."""
+from __future__ import annotations
+
+import csv
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(os.environ.get("MROBS_SOURCE_DIR", Path(__file__).resolve().parents[2]))
+BUILD = Path(os.environ.get("MROBS_BUILD_DIR", ROOT / "build" / "host-release"))
+CYCLES = 60000
+
+
+def test_soak_60s():
+    out = BUILD / "test-out" / "soak-60s"
+    js = out / "soak.json"
+    js.unlink(missing_ok=True)
+    cmd = [sys.executable, str(ROOT / "tools" / "soak" / "mrobs_soak.py"), "--minutes", "1", "--clock", "icount",
+           "--out", str(out), "--json", str(js)]
+    p = subprocess.run(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=400,
+                       env=dict(os.environ, MROBS_SOURCE_DIR=str(ROOT), MROBS_BUILD_DIR=str(BUILD)))
+    print(p.stdout)
+    assert p.returncode == 0, p.stdout.strip().splitlines()[-1]
+    progress = [ln for ln in p.stdout.splitlines() if ln.startswith("soak: ")]
+    assert len(progress) >= 6, "expected a progress line every 10 s"
+
+    s = json.loads(js.read_text())
+    assert s["pass"] and s["missed"] == []
+    hs = json.loads((out / "hostsim_stats.json").read_text())
+    ecu = json.loads((out / "ecu_stats.json").read_text())
+    # every cycle: 3 input frames on the bus and all received by the ECU, one output back
+    assert hs["samples"] == CYCLES and hs["frames"]["sent"] == 3 * CYCLES == ecu["frames_rx"]
+    assert hs["frames"]["outputs_received"] == CYCLES and hs["latency_bus_us"]["n"] == CYCLES
+    assert ecu["latency_us"]["count"] == CYCLES
+    # the ECU stepped through the whole run (it also runs before host_sim starts and after it ends)
+    assert ecu["steps"] >= CYCLES and ecu["deadline_misses"] == 0 and hs["deadline"]["timer_overruns"] == 0
+    # no output later than a period, from either side's clock
+    assert ecu["latency_us"]["max"] < 1000.0 and hs["latency_bus_us"]["max"] < 1000
+
+    rows = list(csv.DictReader(open(out / "memory.csv")))
+    for proc, key in (("ecu", "ecu"), ("hostsim", "hostsim")):
+        mine = [r for r in rows if r["proc"].removesuffix("_end") == proc]
+        after = [r for r in mine if int(r["t_s"]) >= 10]
+        assert len(after) >= 5, f"{proc}: {len(after)} memory samples after the warm-up"
+        rss = [int(r["rss_kB"]) for r in after]
+        assert max(rss) == rss[0] >= rss[-1] > 0, f"{proc}: RSS {rss}"
+        assert len({r["vmdata_kB"] for r in after}) == 1 and len({r["vmhwm_kB"] for r in after}) == 1
+        m = s["memory"][key]
+        assert m["flat"] and m["start"]["rss_kB"] == rss[0] and m["end"]["rss_kB"] == rss[-1]
+        # the columns hold what they say: two readers of RSS (smaps_rollup's page-table walk, status's
+        # counters, which lag by up to 64 page faults on kernel 6.1) within a factor 1.5, anon <= RSS
+        for r in after:
+            assert 2 * int(r["rss_kB"]) <= 3 * int(r["vmrss_kB"]) and 2 * int(r["vmrss_kB"]) <= 3 * int(r["rss_kB"]), r
+            assert int(r["anon_kB"]) <= int(r["rss_kB"]) and int(r["vmhwm_kB"]) >= int(r["vmrss_kB"]), r
+    # the ECU's last sample is after host_sim exited (the run's end), not before
+    assert rows[-1]["proc"] == "ecu_end" and int(rows[-1]["t_s"]) >= 60
