@@ -93,9 +93,9 @@ def cases() -> list[dict]:
     for ch, bit in (("sprung", F_SPRUNG_INV), ("unsprung", F_UNSPRUNG_INV)):
         for ms in (5, 20, 100):
             L.append(C(f"loss_burst_{ms}ms_{ch}", LS, f"drop,ch={ch},t0=2.5,dur={ms / 1000:g}", dur=ms / 1000,
-                       # not in --quick: with the dyno-fit gains (small certified gains, ~6 s time
+                       # in --quick; with the dyno-fit gains (small certified gains, ~6 s time
                        # constant) even a 5 ms gap misses the 200 ms recovery bar (README, results)
-                       quick=False,
+                       quick=(ms == 5 and ch == "sprung"),
                        duration=6.0 if ms > INVALID_AFTER else None,
                        expect=E(True, ["DEGRADED", "INVALID"] if ms > INVALID_AFTER else ["DEGRADED"], bit, 0,
                                 why="missing frame: the same step's output flags it; INVALID after "
@@ -153,7 +153,7 @@ def cases() -> list[dict]:
                             "arriving after its successor it is a counter jump back (WRONG_SEQUENCE)")))
     for ms in (5, 20, 100):
         L.append(C(f"vcan_down_{ms}ms", RT, f"linkdown,t0=3.0,dur={ms / 1000:g}", t0=3.0, dur=ms / 1000,
-                   quick=False, duration=7.0 if ms > INVALID_AFTER else None,  # recovery bar missed (README)
+                   quick=(ms == 5), duration=7.0 if ms > INVALID_AFTER else None,
                    expect=E(True, ["INIT"] if ms > INVALID_AFTER else [], 0, E2E_TIMEOUT_OUT_MS + 1, err="linkdown",
                             consumer=True,
                             why="no frame reaches anyone: the damper controller (host_sim) sees ObserverOutput "
