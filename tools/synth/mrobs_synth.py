@@ -3,15 +3,18 @@
 with LMIs, and write gains/<name>/ (C gain table + design.json).
 
 Variants:
-  default        firmware form MROBS_FORM_DMVT_BLENDED (gain_table.h), 4 states with the bias
-                 state, certified; writes mrobs_gains_default.c/.h and design.json
+  default        the firmware's set, built from gains/default/profile.toml (form 2,
+                 MROBS_FORM_DMVT_BLENDED_IMPLICIT_Z of gain_table.h, 4 states with the bias state),
+                 certified; writes mrobs_gains_default.c/.h and design.json (without that profile:
+                 the form-1 DesignConfig defaults)
   paper-literal  the paper's 6-state multiple observer (29) with decoupling (38)-(40), built and
                  certified or shown uncertifiable; writes design.json only (never a failed table)
   no-bias-state  the 3-state DMVT design (for the benchmark; only when asked by name)
 
-Profiles (--profile NAME or FILE.toml, schema mrobs.synthprofile/1): a named form-1 set built from
-the same vehicle and fit with the envelope, sensor limits and H2 performance objective the profile
-sets; NAME means gains/NAME/profile.toml and the set is written to gains/NAME/, e.g.
+Profiles (--profile NAME or FILE.toml, schema mrobs.synthprofile/1): a named set built from the
+same vehicle and fit with the envelope, sensor limits, z step (form), H2 performance objective and
+optional [acquisition] phase the profile sets; NAME means gains/NAME/profile.toml and the set is
+written to gains/NAME/, e.g.
   robust         model-error channels in the objective (z random walk like the EKF's, force-balance
                  error), v envelope 2.5 m/s, accel limit 327 m/s^2 (gains/robust/profile.toml)
 

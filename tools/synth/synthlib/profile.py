@@ -2,7 +2,9 @@
 files with a different envelope and performance objective, e.g. gains/robust/profile.toml.
 
 A profile may override the vehicle's [envelope] and [sensors] limits the sectors and the table are
-built on, and sets DesignConfig fields (design.py) in [design]. [accuracy] may exempt the sensor-
+built on, and sets DesignConfig fields (design.py, z_step included) in [design]. [acquisition]
+(`seconds` plus DesignConfig overrides) adds a separately certified acquisition-phase set
+(gain_table.h step 4). [accuracy] may exempt the sensor-
 bias scenarios from the 2 % gate, with a reason that is recorded in design.json (never silently).
 Every key is validated: an unknown or ill-typed one is an InputError naming the file and key.
 """
