@@ -81,6 +81,17 @@ def _bad(run, tmp_path, vehicle=DEFAULT_VEHICLE, fit=FIXTURE_FIT):
     return lines[0]
 
 
+def test_observer_model_must_name_a_bouc_wen_block(tmp_path, run):
+    doc = json.loads(FIXTURE_FIT.read_text())
+    for bad, needle in (("spencer", "field 'observer_model' must name a Bouc-Wen block"),
+                        ("bouc_wen_nonexistent", "missing object 'bouc_wen_nonexistent'")):
+        doc["observer_model"] = bad
+        p = tmp_path / f"fit_{bad}.json"
+        p.write_text(json.dumps(doc))
+        msg = _bad(run, tmp_path, fit=p)
+        assert needle in msg and str(p) in msg, msg
+
+
 def test_missing_vehicle_field(tmp_path, run):
     msg = _bad(run, tmp_path, vehicle=_vehicle(tmp_path, "m_u_kg = 45.0", "# m_u_kg removed"))
     assert "missing field 'm_u_kg'" in msg and "vehicle.toml" in msg
