@@ -93,8 +93,56 @@ static const ParamInfo kSP[kNumParams] = {
     {"unused16", 1.0, false, -1.0, 1.0},
 };
 
+// SpencerCubic / SpencerTanh: as kSP (alpha_b may be negative: the cubic law bends alpha(i)),
+// with the constant slots n, A -> alpha_c, alpha_d and 14-16 -> the extension (models.hpp).
+static const ParamInfo kSPC[kNumParams] = {
+    {"c0a", 1e3, false, 1e-3, 100.0},      // N s/m
+    {"c0b", 1e3, false, 0.0, 100.0},       // N s/(m A)
+    {"k0", 1e3, false, 0.0, 100.0},        // N/m
+    {"c1a", 1e4, false, 1e-3, 1e3},        // N s/m
+    {"c1b", 1e4, false, 0.0, 1e3},         // N s/(m A)
+    {"k1", 1e3, false, -50.0, 100.0},      // N/m
+    {"alpha_a", 1e4, false, 0.0, 1e5},     // N/m
+    {"alpha_b", 1e4, false, -1e5, 1e5},    // N/(m A)
+    {"ln_gamma", 1.0, true, 0.0, 34.0},
+    {"beta_over_gamma", 1.0, false, -1.0, 1.0},
+    {"alpha_c", 1e4, false, -1e5, 1e5},    // N/(m A^2), slot n
+    {"alpha_d", 1e4, false, -1e5, 1e5},    // N/(m A^3), slot A
+    {"f0", 10.0, false, -200.0, 200.0},    // N
+    {"eta", 100.0, false, 0.05, 50.0},     // 1/s
+    {"c0c", 1e3, false, -100.0, 100.0},    // N s/(m A^2)
+    {"c1c", 1e4, false, -1e3, 1e3},        // N s/(m A^2)
+    {"unused16", 1.0, false, -1.0, 1.0},
+};
+static const ParamInfo kSPT[kNumParams] = {
+    {"c0a", 1e3, false, 1e-3, 100.0},      // N s/m
+    {"c0b", 1e3, false, 0.0, 100.0},       // N s/(m A)
+    {"k0", 1e3, false, 0.0, 100.0},        // N/m
+    {"c1a", 1e4, false, 1e-3, 1e3},        // N s/m
+    {"c1b", 1e4, false, 0.0, 1e3},         // N s/(m A)
+    {"k1", 1e3, false, -50.0, 100.0},      // N/m
+    {"alpha_a", 1e4, false, 0.0, 1e5},     // N/m
+    {"alpha_b", 1e4, false, -1e5, 1e5},    // N/(m A)
+    {"ln_gamma", 1.0, true, 0.0, 34.0},
+    {"beta_over_gamma", 1.0, false, -1.0, 1.0},
+    {"alpha_c", 1e4, false, -1e5, 1e5},    // N/(m A^2), slot n
+    {"alpha_d", 1e4, false, -1e5, 1e5},    // N/(m A^3), slot A
+    {"f0", 10.0, false, -200.0, 200.0},    // N
+    {"eta", 100.0, false, 0.05, 50.0},     // 1/s
+    {"cs_a", 100.0, false, -50.0, 50.0},   // N
+    {"cs_b", 100.0, false, -50.0, 50.0},   // N/A
+    {"v_s", 0.01, false, 0.1, 10.0},       // m/s (1-100 mm/s)
+};
+
 const ParamInfo* param_table(ModelKind kind) {
-  return kind == ModelKind::BoucWenTanh ? kBWT : kind == ModelKind::BoucWenObs ? kBWO : is_bw(kind) ? kBW : kSP;
+  switch (kind) {
+    case ModelKind::BoucWenTanh: return kBWT;
+    case ModelKind::BoucWenObs: return kBWO;
+    case ModelKind::SpencerCubic: return kSPC;
+    case ModelKind::SpencerTanh: return kSPT;
+    case ModelKind::Spencer: return kSP;
+    default: return kBW;
+  }
 }
 
 Plan make_plan(const Trace& tr, double h_max_s, double dx_max_m, int warm_passes, double warm_s,

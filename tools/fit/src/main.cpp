@@ -8,13 +8,16 @@
 // grid over the loop scale z_max and shape beta/gamma (the force is linear in every other
 // parameter), which maps the whole cost landscape; ceres refines the best point of every basin
 // (see vp_profile). Variants: cubic current laws, a power-law viscous term, a saturating
-// viscous term cs(i)*tanh(v/v_s), and Spencer's model, all reported with the same scores.
+// viscous term cs(i)*tanh(v/v_s), Spencer's model and Spencer's structure with extended laws
+// (spencer_extended: cubic alpha(i) and a parallel cs(i)*tanh(v/v_s), or --spx-law cubic), all
+// reported with the same scores.
 // The observer's block, bouc_wen_observer: the same model and objective under the observer
 // synthesis' certifiability constraints z_max >= 0.5 mm, 0 <= beta/gamma <= 1 (fit_bw_observer);
 // "observer_model" in the JSON names it.
 //
 //   mrobs-fit [--data DIR] [--json FILE] [--out DIR] [--train LIST] [--heldout LIST]
-//             [--nees FILE|none] [--models bw,bwx,spencer] [--starts N] [--threads N]
+//             [--nees FILE|none] [--models bw,bwx,spencer,spx] [--starts N] [--threads N]
+//             [--spx-law tanh|cubic]
 //   mrobs-fit synth --out DIR [--model bouc_wen] [--set name=value,...] [--noise-rel r]
 //             [--seed s] [--tests LIST] [--currents LIST]
 //
@@ -114,15 +117,18 @@ struct Named {
   bool fixed;
 };
 
-enum class Variant { BWLinear, BWCubic, BWPow, BWTanh, Spencer, BWObserver };
+enum class Variant { BWLinear, BWCubic, BWPow, BWTanh, Spencer, BWObserver, SpencerCubic, SpencerTanh };
+bool is_sp_var(Variant v) { return v == Variant::Spencer || v == Variant::SpencerCubic || v == Variant::SpencerTanh; }
 
 // Physical parameters with delta-method standard errors: the map internal -> physical is
 // differentiated exactly with Jets (to_phys is templated).
 std::vector<Named> physical(Variant var, const Params& p, const std::vector<double>& cov,
                             const std::vector<int>& fixed, const char* cur_unit) {
   using J = ceres::Jet<double, kNumParams>;
-  const ModelKind kind = var == Variant::Spencer      ? ModelKind::Spencer
-                         : var == Variant::BWTanh     ? ModelKind::BoucWenTanh
+  const ModelKind kind = var == Variant::Spencer        ? ModelKind::Spencer
+                         : var == Variant::SpencerCubic ? ModelKind::SpencerCubic
+                         : var == Variant::SpencerTanh  ? ModelKind::SpencerTanh
+                         : var == Variant::BWTanh       ? ModelKind::BoucWenTanh
                          : var == Variant::BWObserver ? ModelKind::BoucWenObs
                                                       : ModelKind::BoucWen;
   J pj[kNumParams];
@@ -160,6 +166,19 @@ std::vector<Named> physical(Variant var, const Params& p, const std::vector<doub
             {"x0_m", x0},              {"f0_N", q.f0},              {"alpha_a_N_per_m", q.aa},
             {"alpha_b_N_per_m" + u, q.ab}, {"gamma_per_m_n", q.gamma}, {"beta_per_m_n", q.beta},
             {"A", q.A},                {"n", q.n},                  {"eta_per_s", q.eta}};
+    if (var == Variant::SpencerCubic || var == Variant::SpencerTanh) {
+      list.push_back({"alpha_c_N_per_m" + u2, q.ac});
+      list.push_back({"alpha_d_N_per_m" + u3, q.ad});
+    }
+    if (var == Variant::SpencerCubic) {
+      list.push_back({"c0c_Ns_per_m" + u2, q.c0c});
+      list.push_back({"c1c_Ns_per_m" + u2, q.c1c});
+    }
+    if (var == Variant::SpencerTanh) {
+      list.push_back({"cs_a_N", q.csa});
+      list.push_back({"cs_b_N_per_" + u, q.csb});
+      list.push_back({"v_s_m_per_s", q.vs});
+    }
   }
   std::vector<Named> out;
   for (auto& [name, j] : list) {
@@ -281,7 +300,8 @@ struct Options {
   std::vector<std::string> train = {"25mm0x1Hz", "25mm0x5Hz", "5mm3Hz", "2mm5Hz"};
   std::vector<std::string> heldout = {"25mm0x25Hz", "10mm1Hz"};
   std::string nees = "mr-dyno-whitenoise/ranran_50_converted.csv";
-  std::vector<std::string> models = {"bw", "bwx", "spencer"};
+  std::vector<std::string> models = {"bw", "bwx", "spencer", "spx"};
+  std::string spx_law = "tanh";  // spencer_extended: "tanh" (SpencerTanh) or "cubic" (SpencerCubic)
   int starts = 4;     // Bouc-Wen multi-start (basins of the variable-projection profile)
   int sp_starts = 4;  // Spencer multi-start
   int threads = 2;
@@ -584,7 +604,7 @@ struct Run {
   Options o;
   SineSet S;
   Trace nees_full, nees_dec;
-  ModelReport bw, bwc, bwx, bwt, spn, bwo;
+  ModelReport bw, bwc, bwx, bwt, spn, bwo, spx;
   NeesReport nees;
   VPProfile vp;
   double runtime = 0;
@@ -615,6 +635,9 @@ void write_json(const Run& R, const std::string& path) {
        "alpha = alpha_a + alpha_b i; c0 = c0a + c0b i; di/dt = -eta (i - u)\", "
        "\"spencer\": \"F = c1(u) yd + k1 (x - x0); yd = (alpha(u) z + c0(u) xd + k0 (x - y))/(c0 + c1); "
        "zd = -gamma |xd - yd| z |z|^(n-1) - beta (xd - yd) |z|^n + A (xd - yd); alpha, c0, c1 linear in u\", "
+       "\"spencer_extended\": \"spencer with n = 2, A = 1 and alpha = alpha_a + alpha_b u + alpha_c u^2 + alpha_d u^3; "
+       "law tanh: F = c1(u) yd + k1 (x - x0) + (cs_a + cs_b u) tanh(xd/v_s), c0, c1 linear; law cubic: "
+       "c0 += c0c u^2, c1 += c1c u^2\", "
        "\"force_nrmse\": \"RMS(F_model - F_meas)/RMS(F_meas) over the whole record after a one-period warm-up; "
        "train/heldout_force_nrmse = mean over files, *_pooled = over all samples\"},\n";
   if (R.bw.done) o << "  \"bouc_wen\": " << model_json(R.bw) << ",\n";
@@ -623,6 +646,7 @@ void write_json(const Run& R, const std::string& path) {
   if (R.bwt.done) o << "  \"bouc_wen_tanh_viscous\": " << model_json(R.bwt) << ",\n";
   if (R.bwc.done) o << "  \"bouc_wen_cubic_law\": " << model_json(R.bwc) << ",\n";
   if (R.spn.done) o << "  \"spencer\": " << model_json(R.spn) << ",\n";
+  if (R.spx.done) o << "  \"spencer_extended\": " << model_json(R.spx) << ",\n";
   if (R.nees.done) {
     const auto& n = R.nees;
     o << "  \"nees\": {\n    \"file\": " << jstr(n.file) << ",\n"
@@ -642,14 +666,17 @@ void write_json(const Run& R, const std::string& path) {
   {
     // say plainly which block the observer uses, why, what it costs, and which block meets its bar
     std::string met, notmet;
-    const std::pair<const ModelReport*, const char*> blocks[6] = {
+    const std::pair<const ModelReport*, const char*> blocks[7] = {
         {&R.bw, "bouc_wen"},          {&R.bwo, "bouc_wen_observer"}, {&R.bwc, "bouc_wen_cubic_law"},
-        {&R.bwx, "bouc_wen_extended"}, {&R.bwt, "bouc_wen_tanh_viscous"}, {&R.spn, "spencer"}};
+        {&R.bwx, "bouc_wen_extended"}, {&R.bwt, "bouc_wen_tanh_viscous"}, {&R.spn, "spencer"},
+        {&R.spx, "spencer_extended"}};
     for (const auto& [m, key] : blocks) {
       if (!m->done) continue;
       char b[200];
       std::snprintf(b, sizeof b, "%s %.1f %% (bar %.0f %%)%s", key, 100 * m->held_mean, 100 * m->bar,
-                    m == &R.bwt ? " - but its cs(i) tanh(v/v_s) term is not in the core's eq. (1)" : "");
+                    m == &R.bwt   ? " - but its cs(i) tanh(v/v_s) term is not in the core's eq. (1)"
+                    : m == &R.spx ? " - extended laws, not the paper's linear ones"
+                                  : "");
       std::string& dst = m->held_mean <= m->bar ? met : notmet;
       dst += (dst.empty() ? "" : ", ") + std::string(b);
     }
@@ -720,6 +747,7 @@ void write_traces(const Run& R) {
     if (R.bwx.done) f << ",F_bouc_wen_extended_N";
     if (R.bwt.done) f << ",F_bouc_wen_tanh_viscous_N";
     if (R.spn.done) f << ",F_spencer_N";
+    if (R.spx.done) f << ",F_spencer_extended_N";
     f << "\n";
     for (size_t j = 0; j < t.t_s.size(); ++j) {
       f << jnum(t.t_s[j]) << "," << jnum(t.x_m[j]) << "," << jnum(t.v_mps[j]) << "," << jnum(t.F_N[j]);
@@ -728,6 +756,7 @@ void write_traces(const Run& R) {
       if (R.bwx.done) f << "," << jnum(R.bwx.files[k].F[j]);
       if (R.bwt.done) f << "," << jnum(R.bwt.files[k].F[j]);
       if (R.spn.done) f << "," << jnum(R.spn.files[k].F[j]);
+      if (R.spx.done) f << "," << jnum(R.spx.files[k].F[j]);
       f << "\n";
     }
   }
@@ -1192,6 +1221,96 @@ void fit_spencer(Run& R) {
   print_model(m, "Spencer phenomenological model (1997)");
 }
 
+// Extended Spencer (block spencer_extended; models.hpp, SpencerCubic / SpencerTanh): the
+// paper's structure, data, objective, integration and scores of fit_spencer, with the current
+// laws / viscous element the linear-law Spencer lacks. Starts from the Spencer optimum
+// (extension zero; for the cubic law also alpha(i) bent as in fit_bw_cubic; for the tanh law
+// cs(i) = 0.3 of the yield force alpha(i)*z_max at v_s = 5, 10, 20 mm/s), coarse 15 iterations
+// each, the best refined on the training plans of fit_spencer.
+void fit_spencer_extended(Run& R) {
+  const double t0 = elapsed();
+  ModelReport& m = R.spx;
+  const bool cubic = R.o.spx_law == "cubic";
+  const ModelKind kind = cubic ? ModelKind::SpencerCubic : ModelKind::SpencerTanh;
+  m.var = cubic ? Variant::SpencerCubic : Variant::SpencerTanh;
+  m.law = cubic ? "cubic alpha(i), quadratic c0(i) and c1(i)"
+                : "cubic alpha(i), linear c0(i) and c1(i), saturating viscous cs(i)*tanh(v/v_s) in parallel";
+  m.bar = 0.08;
+  m.fixed = {sp::eta};
+  if (cubic) m.fixed.push_back(sp::u16);
+  const ParamInfo* pt = param_table(kind);
+  const std::vector<Plan> coarse = train_plans(R.S, 1.0, 2 * kDx, 2 * kHmaxSP, 1, kHuber);
+  std::vector<Plan> fine = train_plans(R.S, R.o.train_cycles, kDx, kHmaxSP, 1, kHuber);
+  for (Plan& p : fine) p.lam_h = kLamSP;
+  // Spencer internal -> extended internal: slots 0-13 share names and scales except n, A
+  const Phys<double> q = to_phys(ModelKind::Spencer, R.spn.p.data());
+  Params base = R.spn.p;
+  base[sp::n] = 0.0;
+  base[sp::A] = 0.0;
+  base[sp::u14] = base[sp::u15] = base[sp::u16] = 0.0;
+  std::vector<std::pair<std::string, Params>> starts;
+  if (cubic) {
+    starts.push_back({"spencer optimum", base});
+    Params p = base;
+    p[sp::n] = 0.5 * base[sp::ab];
+    p[sp::A] = -0.5 * base[sp::ab];
+    starts.push_back({"spencer optimum, alpha(i) bent", p});
+  } else {
+    const double zm = std::sqrt(q.A / (q.gamma + q.beta));
+    for (double vs : {0.005, 0.01, 0.02}) {
+      Params p = base;
+      p[sp::u14] = 0.3 * q.aa * zm / pt[sp::u14].scale;
+      p[sp::u15] = 0.3 * q.ab * zm / pt[sp::u15].scale;
+      p[sp::u16] = vs / pt[sp::u16].scale;
+      char w[64];
+      std::snprintf(w, sizeof w, "spencer optimum, v_s %.0f mm/s", 1e3 * vs);
+      starts.push_back({w, p});
+    }
+  }
+  std::printf("\n[spencer extended] %s\n", m.law.c_str());
+  std::fflush(stdout);
+  struct Start { Params p; double cost; };
+  std::vector<Start> st;
+  for (size_t k = 0; k < starts.size(); ++k) {
+    FitSpec fs;
+    fs.label = "spencer-ext start " + std::to_string(k + 1) + " (" + starts[k].first + ")";
+    fs.kind = kind;
+    fs.fixed = m.fixed;
+    fs.max_iterations = 15;
+    fs.threads = R.o.threads;
+    FitResult r = fit(fs, starts[k].second, coarse, false);
+    st.push_back({r.p, r.usable ? r.cost : 1e300});
+    m.start_costs.push_back(r.cost);
+  }
+  std::sort(st.begin(), st.end(), [](const Start& a, const Start& c) { return a.cost < c.cost; });
+  FitSpec fs;
+  fs.label = "spencer-ext refine";
+  fs.kind = kind;
+  fs.fixed = m.fixed;
+  fs.max_iterations = 100;
+  // as fit_spencer's refinement (1e-9 moved the held-out NRMSE by 0.01 points, 45 iterations)
+  fs.function_tolerance = 1e-6;
+  fs.threads = R.o.threads;
+  m.fr = fit(fs, st.front().p, fine, true);
+  m.p = m.fr.p;
+  std::vector<Plan> ev = eval_plans(R.S, kDx, kHmaxSP, 2);
+  for (Plan& p : ev) p.lam_h = kLamSP;
+  score(m, kind, true, R.S, ev, eval_plans(R.S, kDx, kHmaxSP, 2, true));
+  m.params = physical(m.var, m.p, m.fr.cov, m.fixed, "A");
+  m.eta_source = R.spn.eta_source;
+  {
+    std::ostringstream sj;
+    sj << ",\n    \"vs_spencer\": {\"note\": \"held-out / train mean force NRMSE of this block minus that of spencer\", "
+       << "\"heldout_force_nrmse_change\": " << jnum(m.held_mean - R.spn.held_mean)
+       << ", \"train_force_nrmse_change\": " << jnum(m.train_mean - R.spn.train_mean) << "}";
+    m.extra_json = sj.str();
+  }
+  m.fit_time_s = elapsed() - t0;
+  m.done = true;
+  print_model(m, cubic ? "Spencer extended: cubic alpha(i), quadratic c0(i), c1(i)"
+                       : "Spencer extended: cubic alpha(i), + cs(i)*tanh(v/v_s) in parallel");
+}
+
 void fit_nees(Run& R) {
   const double t0 = elapsed();
   NeesReport& n = R.nees;
@@ -1259,10 +1378,10 @@ void apply_nees_eta(Run& R) {
     }
   const std::string src = "not identifiable from the constant-current sine tests; taken from the Spencer fit on the NEES "
                           "random-voltage test (command voltage -> current driver lag of the 1997 prototype)";
-  for (ModelReport* m : {&R.bw, &R.bwo, &R.bwc, &R.bwx, &R.bwt, &R.spn}) {
+  for (ModelReport* m : {&R.bw, &R.bwo, &R.bwc, &R.bwx, &R.bwt, &R.spn, &R.spx}) {
     if (!m->done) continue;
-    const int ie = m->var == Variant::Spencer ? static_cast<int>(sp::eta) : static_cast<int>(bw::eta);
-    m->p[static_cast<size_t>(ie)] = eta / param_table(m->var == Variant::Spencer ? ModelKind::Spencer : ModelKind::BoucWen)[ie].scale;  // eta's scale is the same in every BW table
+    const int ie = is_sp_var(m->var) ? static_cast<int>(sp::eta) : static_cast<int>(bw::eta);
+    m->p[static_cast<size_t>(ie)] = eta / param_table(is_sp_var(m->var) ? ModelKind::Spencer : ModelKind::BoucWen)[ie].scale;  // eta's scale is the same in every BW and every Spencer table
     for (auto& p : m->params)
       if (p.name == "eta_per_s") {
         p.value = eta;
@@ -1286,8 +1405,8 @@ int run_fit(int argc, char** argv) {
     if (a == "--help" || a == "-h") {
       std::printf(
           "usage: mrobs-fit [--data DIR] [--json FILE] [--out DIR] [--train LIST] [--heldout LIST]\n"
-          "                 [--nees FILE|none] [--models bw,bwx,spencer] [--starts N] [--sp-starts N]\n"
-          "                 [--threads N] [--train-cycles C]\n"
+          "                 [--nees FILE|none] [--models bw,bwx,spencer,spx] [--starts N] [--sp-starts N]\n"
+          "                 [--threads N] [--train-cycles C] [--spx-law tanh|cubic]\n"
           "       mrobs-fit synth --out DIR [--model bouc_wen|spencer] [--set name=value,...] [--noise-rel r] [--seed s]\n"
           "                 [--tests LIST] [--currents LIST]\n"
           "LIST: comma-separated test families (25mm0x5Hz) or file names of DIR/mr-dyno-sine.\n");
@@ -1303,6 +1422,7 @@ int run_fit(int argc, char** argv) {
     else if (a == "--starts") o.starts = std::atoi(arg_value(i, argc, argv).c_str());
     else if (a == "--sp-starts") o.sp_starts = std::atoi(arg_value(i, argc, argv).c_str());
     else if (a == "--threads") o.threads = std::atoi(arg_value(i, argc, argv).c_str());
+    else if (a == "--spx-law") o.spx_law = arg_value(i, argc, argv);
     else if (a == "--train-cycles") o.train_cycles = std::atof(arg_value(i, argc, argv).c_str());
     else throw UsageError("unknown option " + a + " (see the header of tools/fit/src/main.cpp or tools/mrobs fit --help)");
   }
@@ -1310,8 +1430,10 @@ int run_fit(int argc, char** argv) {
   if (o.sp_starts < 1 || o.sp_starts > 6) throw UsageError("--sp-starts must be 1..6");
   if (o.threads < 1) throw UsageError("--threads must be >= 1");
   for (const auto& m : o.models)
-    if (m != "bw" && m != "bwx" && m != "spencer") throw UsageError("--models: unknown model '" + m + "'");
+    if (m != "bw" && m != "bwx" && m != "spencer" && m != "spx") throw UsageError("--models: unknown model '" + m + "'");
   auto want = [&](const char* m) { return std::find(o.models.begin(), o.models.end(), m) != o.models.end(); };
+  if (want("spx") && !want("spencer")) throw UsageError("--models: spx (spencer_extended) starts from spencer: list both");
+  if (o.spx_law != "tanh" && o.spx_law != "cubic") throw UsageError("--spx-law must be tanh or cubic, got '" + o.spx_law + "'");
 
   R.sine_dir = o.data + "/mr-dyno-sine";
   std::printf("mrobs-fit: loading %s\n", R.sine_dir.c_str());
@@ -1364,6 +1486,12 @@ int run_fit(int argc, char** argv) {
     R.runtime = elapsed();
     write_json(R, partial);
   }
+  if (want("spx")) {
+    fit_spencer_extended(R);
+    apply_nees_eta(R);
+    R.runtime = elapsed();
+    write_json(R, partial);
+  }
   if (want("bwx")) {
     fit_bw_cubic(R);
     apply_nees_eta(R);
@@ -1377,10 +1505,10 @@ int run_fit(int argc, char** argv) {
   write_json(R, o.json);
   std::remove(partial.c_str());
   std::printf("\n== summary ==\n");
-  for (const ModelReport* m : {&R.bw, &R.bwo, &R.bwc, &R.bwx, &R.bwt, &R.spn})
+  for (const ModelReport* m : {&R.bw, &R.bwo, &R.bwc, &R.bwx, &R.bwt, &R.spn, &R.spx})
     if (m->done)
       std::printf("  %-30s held-out NRMSE mean %6.2f%% (pooled %6.2f%%, worst %6.2f%%), train %6.2f%%  bar %2.0f%% %s\n",
-                  m == &R.bw ? "bouc_wen (linear law, n = 2)" : m == &R.bwo ? "bouc_wen_observer (certifiable)" : m == &R.bwc ? "bouc_wen_cubic_law" : m == &R.bwx ? "bouc_wen_extended" : m == &R.bwt ? "bouc_wen_tanh_viscous" : "spencer (linear law)",
+                  m == &R.bw ? "bouc_wen (linear law, n = 2)" : m == &R.bwo ? "bouc_wen_observer (certifiable)" : m == &R.bwc ? "bouc_wen_cubic_law" : m == &R.bwx ? "bouc_wen_extended" : m == &R.bwt ? "bouc_wen_tanh_viscous" : m == &R.spn ? "spencer (linear law)" : "spencer_extended",
                   100 * m->held_mean, 100 * m->held_pooled, 100 * m->held_max, 100 * m->train_mean, 100 * m->bar,
                   m->held_mean <= m->bar ? "met" : "NOT met");
   if (R.nees.done)
@@ -1388,7 +1516,7 @@ int run_fit(int argc, char** argv) {
                 100 * R.nees.pub_all, 100 * R.nees.pub_test, 100 * R.nees.fit_all, 100 * R.nees.fit_test);
   std::printf("  observer model: %s (linear laws (3)-(4), n = 2%s)\n  runtime %.1f s\n",
               R.bwo.done ? "bouc_wen_observer" : "bouc_wen", R.bwo.done ? ", certifiability constraints" : "", R.runtime);
-  for (const ModelReport* m : {&R.bw, &R.bwo, &R.bwc, &R.bwx, &R.bwt, &R.spn})
+  for (const ModelReport* m : {&R.bw, &R.bwo, &R.bwc, &R.bwx, &R.bwt, &R.spn, &R.spx})
     if (m->done && !m->fr.usable) return 3;
   return 0;
 }

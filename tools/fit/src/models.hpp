@@ -11,6 +11,9 @@
 //   yd = (alpha(u)*z + c0(u)*xd + k0*(x - y)) / (c0(u) + c1(u))
 //   zd = -gamma*|xd - yd|*z*|z|^(n-1) - beta*(xd - yd)*|z|^n + A*(xd - yd)
 //   alpha, c0, c1 linear in u; ud = -eta*(u - v).
+// Extended Spencer (block spencer_extended, see SpencerCubic / SpencerTanh below): the same
+// structure with cubic alpha(u) and, either, quadratic c0(u), c1(u) (SpencerCubic), or a
+// saturating viscous element in parallel, F += cs(u)*tanh(xd/v_s) (SpencerTanh).
 // The scale of z is not identifiable (z -> s*z, alpha -> alpha/s, A -> s*A, gamma, beta ->
 // gamma/s^(n-1), beta/s^(n-1) gives the same force), so A is held fixed in every fit.
 //
@@ -47,8 +50,18 @@ constexpr int kNumParams = 17;  // one fixed-size internal parameter block for e
 // internal variable (slot lg holds z_max in mm; gamma = A/(z_max^2 (1 + beta/gamma))) so that
 // the observer synthesis' certifiability rule becomes box bounds (table kBWO):
 // z_max >= kObsZmaxMin_m and 0 <= beta/gamma <= 1.
-enum class ModelKind { BoucWen, Spencer, BoucWenPow, BoucWenTanh, BoucWenObs };
-inline bool is_bw(ModelKind k) { return k != ModelKind::Spencer; }
+// SpencerCubic / SpencerTanh: Spencer's model (n = 2 and A = 1 held as constants, so that
+// their slots n, A and the unused 14-16 carry the extension; table kSPC / kSPT):
+//   SpencerCubic: alpha = aa + ab*u + ac*u^2 + ad*u^3, c0 = c0a + c0b*u + c0c*u^2,
+//                 c1 = c1a + c1b*u + c1c*u^2 (slots n, A -> ac, ad; 14, 15, 16 -> c0c, c1c, unused);
+//   SpencerTanh:  cubic alpha (slots n, A -> ac, ad), linear c0, c1, and
+//                 F = c1*yd + k1*x + f0 + cs(u)*tanh(xd/v_s), cs = cs_a + cs_b*u (14, 15, 16 ->
+//                 cs_a, cs_b, v_s): the saturating viscous element of BoucWenTanh, in parallel.
+enum class ModelKind { BoucWen, Spencer, BoucWenPow, BoucWenTanh, BoucWenObs, SpencerCubic, SpencerTanh };
+inline bool is_sp(ModelKind k) {
+  return k == ModelKind::Spencer || k == ModelKind::SpencerCubic || k == ModelKind::SpencerTanh;
+}
+inline bool is_bw(ModelKind k) { return !is_sp(k); }
 constexpr double kVref = 0.05;  // m/s, reference velocity of the power-law viscous term
 // Certifiability rule of the observer synthesis (tools/mrobs synth: DMVT LMIs over the Jacobian
 // polytope of the implicit-Euler z step). With beta >= 0, J1 = dg/dv <= A + (gamma - beta) z_max^2
@@ -105,7 +118,9 @@ template <typename T>
 struct Phys {
   // Bouc-Wen and Spencer share names where they mean the same thing.
   T c0a, c0b, c0c, c0d, k0, c1a, c1b, k1, aa, ab, ac, ad, gamma, beta, n, A, f0, x0, eta, mv;
-  T csa, csb, vs;  // BoucWenTanh only (zero otherwise)
+  T csa, csb, vs;  // BoucWenTanh, SpencerTanh only (zero otherwise)
+  T c1c;           // SpencerCubic only (zero otherwise)
+  bool sp_ext = false;  // SpencerCubic / SpencerTanh: the extra terms are evaluated
 };
 
 template <typename T>
@@ -127,7 +142,7 @@ Phys<T> to_phys(ModelKind kind, const T* p) {
       q.gamma = q.A / (zmax * zmax * (T(1.0) + p[bw::b]));
       q.beta = p[bw::b] * q.gamma;
     }
-    q.csa = zero; q.csb = zero; q.vs = T(1.0);
+    q.csa = zero; q.csb = zero; q.vs = T(1.0); q.c1c = zero;
     if (kind == ModelKind::BoucWenTanh) {
       q.csa = q.c0c; q.csb = q.c0d; q.vs = q.mv;
       q.c0c = zero; q.c0d = zero; q.mv = T(1.0);
@@ -140,6 +155,17 @@ Phys<T> to_phys(ModelKind kind, const T* p) {
     q.gamma = exp(p[sp::lg]); q.beta = p[sp::b] * q.gamma;
     q.n = s(sp::n); q.A = s(sp::A); q.f0 = s(sp::f0); q.x0 = zero; q.eta = s(sp::eta);
     q.csa = zero; q.csb = zero; q.vs = T(1.0);
+    q.c1c = zero;
+    if (kind == ModelKind::SpencerCubic || kind == ModelKind::SpencerTanh) {
+      q.sp_ext = true;
+      q.n = T(2.0); q.A = T(1.0);  // constants: their slots hold alpha_c, alpha_d
+      q.ac = s(sp::n); q.ad = s(sp::A);
+      if (kind == ModelKind::SpencerCubic) {
+        q.c0c = s(sp::u14); q.c1c = s(sp::u15);
+      } else {
+        q.csa = s(sp::u14); q.csb = s(sp::u15); q.vs = s(sp::u16);
+      }
+    }
   }
   return q;
 }
@@ -175,6 +201,7 @@ inline void laws(const Phys<T>& q, const T& u, T* alpha, T* c0, T* c1) {
   *alpha = q.aa + q.ab * u + q.ac * u2 + q.ad * u2 * u;
   *c0 = q.c0a + q.c0b * u + q.c0c * u2 + q.c0d * u2 * u;
   *c1 = q.c1a + q.c1b * u;
+  if (q.sp_ext) *c1 += q.c1c * u2;  // (a separate branch: the linear-law blocks stay bit-identical)
 }
 
 inline double val(double x) { return x; }
@@ -283,6 +310,10 @@ void simulate(ModelKind kind, const Phys<T>& q, bool n_is_2, const Plan& pl, Emi
       return c0 * v + (q.csa + q.csb * u) * tanh(v / q.vs) + q.k0 * (x - q.x0) + alpha * z + q.f0;
     }
     const T rd = (c1 * v - q.k0 * r - alpha * z) / (c0 + c1);
+    if (kind == ModelKind::SpencerTanh) {
+      using std::tanh;
+      return c1 * (v - rd) + q.k1 * x + q.f0 + (q.csa + q.csb * u) * tanh(v / q.vs);
+    }
     return c1 * (v - rd) + q.k1 * x + q.f0;  // F = c1*yd + k1*x + f0
   };
 
@@ -306,12 +337,17 @@ void simulate(ModelKind kind, const Phys<T>& q, bool n_is_2, const Plan& pl, Emi
       }
       return;
     }
-    if (kind == ModelKind::Spencer) {
+    if (is_sp(kind)) {
       const T cs = c0 + c1;
       const double zd = val(z);
       const double lam =
           (std::fabs(val(q.k0)) + std::fabs(val(alpha)) * (Ad + std::max(gd - bd, 0.0) * zd * zd)) / val(cs);
       int ns = std::max(1, static_cast<int>(std::ceil(lam * dt / pl.lam_h)));
+      // extended Spencer: also the plan's travel / time bound (pl.nsub). Its fitted loop is
+      // mild (lambda*dt ~ 0.1: one sub-step per interval), and the curvature of z(r) over a
+      // reversal, which lambda does not bound, then cost up to 1 point of NRMSE (integrator
+      // check 1e-2 without, 5e-4 with). Not for Spencer: its block stays as fitted.
+      if (q.sp_ext) ns = std::max(ns, pl.nsub[a]);
       ns = std::min(ns, pl.max_sub) * pl.refine;
       const double h = dt / ns;
       for (int j = 0; j < ns; ++j) {

@@ -391,3 +391,52 @@ def test_backward_difference_velocity_column_is_recentred(fitter, tmp_path):
              "--models", "bw", "--starts", "1", "--out", tmp_path / "out2"])
     assert r.returncode == 0, r.stderr
     assert "0 with a backward-difference velocity column" in r.stdout
+
+
+def test_spencer_extended_block_is_present_and_sane(fitter, tmp_path):
+    """The spencer_extended block (extended current laws / viscous element on Spencer's
+    structure) through the front door on synthetic Spencer data (constants like this damper's
+    Spencer fit, 2 % noise): present in the JSON with its bar, scores, per-file table, standard
+    errors and trace column, and in the report's summary table. Its model contains Spencer's
+    (extension zero), so it must reach the noise floor on the held-out tests as Spencer does."""
+    import os
+    import sys
+
+    sets = ",".join(f"{k}={v}" for k, v in SPENCER_STIFF.items())
+    d = tmp_path / "syn"
+    r = run([fitter, "synth", "--model", "spencer", "--out", d, "--set", sets, "--noise-rel", "0.02", "--seed", "3",
+             "--tests", "25mm0x5Hz,5mm3Hz,10mm1Hz", "--currents", "0,0x5,1"])
+    assert r.returncode == 0, r.stderr
+    env = dict(os.environ)
+    env.setdefault("MROBS_BUILD_DIR", str(fitter.parents[2]))  # <build>/tools/fit/mrobs-fit
+    out, js = tmp_path / "out", tmp_path / "fit.json"
+    r = run([sys.executable, ROOT / "tools" / "fit" / "mrobs_fit.py", "--data", d, "--json", js, "--out", out,
+             "--no-plots", "--train", "25mm0x5Hz,5mm3Hz", "--heldout", "10mm1Hz", "--nees", "none",
+             "--models", "bw,spencer,spx", "--starts", "1", "--sp-starts", "1"], env=env)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr
+    assert "[spencer extended]" in r.stdout and "spencer-ext refine" in r.stdout  # progress shown
+    fit = json.loads(js.read_text())
+    sp, spx = fit["spencer"], fit["spencer_extended"]
+    assert spx["heldout_bar"] == 0.08 and spx["meets_bar"] == (spx["heldout_force_nrmse"] <= 0.08)
+    p, e = spx["params"], spx["stderr"]
+    for key in ("c0a_Ns_per_m", "c0b_Ns_per_mA", "k0_N_per_m", "c1a_Ns_per_m", "c1b_Ns_per_mA", "k1_N_per_m",
+                "alpha_a_N_per_m", "alpha_b_N_per_mA", "alpha_c_N_per_mA2", "alpha_d_N_per_mA3",
+                "gamma_per_m_n", "beta_per_m_n", "f0_N", "eta_per_s"):
+        assert math.isfinite(p[key]) and key in e and e[key] is not None and e[key] >= 0, key
+    assert p["n"] == 2 and p["A"] == 1 and {"n", "A"} <= set(spx["fixed"])
+    assert abs(p["beta_per_m_n"]) <= p["gamma_per_m_n"] and spx["fit"]["covariance_ok"]
+    assert set(p) == set(e)
+    held = [f for f in spx["per_file"] if f["role"] == "heldout"]
+    assert {f["file"] for f in held} == set(fit["data"]["heldout"]) and len(spx["per_file"]) == len(sp["per_file"])
+    assert spx["heldout_force_nrmse"] == pytest.approx(sum(f["force_nrmse"] for f in held) / len(held), rel=1e-6)
+    assert spx["heldout_force_nrmse_max"] == pytest.approx(max(f["force_nrmse"] for f in held), rel=1e-9)
+    assert spx["vs_spencer"]["heldout_force_nrmse_change"] == pytest.approx(
+        spx["heldout_force_nrmse"] - sp["heldout_force_nrmse"], abs=1e-9)
+    # noise floor 2 %: Spencer's truth lies inside the extended model
+    assert spx["heldout_force_nrmse"] <= 0.025 and spx["train_force_nrmse"] <= 0.025, spx["per_file"]
+    assert spx["fit"]["integrator_check_max_abs_dnrmse"] < 5e-3
+    assert "spencer_extended" in fit["observer_model_note"] and fit["observer_model"] == "bouc_wen_observer"
+    trace = next((out / "traces").glob("10mm1Hz1A.csv")).read_text().splitlines()[1]
+    assert "F_spencer_extended_N" in trace.split(",")
+    rep = (out / "report.md").read_text()
+    assert "| `spencer_extended` |" in rep and "## Spencer, extended" in rep
