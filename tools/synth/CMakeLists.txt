@@ -1,5 +1,5 @@
 # tools/synth: `tools/mrobs synth` (Python). Tests only; nothing to build.
-if(MROBS_HOST AND MROBS_SYSTEM_TESTS)
+if(MROBS_HOST AND MROBS_SYSTEM_TESTS AND MROBS_TREE_INDEPENDENT_TESTS)
   # unit tests of the T-S model, the certificate check, the writers and bad-input handling
   mrobs_add_pytest(NAME synth.pytest PATH tools/synth/tests LABELS synth TIMEOUT 300)
   # the committed gains/<name>/ sets are exactly what the tool generates from their recorded inputs

@@ -10,6 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
+import synthlib
+
 from . import certify, emit, paper, simcheck
 from . import table as T
 from .design import (DesignConfig, DesignError, build_problem, current_control_points, jacobian_vertices,
@@ -78,6 +80,8 @@ def common_record(veh: Vehicle, fit: FitInput, sec, root: Path, veh_path: Path, 
     return {
         "schema": DESIGN_SCHEMA,
         "generated_by": "tools/mrobs synth",
+        # the LMI solution depends on the BLAS kernels (synthlib/__init__.py): what this run used
+        "numerics": {"blas": synthlib.BLAS_PIN},
         "inputs": inputs,
         "Ts_s": veh.Ts_s,
         "current_max_A": fit.current_max_A,
