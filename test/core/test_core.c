@@ -364,7 +364,7 @@ static void test_samples(void)
 {
     mrobs_gain_table_t t;
     mrobs_observer_t obs;
-    mrobs_output_t out, prev;
+    mrobs_output_t out;
     mrobs_input_t in;
     uint32_t ch, kind, k;
     const float bad_values[] = {float_of(0x7FC00000u), float_of(0x7F800000u),
@@ -410,23 +410,61 @@ static void test_samples(void)
         }
     }
 
-    /* accel_sprung rejected: no correction, prediction with the held relative acceleration */
-    (void)mrobs_observer_init(&obs, &t);
-    warm(&obs, 2500u);
-    in = drive(2499u);
-    (void)mrobs_observer_step(&obs, &in, &prev); /* last trusted am = as - au of this input */
+    /* Gap fill (gain_table.h clarifications), recomputed here with the same float operations:
+     * accel_sprung rejected -> no correction, the prediction integrates the model's sprung
+     * acceleration at the previous estimate plus the residual of the last trusted sprung sample,
+     * minus the FRESH unsprung sample; accel_unsprung rejected -> the fresh sprung sample minus the
+     * last trusted unsprung one. Checked over a 20-sample gap of each channel (bit-exact). */
     {
-        const float am = in.accel_sprung_mps2 - in.accel_unsprung_mps2;
-        const float half = 0.5f * t.Ts_s;
-        const float v_exp = prev.x[MROBS_X_V] + half * (am + am);
-        const float x1_exp = prev.x[MROBS_X_X1] + half * (prev.x[MROBS_X_V] + v_exp);
-        in = drive(2500u);
-        in.accel_sprung_mps2 = float_of(0x7FC00000u);
-        (void)mrobs_observer_step(&obs, &in, &out);
-        CHECK(bits_of(out.x[MROBS_X_V]) == bits_of(v_exp), "held prediction v %.9g vs %.9g",
-              (double)out.x[MROBS_X_V], (double)v_exp);
-        CHECK(bits_of(out.x[MROBS_X_X1]) == bits_of(x1_exp), "held prediction x1");
-        CHECK(bits_of(out.innovation_mps2) == 0u, "no innovation without accel_sprung");
+        uint32_t ch;
+        for (ch = 0u; ch < 2u; ++ch) {
+            uint32_t k;
+            float res_hold, au_hold;
+            (void)mrobs_observer_init(&obs, &t);
+            warm(&obs, 2500u);
+            res_hold = obs.sprung_residual_hold_mps2;
+            au_hold = obs.unsprung_hold_mps2;
+            {
+                const mrobs_input_t last = drive(2499u);
+                CHECK(bits_of(au_hold) == bits_of(last.accel_unsprung_mps2), "unsprung hold = last trusted sample");
+            }
+            for (k = 2500u; k < 2520u; ++k) {
+                const float x1 = obs.x[MROBS_X_X1], v = obs.x[MROBS_X_V], z = obs.x[MROBS_X_Z],
+                            b = obs.x[MROBS_X_B], am_prev = obs.am_prev_mps2;
+                const float half = 0.5f * t.Ts_s;
+                float i_k, c0, alpha, y_prev, am, v_exp, x1_exp;
+                in = drive(k);
+                if (ch == 0u) {
+                    in.accel_sprung_mps2 = float_of(0x7FC00000u);
+                } else {
+                    in.accel_unsprung_mps2 = float_of(0x7F800000u);
+                }
+                (void)mrobs_observer_step(&obs, &in, &out);
+                i_k = out.current_A;
+                c0 = t.c0a_Ns_per_m + t.c0b_Ns_per_mA * i_k;
+                alpha = t.alpha_a_N_per_m + t.alpha_b_N_per_mA * i_k;
+                y_prev = -((t.k_s_N_per_m + t.k0_N_per_m) * x1 + c0 * v + alpha * z) / t.m_s_kg;
+                am = (ch == 0u) ? ((y_prev + res_hold) - in.accel_unsprung_mps2) : (in.accel_sprung_mps2 - au_hold);
+                if (ch == 1u) {
+                    res_hold = in.accel_sprung_mps2 - y_prev;
+                }
+                v_exp = v + half * ((am_prev - b) + (am - b));
+                x1_exp = x1 + half * (v + v_exp);
+                if (ch == 0u) {
+                    CHECK(bits_of(out.x[MROBS_X_V]) == bits_of(v_exp), "sprung gap fill v %.9g vs %.9g at %u",
+                          (double)out.x[MROBS_X_V], (double)v_exp, (unsigned)k);
+                    CHECK(bits_of(out.x[MROBS_X_X1]) == bits_of(x1_exp), "sprung gap fill x1 at %u", (unsigned)k);
+                    CHECK(bits_of(out.innovation_mps2) == 0u, "no innovation without accel_sprung");
+                    CHECK(bits_of(obs.sprung_residual_hold_mps2) == bits_of(res_hold), "residual held over the gap");
+                } else {
+                    /* the correction still runs: check the prediction through the stored am */
+                    CHECK(bits_of(obs.am_prev_mps2) == bits_of(am), "unsprung gap fill am %.9g vs %.9g at %u",
+                          (double)obs.am_prev_mps2, (double)am, (unsigned)k);
+                    CHECK(bits_of(obs.unsprung_hold_mps2) == bits_of(au_hold), "unsprung sample held");
+                }
+                CHECK(out.status == MROBS_STATUS_DEGRADED, "gap sample DEGRADED");
+            }
+        }
     }
 
     /* measured current (after the warm-up, so that VALID means accepted) */

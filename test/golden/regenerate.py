@@ -99,8 +99,9 @@ def sim_to_trace(sim: Path, design: Path, name: str, seed: int, out: Path) -> li
             n += 1
     csv_path.unlink()
     out.write_bytes(HEADER.pack(b"MRGI0001", n, 4, 1e-3, 0, 0, 0) + bytes(rows))
-    # the command as a user would type it from the repository root (no temp paths: deterministic)
-    shown = [_rel(sim), *cmd[1:-1], f"{name}.csv"]
+    # the command as a user would type it from the repository root (no temp paths, and the build
+    # tree as the placeholder BUILD: the asan tree's --check regenerates with its own mrobs-sim)
+    shown = ["BUILD/host_sim/mrobs-sim", *cmd[1:-1], f"{name}.csv"]
     shown[shown.index("--design") + 1] = _rel(design)
     return shown
 

@@ -5,8 +5,12 @@ if(NOT MROBS_HOST)
 endif()
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 
-add_executable(mrobs_reference_check reference_observer.cpp reference_check.cpp)
-target_include_directories(mrobs_reference_check PRIVATE ${CMAKE_SOURCE_DIR}/firmware/core/include)
+# golden_trace.c only for golden_faults(), the fault pattern of the <base>-faults trace (test
+# harness, not the core: the reference still shares no code with firmware/core)
+add_executable(mrobs_reference_check reference_observer.cpp reference_check.cpp
+               ${CMAKE_SOURCE_DIR}/test/golden/golden_trace.c)
+target_include_directories(mrobs_reference_check PRIVATE ${CMAKE_SOURCE_DIR}/firmware/core/include
+                           ${CMAKE_SOURCE_DIR}/test/golden)
 target_link_libraries(mrobs_reference_check PRIVATE Eigen3::Eigen)
 target_compile_features(mrobs_reference_check PRIVATE cxx_std_17)
 target_compile_options(mrobs_reference_check PRIVATE ${MROBS_HOST_WARNINGS})
@@ -19,7 +23,7 @@ mrobs_add_test(NAME reference.selftest COMMAND mrobs_reference_check selftest LA
 set(_traces ${CMAKE_BINARY_DIR}/test/golden/traces)
 if(TARGET mrobs_gains_default AND EXISTS ${CMAKE_SOURCE_DIR}/test/golden/data/golden_expected.tar.gz)
   set(_args "")
-  foreach(n paper-2hz-low paper-2hz-high paper-3hz-low paper-3hz-high paper-4hz-low paper-4hz-high)
+  foreach(n paper-2hz-low paper-2hz-high paper-3hz-low paper-3hz-high paper-4hz-low paper-4hz-high paper-2hz-high-faults)
     list(APPEND _args ${_traces}/${n})
   endforeach()
   mrobs_add_test(NAME reference.golden_agreement COMMAND mrobs_reference_check ${_args}

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "reference_observer.hpp"
+#include "golden_trace.h"
 
 #ifdef MROBS_HAVE_DEFAULT_GAINS
 #include "mrobs_gains_default.h"
@@ -139,9 +140,13 @@ bool read_file(const std::string &path, const char *magic, uint32_t channels, He
 int agree(const mrobs_gain_table_t &table, const std::string &name)
 {
     const std::string base = name.substr(name.find_last_of('/') == std::string::npos ? 0 : name.find_last_of('/') + 1);
+    // <base>-faults: <base>.in with golden_faults() applied (test/golden/golden_trace.h)
+    const std::string sfx = "-faults";
+    const bool faults = name.size() > sfx.size() && name.compare(name.size() - sfx.size(), sfx.size(), sfx) == 0;
+    const std::string in_name = faults ? name.substr(0, name.size() - sfx.size()) : name;
     Header hi{}, he{};
     std::vector<float> in, ex;
-    if (!read_file(name + ".in", "MRGI0001", 4, hi, in) || !read_file(name + ".exp", "MRGE0001", 1, he, ex) ||
+    if (!read_file(in_name + ".in", "MRGI0001", 4, hi, in) || !read_file(name + ".exp", "MRGE0001", 1, he, ex) ||
         hi.n_samples != he.n_samples) {
         std::printf("reference %s: FAIL cannot read %s.in / %s.exp\n", base.c_str(), name.c_str(), name.c_str());
         return 1;
@@ -157,7 +162,11 @@ int agree(const mrobs_gain_table_t &table, const std::string &name)
     const uint32_t skip = static_cast<uint32_t>(std::lround(1.0 / hi.Ts_s));
     for (uint32_t k = 0; k < hi.n_samples; ++k) {
         const float *r = &in[static_cast<size_t>(k) * 4];
-        const mrobs_ref::Output o = ref.step(r[0], r[1], r[2]);
+        golden_row_t row{r[0], r[1], r[2], r[3]};
+        if (faults) {
+            golden_faults(k, &row);
+        }
+        const mrobs_ref::Output o = ref.step(row.accel_sprung_mps2, row.accel_unsprung_mps2, row.current_cmd_A);
         const double dv = std::abs(o.x(1) - double(ex[k]));
         if (dv > maxdv) {
             maxdv = dv;

@@ -44,6 +44,8 @@ Observer::Observer(const mrobs_gain_table_t &t)
       lag_(t.current_lag), i_max_(t.current_max_A), bw_{t.A, t.beta_per_m2, t.gamma_per_m2}
 {
     acq_ = static_cast<long>(t.acq_samples);
+    accel_limit_ = t.accel_limit_mps2;
+    invalid_after_ = t.invalid_after_samples;
     for (int p = 0; p < 3; ++p) {
         pmin_(p) = t.premise_min[p];
         pmax_(p) = t.premise_max[p];
@@ -73,14 +75,53 @@ Vec8 Observer::memberships(const Vec3 &theta) const
     return h;
 }
 
+void Observer::restart()
+{
+    x_.setZero();
+    k_ = 0;
+    have_prev_ = false;
+    am_prev_ = res_hold_ = au_hold_ = 0.0;
+}
+
 Output Observer::step(double as, double au, double u)
 {
-    // eq. 5, first-order driver lag, exact discretisation
-    u = std::clamp(u, 0.0, i_max_);
-    i_ += lag_ * (u - i_);
+    const bool as_ok = std::isfinite(as) && std::abs(as) <= accel_limit_;
+    const bool au_ok = std::isfinite(au) && std::abs(au) <= accel_limit_;
+    const bool cmd_ok = std::isfinite(u);
+    // eq. 5, first-order driver lag, exact discretisation; a rejected command is held
+    if (cmd_ok) {
+        u_hold_ = std::clamp(u, 0.0, i_max_);
+    }
+    i_ += lag_ * (u_hold_ - i_);
 
-    // the measured relative acceleration is the model input (v' = zs'' - zu''), bias-corrected
-    const double am = as - au;
+    const bool rejected = !as_ok || !au_ok || !cmd_ok;
+    consecutive_ = rejected ? consecutive_ + 1 : 0;
+    if (invalid_) {
+        if (rejected) {
+            return Output{Vec4::Zero(), i_, Vec3::Zero(), Vec8::Zero(), 0.0};
+        }
+        invalid_ = false;
+        restart();
+    } else if (consecutive_ >= invalid_after_) {
+        invalid_ = true;
+        restart();
+        return Output{Vec4::Zero(), i_, Vec3::Zero(), Vec8::Zero(), 0.0};
+    }
+
+    // the measured relative acceleration is the model input (v' = zs'' - zu''), bias-corrected.
+    // Gap fill: the model's sprung acceleration (eq. 6) at the previous estimate plus the residual
+    // of the last trusted sprung sample; the last trusted unsprung sample.
+    Eigen::RowVector4d C;
+    C << -(k_s_ + k0_), -(c0a_ + c0b_ * i_), -(aa_ + ab_ * i_), 0.0;
+    C /= m_s_;
+    const double y_prev = C * x_;
+    if (as_ok) {
+        res_hold_ = as - y_prev;
+    }
+    if (au_ok) {
+        au_hold_ = au;
+    }
+    const double am = (as_ok ? as : y_prev + res_hold_) - (au_ok ? au : au_hold_);
     if (!have_prev_) {
         am_prev_ = am;
         have_prev_ = true;
@@ -106,11 +147,9 @@ Output Observer::step(double as, double au, double u)
     theta = theta.cwiseMax(pmin_).cwiseMin(pmax_);
     const Vec8 h = memberships(theta);
 
-    // measurement: sprung-mass acceleration, eq. 6 with F of eq. 1 and eqs. 3-4
-    Eigen::RowVector4d C;
-    C << -(k_s_ + k0_), -(c0a_ + c0b_ * i_), -(aa_ + ab_ * i_), 0.0;
-    C /= m_s_;
-    const double r = as - C * xp;
+    // measurement: sprung-mass acceleration, eq. 6 with F of eq. 1 and eqs. 3-4 (same C: i_ is
+    // this step's current); no correction while the sprung sample is rejected
+    const double r = as_ok ? as - C * xp : 0.0;
 
     // blended gain K(h) = sum_j h_j K_j
     const Eigen::Matrix<double, 4, 8> &K = (k_ < acq_) ? Kacq_ : K_;

@@ -38,7 +38,11 @@ struct Output {
 class Observer {
 public:
     explicit Observer(const mrobs_gain_table_t &t);
-    // One sample, all inputs valid (the reference covers the nominal path the goldens exercise).
+    // One sample. An input that is not finite (or an accelerometer beyond accel_limit) is
+    // rejected as gain_table.h's clarifications say: command held, sprung sample replaced by the
+    // model plus the last trusted residual, unsprung sample held, no correction without the
+    // sprung sample; invalid_after consecutive rejections give zero outputs and, on the next clean
+    // sample, a restart from x = 0 (the golden fault trace exercises every one of these paths).
     Output step(double accel_sprung, double accel_unsprung, double current_cmd);
 
     // Memberships of a premise vector: h = [lo2 hi2] (x) [lo1 hi1] (x) [lo0 hi0], so that vertex j
@@ -62,6 +66,10 @@ private:
     double i_ = 0.0;
     double am_prev_ = 0.0;
     bool have_prev_ = false;
+    double accel_limit_, u_hold_ = 0.0, res_hold_ = 0.0, au_hold_ = 0.0;
+    unsigned invalid_after_, consecutive_ = 0;
+    bool invalid_ = false;
+    void restart();
 };
 
 } // namespace mrobs_ref

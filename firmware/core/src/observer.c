@@ -311,6 +311,8 @@ static void reset_estimate(mrobs_observer_t *obs)
     }
     obs->have_prev = 0u;
     obs->am_prev_mps2 = 0.0f;
+    obs->sprung_residual_hold_mps2 = 0.0f;
+    obs->unsprung_hold_mps2 = 0.0f;
     obs->samples_since_init = 0u;
 }
 
@@ -497,10 +499,28 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
     }
 
     /* ---- step 2: prediction (trapezoid in the measured relative acceleration) ---- */
-    if (as_ok && au_ok) {
-        am = as - au;
-    } else {
-        am = obs->am_prev_mps2; /* last trusted value held */
+    /* Gap fill (gain_table.h, clarifications): a rejected sprung sample is replaced by the model's
+     * sprung acceleration (eq. 6 with eq. 1, 3, 4) at the previous estimate and this step's
+     * current, plus the model residual of the last trusted sprung sample (so the fill starts
+     * where the sensor left off and then follows the model's dynamics instead of staying flat);
+     * a rejected unsprung sample by the last trusted one. Both rejected: both fills. */
+    {
+        const float c0_prev = t->c0a_Ns_per_m + t->c0b_Ns_per_mA * i_k;
+        const float alpha_prev = t->alpha_a_N_per_m + t->alpha_b_N_per_mA * i_k;
+        const float y_prev = -(obs->k_total_N_per_m * obs->x[MROBS_X_X1] + c0_prev * obs->x[MROBS_X_V] +
+                               alpha_prev * obs->x[MROBS_X_Z]) /
+                             t->m_s_kg;
+        float as_used = y_prev + obs->sprung_residual_hold_mps2;
+        float au_used = obs->unsprung_hold_mps2;
+        if (as_ok) {
+            obs->sprung_residual_hold_mps2 = as - y_prev;
+            as_used = as;
+        }
+        if (au_ok) {
+            obs->unsprung_hold_mps2 = au;
+            au_used = au;
+        }
+        am = as_used - au_used;
     }
     if (obs->have_prev == 0u) {
         obs->am_prev_mps2 = am;

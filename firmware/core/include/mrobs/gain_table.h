@@ -64,8 +64,15 @@
  *   - Initial (and re-initialised) state x = 0, i = 0; state_min <= 0 <= state_max is required.
  *   - A valid measured current, when the caller supplies one, replaces step 1's model value:
  *     i_k = measured current clamped to [0, current_max_A] (the lag model continues from it).
- *   - While accel_sprung is rejected, step 4 is skipped (x+ = x-); while either accelerometer
- *     is rejected, am_k = am_{k-1} (last trusted relative acceleration held).
+ *   - While accel_sprung is rejected, step 4 is skipped (x+ = x-).
+ *   - Gap fill (2026-12-20): am_k = as_k' - au_k' where, with y_prev_k = -((k_s + k0) x1_{k-1}
+ *     + c0(i_k) v_{k-1} + alpha(i_k) z_{k-1}) / m_s (eq. 6 at the previous estimate):
+ *     as_k' = accel_sprung_k if trusted, else y_prev_k + (accel_sprung_j - y_prev_j) with j the
+ *     last trusted sprung sample since (re)initialisation (residual 0 if none);
+ *     au_k' = accel_unsprung_k if trusted, else the last trusted one (0 if none). The sprung
+ *     fill follows the model's dynamics over the gap (error = change of the model residual,
+ *     not the change of the acceleration); the unsprung one is a zero-order hold (its force
+ *     balance needs the unknown road).
  *
  * Byte layout: every field is 32 bits (uint32_t or IEEE-754 binary32), no padding; the uint32_t
  * fields come first, every field from Ts_s up to crc32 is a binary32;

@@ -132,7 +132,9 @@ typedef struct mrobs_observer {
     float x[MROBS_MAX_STATES];       /* state estimate */
     float i_A;                       /* modelled coil current */
     float u_hold_A;                  /* last accepted (clamped) current command */
-    float am_prev_mps2;              /* last trusted measured relative acceleration */
+    float am_prev_mps2;              /* relative acceleration of the previous step (measured or gap fill) */
+    float sprung_residual_hold_mps2; /* accel_sprung - model at the last trusted sprung sample */
+    float unsprung_hold_mps2;        /* last trusted accel_unsprung */
     float half_Ts_s;                 /* Ts/2 */
     float k_total_N_per_m;           /* k_s + k0 */
     uint32_t have_prev;              /* am_prev_mps2 holds a sample since (re)init */
