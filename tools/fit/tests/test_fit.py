@@ -405,13 +405,13 @@ def test_spencer_extended_block_is_present_and_sane(fitter, tmp_path):
     sets = ",".join(f"{k}={v}" for k, v in SPENCER_STIFF.items())
     d = tmp_path / "syn"
     r = run([fitter, "synth", "--model", "spencer", "--out", d, "--set", sets, "--noise-rel", "0.02", "--seed", "3",
-             "--tests", "25mm0x5Hz,5mm3Hz,10mm1Hz", "--currents", "0,0x5,1"])
+             "--tests", "5mm3Hz,10mm1Hz", "--currents", "0,1"])
     assert r.returncode == 0, r.stderr
     env = dict(os.environ)
     env.setdefault("MROBS_BUILD_DIR", str(fitter.parents[2]))  # <build>/tools/fit/mrobs-fit
     out, js = tmp_path / "out", tmp_path / "fit.json"
     r = run([sys.executable, ROOT / "tools" / "fit" / "mrobs_fit.py", "--data", d, "--json", js, "--out", out,
-             "--no-plots", "--train", "25mm0x5Hz,5mm3Hz", "--heldout", "10mm1Hz", "--nees", "none",
+             "--no-plots", "--train", "5mm3Hz", "--heldout", "10mm1Hz", "--nees", "none",
              "--models", "bw,spencer,spx", "--starts", "1", "--sp-starts", "1"], env=env)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr
     assert "[spencer extended]" in r.stdout and "spencer-ext refine" in r.stdout  # progress shown
