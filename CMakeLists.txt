@@ -10,8 +10,21 @@ list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
 # over the aggregated trees (see cmake/MrobsTesting.cmake) shows where each test ran.
 set(MROBS_TEST_PREFIX "host" CACHE STRING "Prefix of every ctest name in this build tree")
 option(MROBS_SYSTEM_TESTS "Register Python, vcan0, LCM and integration tests in this tree" OFF)
+# Tests that run no binary of this tree (static analysis of the sources, the coverage tree, the
+# libFuzzer builds, pure-Python synthesis and metric checks) are registered once, in host-release;
+# host-asan turns this off and runs every other system test against its ASan+UBSan binaries.
+option(MROBS_TREE_INDEPENDENT_TESTS "Register the tests that use no binary of this tree" ON)
 option(MROBS_AGGREGATE_TREES "Also run the tests of build/host-asan and build/cortex-m4f from this tree" OFF)
 set(MROBS_PYTHON "${CMAKE_CURRENT_SOURCE_DIR}/.venv/bin/python" CACHE FILEPATH "Python of the project venv")
+
+# ASan/UBSan tree: tests that replace the allocator themselves (LD_PRELOAD malloc counting) cannot
+# run there (ASan owns malloc); they run in host-release.
+string(FIND "${CMAKE_C_FLAGS}" "-fsanitize=address" _mrobs_asan_pos)
+if(_mrobs_asan_pos GREATER -1)
+  set(MROBS_SANITIZED ON)
+else()
+  set(MROBS_SANITIZED OFF)
+endif()
 
 include(MrobsFirmwareFlags)
 include(MrobsTesting)

@@ -289,7 +289,7 @@ set(_mrobs_cov_cmd ${CMAKE_COMMAND} -DMROBS_COV_SOURCE_DIR=${CMAKE_SOURCE_DIR} -
     -DMROBS_COV_FAIL_UNDER=90 -P ${CMAKE_CURRENT_LIST_FILE})
 add_custom_target(coverage COMMAND ${_mrobs_cov_cmd} WORKING_DIRECTORY ${CMAKE_SOURCE_DIR} USES_TERMINAL
   COMMENT "firmware/ line coverage (build/coverage, out/coverage)" VERBATIM)
-if(MROBS_SYSTEM_TESTS)
+if(MROBS_SYSTEM_TESTS AND MROBS_TREE_INDEPENDENT_TESTS)
   mrobs_add_test(NAME coverage.firmware COMMAND ${_mrobs_cov_cmd} LABELS coverage static_analysis vcan TIMEOUT 600
     WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
   # two cores of compiling and testing, and the vcan guest: alone, not beside other heavy tests

@@ -630,7 +630,7 @@ if(NOT CMAKE_CROSSCOMPILING)
   add_custom_target(clang-tidy COMMAND ${_cmd} WORKING_DIRECTORY ${_mrobs_sa_src}
     COMMENT "clang-tidy on the firmware/ translation units of ${CMAKE_BINARY_DIR}" VERBATIM)
 
-  if(MROBS_SYSTEM_TESTS)
+  if(MROBS_SYSTEM_TESTS AND MROBS_TREE_INDEPENDENT_TESTS)
     mrobs_static_analysis_command(_cmd format-check)
     mrobs_add_test(NAME static_analysis.format_check COMMAND ${_cmd} LABELS static_analysis TIMEOUT 120
       WORKING_DIRECTORY ${_mrobs_sa_src})

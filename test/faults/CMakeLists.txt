@@ -7,5 +7,7 @@ mrobs_add_pytest(NAME faults.quick PATH ${CMAKE_CURRENT_SOURCE_DIR}/test_faults_
                  LABELS vcan faults TIMEOUT 400 ARGS -s)
 set_tests_properties(${MROBS_TEST_PREFIX}.faults.quick PROPERTIES RUN_SERIAL TRUE)
 # the campaign's measurements on synthetic records with independently known answers (no CAN)
-mrobs_add_pytest(NAME faults.metrics PATH ${CMAKE_CURRENT_SOURCE_DIR}/test_faults_metrics.py
-                 LABELS unit faults TIMEOUT 60)
+if(MROBS_TREE_INDEPENDENT_TESTS)
+  mrobs_add_pytest(NAME faults.metrics PATH ${CMAKE_CURRENT_SOURCE_DIR}/test_faults_metrics.py
+                   LABELS unit faults TIMEOUT 60)
+endif()

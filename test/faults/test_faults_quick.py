@@ -36,11 +36,13 @@ OUT = BUILD / "test" / "faults" / "quick"
 QUICK = {"loss_random_1pct", "loss_burst_5ms_sprung", "loss_cmd_50ms", "crc_random_2pct",
          "duplicate_sprung_100ms", "vcan_down_5ms", "gain_table_crc", "replay_nan_garbage"}
 LOCKSTEP = ("loss_random_1pct", "loss_burst_5ms_sprung", "loss_cmd_50ms", "crc_random_2pct")
-# Known misses of the recovery bar (back within 2x nominal error in 200 ms) with the dyno-fit
-# gains/default: its certified gains are small (time constant ~6 s), so the error after even a 5 ms
-# gap decays too slowly (tools/faults/README.md, Results). These cases must still be detected, carry
-# no NaN and fail on recovery ONLY; every other quick case must pass outright.
-KNOWN_RECOVERY_MISSES = {"loss_burst_5ms_sprung", "vcan_down_5ms"}
+# Known misses of the recovery bar (back within 2x nominal error in 200 ms). loss_burst_5ms_sprung
+# (lock-step, deterministic) left this list with the core's model-based gap fill (2026-12-20: it
+# recovers at 0 ms). vcan_down_5ms (real time: both channels missing for 5 ms, the unsprung one
+# held) recovers in 17-20 ms in the last campaigns but was "not recovered" once in an earlier
+# session, so it stays: a listed case that fails must still be detected, carry no NaN and fail on
+# recovery ONLY; every other quick case must pass outright.
+KNOWN_RECOVERY_MISSES = {"vcan_down_5ms"}
 
 
 def data_id(name: str) -> int:

@@ -6,7 +6,7 @@
 # required: `tools/mrobs setup` installs it (clang-14, libclang-rt-14-dev), so a missing one is a
 # broken setup and configure fails instead of silently dropping the tests. -DMROBS_FUZZ=OFF
 # opts out explicitly.
-if(NOT MROBS_HOST OR NOT MROBS_SYSTEM_TESTS)
+if(NOT MROBS_HOST OR NOT MROBS_SYSTEM_TESTS OR NOT MROBS_TREE_INDEPENDENT_TESTS)
   return()
 endif()
 option(MROBS_FUZZ "Build and run the libFuzzer targets of test/fuzz (needs clang + libFuzzer)" ON)

@@ -38,7 +38,7 @@ mrobs_add_test(NAME guard.detects_operator_new
 # (No unbalanced '[' in these strings: CMake list handling would merge the arguments.)
 # The static-analysis runners (cmake/MrobsStaticAnalysis.cmake) must fail on bad code: each is run
 # on a deliberately bad fixture and has to fail naming the problem (host-release tree).
-if(MROBS_HOST AND MROBS_SYSTEM_TESTS AND COMMAND mrobs_static_analysis_command)
+if(MROBS_HOST AND MROBS_SYSTEM_TESTS AND MROBS_TREE_INDEPENDENT_TESTS AND COMMAND mrobs_static_analysis_command)
   set(fx ${CMAKE_CURRENT_SOURCE_DIR}/static_analysis_fixtures)
   mrobs_static_analysis_command(sa_cmd cppcheck FILES ${fx}/bad_cppcheck.c)
   mrobs_add_test(NAME static_analysis.cppcheck_detects_bug

@@ -8,7 +8,11 @@ mrobs_add_pytest(NAME integration.demo_vcan PATH ${CMAKE_CURRENT_SOURCE_DIR}/tes
                  LABELS integration vcan TIMEOUT 600 ARGS -s)
 set_tests_properties(${MROBS_TEST_PREFIX}.integration.demo_vcan PROPERTIES RUN_SERIAL TRUE)
 
-# Allocation test: the malloc-counting LD_PRELOAD shim (test-only).
+# Allocation test: the malloc-counting LD_PRELOAD shim (test-only). Not in the ASan tree: ASan
+# replaces malloc itself and refuses a preloaded allocator (host-release runs it).
+if(MROBS_SANITIZED)
+  return()
+endif()
 add_library(mrobs_malloc_count SHARED malloc_count.c)
 target_link_libraries(mrobs_malloc_count PRIVATE ${CMAKE_DL_LIBS})
 

@@ -34,6 +34,7 @@ endif()
 if(MROBS_SYSTEM_TESTS)
   include(MrobsArm) # MROBS_ARM_PYTHON (stdlib-only helper scripts)
   set(_chk ${CMAKE_CURRENT_SOURCE_DIR}/check_no_exec.py)
+  if(MROBS_TREE_INDEPENDENT_TESTS) # a scan of the sources
   mrobs_add_test(NAME security.tools_no_exec COMMAND ${MROBS_ARM_PYTHON} ${_chk}
     LABELS security TIMEOUT 60 WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
   # the checker must name every unsafe call of the bad fixtures (and not the safe ones)
@@ -47,6 +48,7 @@ if(MROBS_SYSTEM_TESTS)
             --output-contains "FAIL: 9 problems"
             -- ${MROBS_ARM_PYTHON} ${_chk} --root ${_fx} --allowlist ${_fx}/empty_allowlist.txt bad_tool.py bad_tool.c
     LABELS security meta TIMEOUT 60)
+  endif()
   # mrobs-ecu as uid 65534 (setpriv, and --run-as from root) against mrobs-hostsim, lock-step over
   # vcan0 in the harness's QEMU guest (~30 s, one vCPU)
   if(TARGET mrobs-ecu AND TARGET mrobs-hostsim)

@@ -6,7 +6,9 @@ if(NOT (MROBS_HOST AND MROBS_SYSTEM_TESTS))
   return()
 endif()
 
-mrobs_add_pytest(NAME soak.bars PATH ${CMAKE_CURRENT_SOURCE_DIR}/test_soak_bars.py TIMEOUT 60)
+if(MROBS_TREE_INDEPENDENT_TESTS) # recorded stats, no binary
+  mrobs_add_pytest(NAME soak.bars PATH ${CMAKE_CURRENT_SOURCE_DIR}/test_soak_bars.py TIMEOUT 60)
+endif()
 mrobs_add_pytest(NAME soak.60s PATH ${CMAKE_CURRENT_SOURCE_DIR}/test_soak_60s.py
                  LABELS vcan TIMEOUT 420 ARGS -s)
 # one emulated CPU, timing-sensitive: never beside another vcan test

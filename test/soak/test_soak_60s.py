@@ -2,7 +2,13 @@
 mrobs-hostsim and mrobs-ecu in real-time 1 kHz operation over vcan0 (QEMU guest, icount clock),
 0 frames lost, 0 deadline misses, every output INIT/VALID, memory of both processes flat after a
 10 s warm-up. The tool's exit code is the verdict; the raw files it read are re-checked here
-independently (frame counts against 3 inputs per cycle, memory rows against the summary)."""
+independently (frame counts against 3 inputs per cycle, memory rows against the summary).
+
+In the ASan+UBSan tree (asan.soak.60s) the deadline bar is reported, not judged: with icount the
+guest clock is the instruction count, so the sanitizer's instrumentation (shadow checks, its own
+start-up) is what gets timed, not the product (measured: 10-14 timer overruns of the ASan ECU, 0 of
+the release one). Every other bar (0 frames lost, every output received and INIT/VALID, flat
+memory) is judged there too: that is what the sanitizer run is for."""
 from __future__ import annotations
 
 import csv
@@ -17,6 +23,11 @@ BUILD = Path(os.environ.get("MROBS_BUILD_DIR", ROOT / "build" / "host-release"))
 CYCLES = 60000
 
 
+def sanitized_tree(build: Path) -> bool:
+    cache = build / "CMakeCache.txt"
+    return cache.exists() and "-fsanitize=address" in cache.read_text(errors="replace")
+
+
 def test_soak_60s():
     out = BUILD / "test-out" / "soak-60s"
     js = out / "soak.json"
@@ -26,12 +37,18 @@ def test_soak_60s():
     p = subprocess.run(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=400,
                        env=dict(os.environ, MROBS_SOURCE_DIR=str(ROOT), MROBS_BUILD_DIR=str(BUILD)))
     print(p.stdout)
-    assert p.returncode == 0, p.stdout.strip().splitlines()[-1]
+    timing_judged = not sanitized_tree(BUILD)
+    s = json.loads(js.read_text())
+    if timing_judged:
+        assert p.returncode == 0, p.stdout.strip().splitlines()[-1]
+        assert s["pass"] and s["missed"] == []
+    else:
+        other = [m for m in s["missed"] if " deadline misses " not in m]
+        assert p.returncode in (0, 1) and other == [], (p.returncode, s["missed"])
+        print("asan tree: deadline bar reported, not judged:", s["missed"] or "met")
     progress = [ln for ln in p.stdout.splitlines() if ln.startswith("soak: ")]
     assert len(progress) >= 6, "expected a progress line every 10 s"
 
-    s = json.loads(js.read_text())
-    assert s["pass"] and s["missed"] == []
     hs = json.loads((out / "hostsim_stats.json").read_text())
     ecu = json.loads((out / "ecu_stats.json").read_text())
     # every cycle: 3 input frames on the bus and all received by the ECU, one output back
@@ -39,9 +56,11 @@ def test_soak_60s():
     assert hs["frames"]["outputs_received"] == CYCLES and hs["latency_bus_us"]["n"] == CYCLES
     assert ecu["latency_us"]["count"] == CYCLES
     # the ECU stepped through the whole run (it also runs before host_sim starts and after it ends)
-    assert ecu["steps"] >= CYCLES and ecu["deadline_misses"] == 0 and hs["deadline"]["timer_overruns"] == 0
-    # no output later than a period, from either side's clock
-    assert ecu["latency_us"]["max"] < 1000.0 and hs["latency_bus_us"]["max"] < 1000
+    assert ecu["steps"] >= CYCLES
+    if timing_judged:
+        assert ecu["deadline_misses"] == 0 and hs["deadline"]["timer_overruns"] == 0
+        # no output later than a period, from either side's clock
+        assert ecu["latency_us"]["max"] < 1000.0 and hs["latency_bus_us"]["max"] < 1000
 
     rows = list(csv.DictReader(open(out / "memory.csv")))
     for proc, key in (("ecu", "ecu"), ("hostsim", "hostsim")):

@@ -2,7 +2,7 @@
 # firmware/static-analysis-suppressions.txt), host-release tree: each runs the runner on a bad
 # fixture (test/guards/static_analysis_fixtures/) and must see it fail, naming the problem (and,
 # for the file-scoped clang-tidy deviation, pass once the register line is there).
-if(NOT (MROBS_HOST AND MROBS_SYSTEM_TESTS AND COMMAND mrobs_static_analysis_command))
+if(NOT (MROBS_HOST AND MROBS_SYSTEM_TESTS AND MROBS_TREE_INDEPENDENT_TESTS AND COMMAND mrobs_static_analysis_command))
   return()
 endif()
 include(MrobsArm) # MROBS_ARM_PYTHON (stdlib-only helper scripts)
