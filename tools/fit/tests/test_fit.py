@@ -9,6 +9,7 @@
 from __future__ import annotations
 
 import json
+import os
 import math
 import shutil
 import subprocess
@@ -48,8 +49,17 @@ TOL_REL = {
 TOL_ABS = {"k0": 40.0, "f0": 0.5}
 
 
+def _sanitized() -> bool:
+    """The fitter of the ASan+UBSan tree (asan.fit.pytest) runs ceres' Jet code about 8x slower."""
+    cache = Path(os.environ.get("MROBS_BUILD_DIR", ROOT / "build" / "host-release")) / "CMakeCache.txt"
+    return cache.exists() and "-fsanitize=address" in cache.read_text(errors="replace")
+
+
+RUN_TIMEOUT_S = 120 * (8 if _sanitized() else 1)
+
+
 def run(cmd, **kw):
-    return subprocess.run([str(c) for c in cmd], capture_output=True, text=True, timeout=120, **kw)
+    return subprocess.run([str(c) for c in cmd], capture_output=True, text=True, timeout=RUN_TIMEOUT_S, **kw)
 
 
 @pytest.fixture(scope="module", params=sorted(TRUTHS))
