@@ -9,7 +9,14 @@ endif()
 if(MROBS_TREE_INDEPENDENT_TESTS) # recorded stats, no binary
   mrobs_add_pytest(NAME soak.bars PATH ${CMAKE_CURRENT_SOURCE_DIR}/test_soak_bars.py TIMEOUT 60)
 endif()
-mrobs_add_pytest(NAME soak.60s PATH ${CMAKE_CURRENT_SOURCE_DIR}/test_soak_60s.py
+# ASan+UBSan tree: a 15 s memory-safety soak (test_soak_60s.py docstring: the real-time and memory
+# bars are the release build's and are only reported there)
+if(MROBS_SANITIZED)
+  set(_soak soak.15s)
+else()
+  set(_soak soak.60s)
+endif()
+mrobs_add_pytest(NAME ${_soak} PATH ${CMAKE_CURRENT_SOURCE_DIR}/test_soak_60s.py
                  LABELS vcan TIMEOUT 420 ARGS -s)
 # one emulated CPU, timing-sensitive: never beside another vcan test
-set_tests_properties(${MROBS_TEST_PREFIX}.soak.60s PROPERTIES RUN_SERIAL TRUE)
+set_tests_properties(${MROBS_TEST_PREFIX}.${_soak} PROPERTIES RUN_SERIAL TRUE)

@@ -4,7 +4,7 @@ mrobs-hostsim and mrobs-ecu in real-time 1 kHz operation over vcan0 (QEMU guest,
 10 s warm-up. The tool's exit code is the verdict; the raw files it read are re-checked here
 independently (frame counts against 3 inputs per cycle, memory rows against the summary).
 
-In the ASan+UBSan tree (asan.soak.60s) the run is a memory-safety soak: a sanitizer report aborts
+In the ASan+UBSan tree (asan.soak.15s) the run is a 15 s memory-safety soak: a sanitizer report aborts
 the process (-fno-sanitize-recover=all), which the soak reports as a failed run (exit 2), and every
 input frame must still reach the ECU; the real-time and memory bars are reported, not judged. With
 icount the guest clock is the instruction count, so the sanitizer's instrumentation and allocator
@@ -22,7 +22,8 @@ from pathlib import Path
 
 ROOT = Path(os.environ.get("MROBS_SOURCE_DIR", Path(__file__).resolve().parents[2]))
 BUILD = Path(os.environ.get("MROBS_BUILD_DIR", ROOT / "build" / "host-release"))
-CYCLES = 60000
+CYCLES_RELEASE = 60000
+CYCLES_ASAN = 15000    # a memory-safety soak needs the paths, not the minute (0.25 min: mrobs_soak minimum)
 
 
 def sanitized_tree(build: Path) -> bool:
@@ -34,12 +35,14 @@ def test_soak_60s():
     out = BUILD / "test-out" / "soak-60s"
     js = out / "soak.json"
     js.unlink(missing_ok=True)
-    cmd = [sys.executable, str(ROOT / "tools" / "soak" / "mrobs_soak.py"), "--minutes", "1", "--clock", "icount",
+    timing_judged = not sanitized_tree(BUILD)
+    CYCLES = CYCLES_RELEASE if timing_judged else CYCLES_ASAN
+    cmd = [sys.executable, str(ROOT / "tools" / "soak" / "mrobs_soak.py"), "--minutes", f"{CYCLES / 60000:.6g}",
+           "--clock", "icount", *([] if timing_judged else ["--sample-s", "5"]),
            "--out", str(out), "--json", str(js)]
     p = subprocess.run(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=400,
                        env=dict(os.environ, MROBS_SOURCE_DIR=str(ROOT), MROBS_BUILD_DIR=str(BUILD)))
     print(p.stdout)
-    timing_judged = not sanitized_tree(BUILD)
     s = json.loads(js.read_text())
     if timing_judged:
         assert p.returncode == 0, p.stdout.strip().splitlines()[-1]
@@ -48,7 +51,7 @@ def test_soak_60s():
         assert p.returncode in (0, 1), (p.returncode, p.stdout.strip().splitlines()[-1])
         print("asan tree: real-time and memory bars reported, not judged:", s["missed"] or "all met")
     progress = [ln for ln in p.stdout.splitlines() if ln.startswith("soak: ")]
-    assert len(progress) >= 6, "expected a progress line every 10 s"
+    assert len(progress) >= CYCLES // 10000, "expected a progress line every 10 s"
 
     hs = json.loads((out / "hostsim_stats.json").read_text())
     ecu = json.loads((out / "ecu_stats.json").read_text())
