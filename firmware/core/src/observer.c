@@ -413,7 +413,7 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
     bool as_ok, au_ok, cmd_ok, meas_ok;
     uint32_t status;
     uint32_t ns, s, j;
-    float as, au, u, i_k, am, b, a_prev, a_k, v, v_p, x1_p, v_m, z, z_p, g, j2_m;
+    float as, au, u, i_k, c0, alpha, am, b, a_prev, a_k, v, v_p, x1_p, v_m, z, z_p, g, j2_m;
     float p[MROBS_N_PREMISES], w_lo[MROBS_N_PREMISES], w_hi[MROBS_N_PREMISES];
     float h[MROBS_N_VERTICES];
     float xp[MROBS_MAX_STATES];
@@ -498,6 +498,10 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
         /* valid and not yet INVALID: go on */
     }
 
+    /* eq. 4 and eq. 3 at this step's current: the gap fill (step 2) and the output (step 4) */
+    c0 = t->c0a_Ns_per_m + t->c0b_Ns_per_mA * i_k;
+    alpha = t->alpha_a_N_per_m + t->alpha_b_N_per_mA * i_k;
+
     /* ---- step 2: prediction (trapezoid in the measured relative acceleration) ---- */
     /* Gap fill (gain_table.h, clarifications): a rejected sprung sample is replaced by the model's
      * sprung acceleration (eq. 6 with eq. 1, 3, 4) at the previous estimate and this step's
@@ -505,10 +509,8 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
      * where the sensor left off and then follows the model's dynamics instead of staying flat);
      * a rejected unsprung sample by the last trusted one. Both rejected: both fills. */
     {
-        const float c0_prev = t->c0a_Ns_per_m + t->c0b_Ns_per_mA * i_k;
-        const float alpha_prev = t->alpha_a_N_per_m + t->alpha_b_N_per_mA * i_k;
-        const float y_prev = -(obs->k_total_N_per_m * obs->x[MROBS_X_X1] + c0_prev * obs->x[MROBS_X_V] +
-                               alpha_prev * obs->x[MROBS_X_Z]) /
+        const float y_prev = -(obs->k_total_N_per_m * obs->x[MROBS_X_X1] + c0 * obs->x[MROBS_X_V] +
+                               alpha * obs->x[MROBS_X_Z]) /
                              t->m_s_kg;
         float as_used = y_prev + obs->sprung_residual_hold_mps2;
         float au_used = obs->unsprung_hold_mps2;
@@ -585,8 +587,6 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
 
     /* ---- step 4: correction with the sprung-mass acceleration, eq. 6 with eq. 1, 3, 4 ---- */
     if (as_ok) {
-        const float c0 = t->c0a_Ns_per_m + t->c0b_Ns_per_mA * i_k;
-        const float alpha = t->alpha_a_N_per_m + t->alpha_b_N_per_mA * i_k;
         const float y = -(obs->k_total_N_per_m * x1_p + c0 * v_p + alpha * z_p) / t->m_s_kg;
         r = as - y;
         /* blended gain K(h) = sum_j h_j K_j over all four columns: unused columns are 0
