@@ -27,6 +27,10 @@ class Scenario:
     bias_s_mps2: float = 0.0
     bias_u_mps2: float = 0.0
     seed: int = 1
+    # > 0: after t_step_s the command switches between i_step_A and 0 A at this rate (an on/off
+    # semi-active law's command), on for i_on_share of each period; 0: a plain step
+    i_switch_Hz: float = 0.0
+    i_on_share: float = 0.5
 
 
 def z_flow(z0: float, v: float, tau_s: float, A: float, gam: float, bet: float) -> float:
@@ -115,7 +119,11 @@ def simulate_plant(d: Damper, veh: Vehicle, sc: Scenario, Ts: float, nsub: int |
     acc_s = np.empty(n)
     acc_u = np.empty(n)
     vtrue = np.empty(n)
-    ucmd = np.where(np.arange(n) * Ts >= sc.t_step_s, sc.i_step_A, 0.0)
+    tk = np.arange(n) * Ts
+    ucmd = np.where(tk >= sc.t_step_s, sc.i_step_A, 0.0)
+    if sc.i_switch_Hz > 0.0:
+        on = np.mod((tk - sc.t_step_s) * sc.i_switch_Hz, 1.0) < sc.i_on_share
+        ucmd = np.where(on, ucmd, 0.0)
     t = 0.0
     for k in range(n):
         if k > 0:
@@ -235,7 +243,7 @@ def check(d: Damper, veh: Vehicle, tab: dict, scenarios: list[Scenario], j2_stri
     Ts = tab["Ts_s"]
     res = []
     for sc in scenarios:
-        key = (d, veh, sc.freq_Hz, sc.amp_m, sc.i_step_A, sc.t_step_s, sc.duration_s, Ts)
+        key = (d, veh, sc.freq_Hz, sc.amp_m, sc.i_step_A, sc.t_step_s, sc.duration_s, Ts, sc.i_switch_Hz, sc.i_on_share)
         if key not in _PLANT_CACHE:
             _PLANT_CACHE[key] = simulate_plant(d, veh, sc, Ts) + (simulate_plant.last_J2,)
         acc_s, acc_u, vtrue, ucmd, j2 = _PLANT_CACHE[key]
