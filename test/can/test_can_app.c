@@ -8,7 +8,9 @@
  *     the table's invalid_after_samples, timeouts counted in ObserverDiag;
  *   - a current-command timeout -> CurrentInvalid;
  *   - a gain table the core rejects -> CONFIG_FAULT in every output, still one per step;
- *   - mrobs_app_task() with a port: bounded draining under a frame flood, tx errors counted.
+ *   - mrobs_app_task() with a port: bounded draining under a frame flood, tx errors counted;
+ *   - the stuck-sensor monitor: the Nth equal value in a row (N = cfg.stuck_after_samples) and
+ *     every further one is SensorFault + *Invalid, the first changed value is good again.
  * Frames are built and read with the cantools-generated code (checked against cantools'
  * Python encoder by test_codec_vectors.py) and the E2E layer (test_can_e2e).
  */
@@ -137,6 +139,7 @@ static void setup(bench_t *b, mrobs_app_t *app, uint32_t warmup)
     mrobs_e2e_rx_init(&b->out_rx, b->t_us);
     mrobs_app_default_config(&cfg);
     cfg.warmup_samples = warmup;
+    cfg.stuck_after_samples = 0u; /* these tests hold inputs constant; the monitor has its own test */
     CHECK(mrobs_app_init(app, &g_table, &cfg, b->t_us) == MROBS_OK);
 }
 
@@ -503,6 +506,56 @@ static void test_command_in_effect_next_step(void)
     CHECK(fabsf(app.out.current_A - g_table.current_lag) <= 1e-6f);
 }
 
+/* Stuck monitor (app.h cfg.stuck_after_samples): varying values are never flagged; a value
+ * held in N consecutive frames is flagged from the Nth frame on, per channel; a change clears it;
+ * 0 turns it off; an out-of-range setting (1) falls back to the default 20. */
+static void test_stuck_monitor(void)
+{
+    static mrobs_app_t app;
+    mrobs_app_config_t cfg;
+    bench_t b;
+    result_t r;
+    memset(&b, 0, sizeof(b));
+    b.t_us = 5000000u;
+    mrobs_e2e_rx_init(&b.out_rx, b.t_us);
+    mrobs_app_default_config(&cfg);
+    CHECK(cfg.stuck_after_samples == 20u);
+    cfg.stuck_after_samples = 1u; /* out of range: the default applies */
+    CHECK(mrobs_app_init(&app, &g_table, &cfg, b.t_us) == MROBS_OK);
+    CHECK(app.cfg.stuck_after_samples == 20u);
+    for (int k = 0; k < 40; ++k) { /* 2 LSB steps on both channels: never stuck */
+        r = run_sample(&b, &app, IN_ALL, 0.004f * (float)k, -0.02f * (float)k, 0.5f);
+        CHECK((in_bits(&r.o) & MROBS_APP_IN_SENSOR_FAULT) == 0u);
+    }
+    for (int j = 1; j <= 25; ++j) { /* sprung held at 0.7 m/s^2, unsprung still moving */
+        r = run_sample(&b, &app, IN_ALL, 0.7f, 0.01f * (float)j, 0.5f);
+        if (j < 20) {
+            CHECK((in_bits(&r.o) & MROBS_APP_IN_SENSOR_FAULT) == 0u);
+        } else {
+            CHECK(in_bits(&r.o) == (MROBS_APP_IN_SPRUNG_INVALID | MROBS_APP_IN_SENSOR_FAULT));
+            CHECK(r.o.status == MROBS_APP_STATUS_DEGRADED || r.o.status == MROBS_APP_STATUS_INIT);
+            CHECK((app.last.valid_flags & MROBS_IN_SPRUNG_OK) == 0u);
+        }
+    }
+    CHECK(app.stats.stuck_samples == 6u);
+    r = run_sample(&b, &app, IN_ALL, 0.702f, 0.3f, 0.5f); /* one LSB off: live again */
+    CHECK(in_bits(&r.o) == 0u);
+    for (int j = 1; j <= 20; ++j) { /* now the unsprung channel sticks */
+        r = run_sample(&b, &app, IN_ALL, 0.002f * (float)j, -1.0f, 0.5f);
+    }
+    CHECK(in_bits(&r.o) == (MROBS_APP_IN_UNSPRUNG_INVALID | MROBS_APP_IN_SENSOR_FAULT));
+    CHECK(app.stats.stuck_samples == 7u);
+
+    cfg.stuck_after_samples = 0u; /* off */
+    CHECK(mrobs_app_init(&app, &g_table, &cfg, b.t_us) == MROBS_OK);
+    mrobs_e2e_rx_init(&b.out_rx, b.t_us);
+    for (int k = 0; k < 100; ++k) {
+        r = run_sample(&b, &app, IN_ALL, 0.7f, -1.0f, 0.5f);
+        CHECK((in_bits(&r.o) & MROBS_APP_IN_SENSOR_FAULT) == 0u);
+    }
+    CHECK(app.stats.stuck_samples == 0u);
+}
+
 int main(void)
 {
     test_gain_table_make(&g_table);
@@ -512,6 +565,7 @@ int main(void)
     test_task_port();
     test_value_path();
     test_command_in_effect_next_step();
+    test_stuck_monitor();
     if (g_fail != 0) {
         printf("test_can_app: %d check(s) failed\n", g_fail);
         return 1;

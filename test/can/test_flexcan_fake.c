@@ -286,6 +286,9 @@ static void test_app_on_driver(void)
             f.id = ids[c];
             f.len = 4u;
             f.flags = MROBS_CAN_FLAG_FD | MROBS_CAN_FLAG_BRS;
+            /* a live sensor's value changes every sample (the app's stuck monitor rejects a
+             * value repeated in 20 frames): raw low byte 37 LSB on per sample */
+            f.data[2] = (uint8_t)(k * 37u + c);
             CHECK(mrobs_e2e_protect(cfgs[c], &tx[c], f.data, 4u) == 0);
             if (c == 2u && k == 150u) {
                 continue; /* sent by the node, lost on the bus */

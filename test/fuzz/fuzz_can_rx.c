@@ -42,6 +42,8 @@ typedef struct ref_ch {
     /* the app's channel (app.h) */
     uint8_t fresh, e2e_error, have_value, sensor_status, counter;
     float value;
+    int16_t last_raw; /* stuck monitor (app.h): the latest accepted raw value ... */
+    uint32_t run;     /* ... and how many accepted frames in a row carried it */
     uint32_t rx_time_us;
     uint8_t tx_counter; /* the harness's sensor: next alive counter it sends */
 } ref_ch_t;
@@ -141,6 +143,12 @@ static void ref_rx(ref_app_t *m, const mrobs_can_frame_t *f, uint32_t now)
         const int16_t s = (int16_t)raw;
         ch->value = (float)((double)s * (c == 0 ? 0.002 : 0.01));
         ch->sensor_status = (s == INT16_MIN || s == INT16_MAX) ? 1u : (uint8_t)((f->data[1] >> 4) & 3u);
+        /* stuck monitor on the raw field: equal raw values decode to equal floats and back */
+        ch->run = (ch->have_value && s == ch->last_raw) ? ch->run + 1u : 1u;
+        ch->last_raw = s;
+        if (m->cfg.stuck_after_samples != 0u && ch->run >= m->cfg.stuck_after_samples && ch->sensor_status == 0u) {
+            ch->sensor_status = MROBS_APP_SENSOR_STUCK;
+        }
     }
     ch->counter = counter;
     ch->rx_time_us = now;
@@ -432,6 +440,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     cfg.max_rx_per_step = fuzz_u32(&r);
     cfg.diag_period_steps = fuzz_u32(&r);
     uint32_t now = fuzz_u32(&r);
+    cfg.stuck_after_samples = fuzz_u32(&r) % 64u; /* mostly small: the monitor fires in a short input */
     const uint8_t flags = fuzz_u8(&r);
     const mrobs_gain_table_t *table = &mrobs_gains_default;
     if (flags & 2u) {
@@ -458,6 +467,9 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         }
         if (cfg.diag_period_steps >= 1u && cfg.diag_period_steps <= 65535u) {
             m.cfg.diag_period_steps = cfg.diag_period_steps;
+        }
+        if (cfg.stuck_after_samples == 0u || (cfg.stuck_after_samples >= 2u && cfg.stuck_after_samples <= 65535u)) {
+            m.cfg.stuck_after_samples = cfg.stuck_after_samples;
         }
     }
     FUZZ_REQUIRE(memcmp(&app.cfg, &m.cfg, sizeof m.cfg) == 0, "config in effect %u %u %u %u",

@@ -33,6 +33,7 @@ import csv
 import json
 import math
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -52,6 +53,7 @@ STATUS = {0: "INIT", 1: "VALID", 2: "DEGRADED", 3: "INVALID", 4: "CONFIG_FAULT"}
 F_SPRUNG_INV, F_UNSPRUNG_INV, F_CURRENT_INV = 1, 2, 4
 F_SPRUNG_E2E, F_UNSPRUNG_E2E, F_CURRENT_E2E, F_SENSOR, F_CLIPPED = 8, 16, 32, 64, 128
 INVALID_AFTER = 50        # gains/default invalid_after_samples (checked against design.json below)
+STUCK_AFTER = 20          # firmware/app mrobs_app_default_config() stuck_after_samples (the ECU's default)
 E2E_TIMEOUT_ACCEL_MS, E2E_TIMEOUT_CMD_MS, E2E_TIMEOUT_OUT_MS = 5, 10, 5   # firmware/can/mrobs.dbc
 
 
@@ -120,9 +122,11 @@ def cases() -> list[dict]:
                         why="the DataID is in the CRC, not on the wire: a frame protected with another "
                             "message's DataID fails the CRC check at once")))
     L.append(C("stuck_sprung_200ms", LS, "stuck,ch=sprung,t0=2.5,dur=0.2", dur=0.2, duration=6.0,
-               expect=E(False, err="clamp",
-                        why="a frozen value in valid frames (good CRC, counter, SensorStatus OK) is "
-                            "indistinguishable from a still body: no plausibility monitor in the ECU")))
+               expect=E(True, ["DEGRADED", "INVALID"], F_SPRUNG_INV | F_SENSOR, STUCK_AFTER,
+                        why=f"the ECU's stuck monitor (app.h stuck_after_samples = {STUCK_AFTER}): valid frames "
+                            f"(good CRC, counter, SensorStatus OK) whose value is bit-identical "
+                            f"{STUCK_AFTER} times in a row; from the {STUCK_AFTER}th on SensorFault + "
+                            f"SprungInvalid, INVALID after {INVALID_AFTER} rejected samples")))
     L.append(C("saturation_unsprung_20ms", LS, "sat,ch=unsprung,t0=2.5,dur=0.02", dur=0.02,
                expect=E(True, ["DEGRADED"], F_UNSPRUNG_INV | F_SENSOR, 0,
                         why="the raw saturation code (+-32767) is decoded as SensorStatus SATURATED in the "
@@ -730,6 +734,10 @@ def main(argv: list[str]) -> int:
     design = json.loads(DESIGN.read_text())["table"]["fields"]
     if design["invalid_after_samples"] != INVALID_AFTER:
         die(f"{DESIGN}: invalid_after_samples {design['invalid_after_samples']} != {INVALID_AFTER} assumed here")
+    app_c = ROOT / "firmware" / "app" / "src" / "app.c"
+    m = re.search(r"#define DEFAULT_STUCK_AFTER_SAMPLES (\d+)u", app_c.read_text())
+    if m is None or int(m.group(1)) != STUCK_AFTER:
+        die(f"{app_c}: DEFAULT_STUCK_AFTER_SAMPLES {m.group(1) if m else 'missing'} != {STUCK_AFTER} assumed here")
     out = Path(args.out).resolve()
     run = out / "run"
     t_start = time.monotonic()

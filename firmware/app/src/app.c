@@ -11,6 +11,7 @@
 #define DEFAULT_MAX_RX_PER_STEP 16u
 #define DEFAULT_DIAG_PERIOD_STEPS                                                                            \
     (MROBS_CAN_OBSERVER_DIAG_CYCLE_TIME_MS / MROBS_CAN_OBSERVER_OUTPUT_CYCLE_TIME_MS)
+#define DEFAULT_STUCK_AFTER_SAMPLES 20u
 
 /* Physical ranges of the output signals (DBC: raw int16 times the factor). Values are clipped
  * to these before encoding: a cast of an out-of-range double to int16 would be undefined. */
@@ -84,6 +85,7 @@ void mrobs_app_default_config(mrobs_app_config_t *cfg)
     cfg->warmup_samples = DEFAULT_WARMUP_SAMPLES;
     cfg->max_rx_per_step = DEFAULT_MAX_RX_PER_STEP;
     cfg->diag_period_steps = DEFAULT_DIAG_PERIOD_STEPS;
+    cfg->stuck_after_samples = DEFAULT_STUCK_AFTER_SAMPLES;
 }
 
 int32_t mrobs_app_init(mrobs_app_t *app, const mrobs_gain_table_t *table, const mrobs_app_config_t *cfg,
@@ -108,6 +110,10 @@ int32_t mrobs_app_init(mrobs_app_t *app, const mrobs_gain_table_t *table, const 
         }
         if ((cfg->diag_period_steps >= 1u) && (cfg->diag_period_steps <= 65535u)) {
             app->cfg.diag_period_steps = cfg->diag_period_steps;
+        }
+        if ((cfg->stuck_after_samples == 0u) ||
+            ((cfg->stuck_after_samples >= 2u) && (cfg->stuck_after_samples <= 65535u))) {
+            app->cfg.stuck_after_samples = cfg->stuck_after_samples;
         }
     }
     for (uint32_t c = 0u; c < MROBS_APP_N_CH; ++c) {
@@ -194,6 +200,18 @@ void mrobs_app_rx_frame(mrobs_app_t *app, const mrobs_can_frame_t *frame, uint32
     if (decode((uint32_t)ch, frame->data, frame->len, &value, &sensor_status) != 0) {
         c->e2e_error = 1u; /* cannot happen after a length-checked E2E accept */
         return;
+    }
+    if ((uint32_t)ch != MROBS_APP_CH_CURRENT) {
+        /* stuck monitor: a live sensor's noise changes its raw value from frame to frame */
+        uint32_t bits;
+        (void)memcpy(&bits, &value, sizeof(bits));
+        c->repeats = ((c->have_value != 0u) && (bits == c->value_bits)) ? sat_add_u32(c->repeats, 1u) : 0u;
+        c->value_bits = bits;
+        if ((app->cfg.stuck_after_samples != 0u) && (c->repeats >= (app->cfg.stuck_after_samples - 1u)) &&
+            (sensor_status == 0u)) {
+            sensor_status = (uint8_t)MROBS_APP_SENSOR_STUCK;
+            app->stats.stuck_samples = sat_add_u32(app->stats.stuck_samples, 1u);
+        }
     }
     c->value = value;
     c->sensor_status = sensor_status;

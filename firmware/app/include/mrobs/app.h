@@ -5,7 +5,9 @@
  *   1. timeout supervision of the three inputs (E2E layer, per-message timeouts from the DBC);
  *   2. the sample: an accelerometer value is valid for this step only if a frame was accepted
  *      by the E2E check since the previous step ("fresh"), it is not older than
- *      cfg.sample_max_age_us ("late" otherwise), and its SensorStatus is OK. The current command
+ *      cfg.sample_max_age_us ("late" otherwise), its SensorStatus is OK, and its value is not
+ *      stuck (plausibility monitor: the same raw value in cfg.stuck_after_samples consecutive
+ *      accepted frames, reported as SensorFault until the value changes). The current command
  *      is a held value: valid while its channel is not timed out;
  *   3. one mrobs_observer_step() with the validity flags: missing/late/corrupt inputs go down
  *      the core's bad-input path (DEGRADED, then INVALID after the table's
@@ -76,7 +78,17 @@ typedef struct mrobs_app_config {
     uint32_t warmup_samples;    /* at least N steps after (re)init reported INIT; 0..1e6 */
     uint32_t max_rx_per_step;   /* frames drained per mrobs_app_task call; 1..256 */
     uint32_t diag_period_steps; /* ObserverDiag every N steps; 1..65535 */
+    /* Stuck-sensor monitor: an accel channel whose value is bit-identical in this many
+     * consecutive accepted frames is reported stuck (SensorFault, sample invalid) until it
+     * changes; 2..65535, 0 = off. A live accelerometer's noise (>= 2 LSB RMS on either DBC
+     * channel at the sensors' 0.02 m/s^2) makes a run of 20 equal samples a < 1e-16 event at
+     * rest; a sensor quieter than its LSB needs a longer run or the monitor off. */
+    uint32_t stuck_after_samples;
 } mrobs_app_config_t;
+
+/* mrobs_app_channel_t.sensor_status of a value the stuck monitor rejected (outside the DBC's
+ * two-bit SensorStatus range, so it cannot be confused with a sensor's own code). */
+#define MROBS_APP_SENSOR_STUCK 4u
 
 /* One input channel: E2E receiver state plus the latest accepted value. */
 typedef struct mrobs_app_channel {
@@ -90,6 +102,8 @@ typedef struct mrobs_app_channel {
     uint8_t have_value;    /* a frame was accepted since init */
     uint8_t timed_out;     /* timeout state at the last step */
     uint8_t reserved[2];
+    uint32_t value_bits; /* bit pattern of the latest accepted value (stuck monitor) */
+    uint32_t repeats;    /* consecutive accepted frames with that same value, minus one */
 } mrobs_app_channel_t;
 
 /* What the last step did (for ports: latency bookkeeping, lock-step, logging). */
@@ -110,6 +124,7 @@ typedef struct mrobs_app_stats {
     uint32_t tx_frames;
     uint32_t tx_errors;        /* tx < 0 */
     uint32_t rejected_samples; /* steps with a required input invalid */
+    uint32_t stuck_samples;    /* accel frames the stuck monitor rejected */
     uint32_t platform_deadline_misses;
     uint32_t platform_rx_drops;
     uint32_t platform_bus_off_events;
@@ -133,7 +148,8 @@ typedef struct mrobs_app {
 } mrobs_app_t;
 
 /* Default configuration: sample_max_age 1500 us (1.5 periods), warmup 0 extra samples (the
- * core's own warm-up applies), 16 frames per step, diag every 100 steps (the DBC's 100 ms). */
+ * core's own warm-up applies), 16 frames per step, diag every 100 steps (the DBC's 100 ms),
+ * stuck monitor at 20 equal samples (20 ms). */
 void mrobs_app_default_config(mrobs_app_config_t *cfg);
 
 /* Initialise app at now_us with the gain table (kept by pointer, must outlive app) and cfg
@@ -144,7 +160,9 @@ int32_t mrobs_app_init(mrobs_app_t *app, const mrobs_gain_table_t *table, const 
                        uint32_t now_us);
 
 /* Hand one received frame to the app at now_us: E2E check and, if accepted, decode and store
- * as the channel's latest value. Unknown ids are counted and ignored. NULL -> no effect. */
+ * as the channel's latest value (an accelerometer value that has been stuck for
+ * cfg.stuck_after_samples frames is stored with sensor_status MROBS_APP_SENSOR_STUCK and
+ * counted in stats.stuck_samples). Unknown ids are counted and ignored. NULL -> no effect. */
 void mrobs_app_rx_frame(mrobs_app_t *app, const mrobs_can_frame_t *frame, uint32_t now_us);
 
 /* Channels with a fresh accepted frame (bit MROBS_APP_CH_*), for lock-step schedulers. */
