@@ -450,3 +450,31 @@ def test_spencer_extended_block_is_present_and_sane(fitter, tmp_path):
     assert "F_spencer_extended_N" in trace.split(",")
     rep = (out / "report.md").read_text()
     assert "| `spencer_extended` |" in rep and "## Spencer, extended" in rep
+
+
+def test_model_floor_reaches_the_noise_floor_when_the_model_is_the_truth(fitter, tmp_path):
+    """tools/mrobs fit-floor (tools/fit/model_floor.py) trains on every test at one current and
+    reports the NRMSE on the held-out families. On synthetic Bouc-Wen data (the fitter's default
+    truth, 2 % force noise) the Bouc-Wen floor must be the noise floor (~2 %), far below the 10 %
+    bar it is compared with on the dyno data; the JSON carries what the README quotes. (Bouc-Wen,
+    not Spencer: the same code path, and a Spencer fit of stiff constants takes minutes here.)"""
+    import sys
+
+    d = tmp_path / "syn"
+    r = run([fitter, "synth", "--out", d, "--noise-rel", "0.02", "--seed", "5",
+             "--tests", "25mm0x25Hz,10mm1Hz,5mm3Hz", "--currents", "1"])
+    assert r.returncode == 0, r.stderr
+    env = dict(os.environ, MROBS_BUILD_DIR=str(fitter.parents[2]))
+    out = tmp_path / "floor.json"
+    r = run([sys.executable, ROOT / "tools" / "fit" / "model_floor.py", "--data", d, "--json", out,
+             "--currents", "1A", "--models", "bw"], env=env)
+    assert r.returncode == 0, r.stderr
+    rec = json.loads(out.read_text())
+    assert rec["schema"] == "mrobs.fitfloor/1" and [c["current"] for c in rec["currents"]] == ["1A"]
+    bw = rec["currents"][0]["bouc_wen"]
+    assert set(bw["per_file"]) == {"25mm0x25Hz1A.txt", "10mm1Hz1A.txt", "5mm3Hz1A.txt"}
+    assert 0.01 <= bw["heldout_families_nrmse"] <= 0.035, bw
+    # an unknown current is a one-line error naming the option
+    r = run([sys.executable, ROOT / "tools" / "fit" / "model_floor.py", "--data", d, "--json", out,
+             "--currents", "0x5A"], env=env)
+    assert r.returncode == 2 and "--currents" in r.stderr and len(r.stderr.strip().splitlines()) == 1
