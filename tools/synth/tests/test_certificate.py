@@ -10,24 +10,15 @@ import pytest
 
 from conftest import ROOT
 from synthlib import certify, emit, table as T
-from synthlib.design import DesignConfig, build_problem
 from synthlib.inputs import load_fit, load_vehicle
-from synthlib.model import sectors
 
 DESIGN = ROOT / "gains" / "default" / "design.json"
 
 
 @pytest.fixture(scope="module")
-def committed():
-    rec = json.loads(DESIGN.read_text())
-    veh = load_vehicle(ROOT / rec["inputs"]["vehicle"])
-    fit = load_fit(ROOT / rec["inputs"]["fit"])
-    cfg = DesignConfig(**rec["design"]["config"])
-    sec = sectors(fit.damper, veh, fit.current_max_A, z_step=cfg.z_step)
-    prob = build_problem(fit.damper, veh, sec, cfg)
-    K = [np.array(g[:prob.n], dtype=float) for g in rec["gains"]]
-    P = np.array(rec["design"]["P_scaled"])
-    return rec, prob, K, P
+def committed(committed_default):
+    c = committed_default
+    return c.rec, c.prob, c.K, c.P
 
 
 def test_certificate_passes_on_committed_gains(committed):

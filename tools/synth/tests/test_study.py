@@ -2,32 +2,21 @@
 independently before its findings are believed: the committed certificate (certify.py, numpy),
 spectral radii (a necessary condition no LMI can beat), the Kalman filter's own equations, and a
 direct iteration of the error recursion."""
-import json
 import math
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from conftest import ROOT
 from synthlib import study
-from synthlib.design import DesignConfig, build_problem
-from synthlib.inputs import load_fit, load_vehicle
-from synthlib.model import sectors, step_error_matrix
-
-DESIGN = ROOT / "gains" / "default" / "design.json"
+from synthlib.design import build_problem
+from synthlib.model import step_error_matrix
 
 
 @pytest.fixture(scope="module")
-def committed():
-    rec = json.loads(DESIGN.read_text())
-    veh = load_vehicle(ROOT / rec["inputs"]["vehicle"])
-    fit = load_fit(ROOT / rec["inputs"]["fit"])
-    cfg = DesignConfig(**rec["design"]["config"])
-    sec = sectors(fit.damper, veh, fit.current_max_A, z_step=cfg.z_step)
-    prob = build_problem(fit.damper, veh, sec, cfg)
-    K = [np.array(g[:prob.n], dtype=float) for g in rec["gains"]]
-    return rec, cfg, prob, K, fit, veh, sec
+def committed(committed_default):
+    c = committed_default
+    return c.rec, c.cfg, c.prob, c.K, c.fit, c.veh, c.sec
 
 
 def test_analysis_lmi_agrees_with_the_committed_certificate(committed):
