@@ -43,12 +43,16 @@ def main(argv=None) -> int:
         prof = load_profile(ROOT / inp["profile"])
         veh = prof.vehicle(load_vehicle(ROOT / inp["vehicle"]))
         fit = load_fit(ROOT / inp["fit"])
-        qbs = [prof.cfg.q_b_mps2_per_sqrt_s if q.strip() == "profile" else float(q) for q in args.q_b.split(",")]
     except (OSError, KeyError, ValueError, InputError) as exc:
         print(f"mrobs synth-study: error: {gdir}/design.json: {exc}", file=sys.stderr)
         return 2
-    if any(not (q > 0.0) for q in qbs):
-        print(f"mrobs synth-study: error: --q-b: every value must be > 0 ({args.q_b})", file=sys.stderr)
+    try:
+        qbs = [prof.cfg.q_b_mps2_per_sqrt_s if q.strip() == "profile" else float(q) for q in args.q_b.split(",")]
+    except ValueError:
+        print(f"mrobs synth-study: error: --q-b: not a list of numbers or 'profile' ({args.q_b})", file=sys.stderr)
+        return 2
+    if any(not (0.0 < q < float("inf")) for q in qbs):
+        print(f"mrobs synth-study: error: --q-b: every value must be finite and > 0 ({args.q_b})", file=sys.stderr)
         return 2
     warnings.filterwarnings("ignore", module="cvxpy")
     res = study.run(veh, fit, prof.cfg, rec["gains"], qbs, args.quick)

@@ -86,3 +86,18 @@ def test_destabilising_switching_pattern_grows_when_iterated(committed):
         steps += pat["steps_first"] + pat["steps_then"]
     growth = math.log(np.linalg.norm(np.linalg.solve(prob.S, e)) / n0) / (steps * prob.Ts)
     assert growth > 0.5 * -lb["decay_per_s"]
+
+
+@pytest.mark.parametrize("args, field", [(["--q-b", "abc"], "--q-b"), (["--q-b", "nan"], "--q-b"),
+                                         (["--q-b", "0.003,-1"], "--q-b"), (["--profile", "nosuch"], "nosuch")])
+def test_study_cli_bad_input_is_one_line_naming_the_field(args, field, tmp_path):
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+    p = subprocess.run([sys.executable, ROOT / "tools" / "synth" / "certificate_study.py", *args,
+                        "--json", tmp_path / "s.json"], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 2
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and field in lines[0], p.stderr
+    assert not (tmp_path / "s.json").exists()
