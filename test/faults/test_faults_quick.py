@@ -32,6 +32,10 @@ from crccheck.crc import Crc8SaeJ1850
 SOURCE = Path(os.environ.get("MROBS_SOURCE_DIR", Path(__file__).resolve().parents[2]))
 BUILD = Path(os.environ.get("MROBS_BUILD_DIR", SOURCE / "build" / "host-release"))
 DBC = cantools.database.load_file(str(SOURCE / "firmware" / "can" / "mrobs.dbc"))
+sys.path.insert(0, str(SOURCE / "tools" / "faults"))
+import mrobs_faults as mf  # noqa: E402  (the campaign's own case timing: faults at W + 0.5 s)
+
+K_FAULT = int(round(mf.fault_t0(mf.LS, mf.core_warmup_s()) * 1000))   # 2500 with the 2 s warm-up
 OUT = BUILD / "test" / "faults" / "quick"
 QUICK = {"loss_random_1pct", "loss_burst_5ms_sprung", "loss_cmd_50ms", "crc_random_2pct",
          "duplicate_sprung_100ms", "vcan_down_5ms", "gain_table_crc", "replay_nan_garbage"}
@@ -119,9 +123,9 @@ def test_injected_faults_are_what_they_say(run):
                 marked.add((k, msg))
             if not crc_ok(msg, r[col]):
                 failed.add((k, msg))
-            n += 2500 <= k < 3000
+            n += K_FAULT <= k < K_FAULT + 500
     assert marked == failed
-    assert all(2500 <= k < 3000 for k, _ in failed)
+    assert all(K_FAULT <= k < K_FAULT + 500 for k, _ in failed)   # crc_random_2pct: dur=0.5
     assert abs(len(failed) - 0.02 * n) < 5 * (0.02 * 0.98 * n) ** 0.5, (len(failed), n)
     nom = json.loads((OUT / "run" / "nominal_lockstep" / "ecu_stats.json").read_text())
     b5 = json.loads((OUT / "run" / "loss_burst_5ms_sprung" / "ecu_stats.json").read_text())
@@ -135,7 +139,7 @@ def test_deterministic_before_the_fault(run):
     nom = {r["k"]: r for r in rows("nominal_lockstep")}
     for case in LOCKSTEP:
         for r in rows(case):
-            if int(r["k"]) >= 2500:
+            if int(r["k"]) >= K_FAULT:
                 break
             assert r["rx_output"] == nom[r["k"]]["rx_output"], (case, r["k"])
 

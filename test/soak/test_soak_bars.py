@@ -18,7 +18,8 @@ import mrobs_soak as soak  # noqa: E402
 
 FIX = Path(__file__).resolve().parent / "fixtures"
 DURATION_S = 30.0
-WARMUP_S = 5.0
+WARMUP_S = 5.0          # the memory warm-up (--warmup-s); the INIT bar is the core's warm-up + margin
+REC_INIT = 2000         # INIT outputs in the recording: the core's warm-up then (2 s, acq_samples 0)
 
 
 @pytest.fixture()
@@ -110,10 +111,67 @@ def test_degraded_output_fails(stats):
     one_missed(hs, ecu, mem, "DEGRADED")
 
 
+def core_warmup_samples_here(design: Path = ROOT / "gains" / "default" / "design.json") -> int:
+    """The core's warm-up as the sources give it, derived here independently of the tool."""
+    import re
+    m = re.search(r"#define MROBS_WARMUP_S ([0-9.]+)f",
+                  (ROOT / "firmware" / "core" / "include" / "mrobs" / "observer.h").read_text())
+    d = json.loads(design.read_text())
+    return max(round(float(m.group(1)) / d["Ts_s"]), int(d["table"]["fields"]["acq_samples"]))
+
+
+def test_init_bar_is_the_core_warmup_plus_margin(stats):
+    s, _ = verdict(*stats)
+    assert s["observer_warmup_samples"] == core_warmup_samples_here() >= REC_INIT
+    assert s["init_allowed"] == s["observer_warmup_samples"] + int(soak.INIT_MARGIN_S * 1000)
+
+
 def test_observer_still_init_after_warmup_fails(stats):
     hs, ecu, mem = stats
-    hs["status_counts"]["INIT"] = int(WARMUP_S * 1000) + 1
-    one_missed(hs, ecu, mem, "did not converge")
+    s, _ = verdict(hs, ecu, mem)
+    hs["status_counts"]["INIT"] = s["init_allowed"] + 1
+    msg = one_missed(hs, ecu, mem, "did not converge")
+    assert f"{s['init_allowed'] + 1} outputs INIT" in msg
+
+
+def test_init_for_the_allowed_outputs_passes(stats):
+    hs, ecu, mem = stats
+    s, _ = verdict(hs, ecu, mem)
+    hs["status_counts"]["INIT"] = s["init_allowed"]
+    _, missed = verdict(hs, ecu, mem)
+    assert missed == []
+
+
+@pytest.mark.parametrize("acq", [0, 5000])
+def test_a_longer_core_warmup_moves_the_init_bar(stats, tmp_path, acq):
+    # e.g. a 5 s acquisition phase: INIT for exactly the core's warm-up passes even with a memory
+    # warm-up shorter than it (the 15 s ASan soak's default is 2.5 s); one more INIT output beyond
+    # warm-up + margin fails
+    d = json.loads((ROOT / "gains" / "default" / "design.json").read_text())
+    d["table"]["fields"]["acq_samples"] = acq
+    design = tmp_path / "design.json"
+    design.write_text(json.dumps(d))
+    w = soak.core_warmup_samples(design=design)
+    assert w == core_warmup_samples_here(design) >= acq
+    hs, ecu, mem = stats
+    hs["status_counts"]["INIT"] = w
+    s = soak.summarise(hs, ecu, mem, DURATION_S, 2.5, observer_warmup_samples=w)
+    assert soak.bars_missed(s) == []
+    hs["status_counts"]["INIT"] = w + int(soak.INIT_MARGIN_S * 1000) + 1
+    s = soak.summarise(hs, ecu, mem, DURATION_S, 2.5, observer_warmup_samples=w)
+    missed = soak.bars_missed(s)
+    assert len(missed) == 1 and "did not converge" in missed[0], missed
+
+
+def test_unreadable_warmup_source_names_file_and_field(tmp_path):
+    d = json.loads((ROOT / "gains" / "default" / "design.json").read_text())
+    del d["table"]["fields"]["acq_samples"]
+    design = tmp_path / "design.json"
+    design.write_text(json.dumps(d))
+    with pytest.raises(soak.SoakError, match=r"design.json: table.fields.acq_samples unreadable"):
+        soak.core_warmup_samples(design=design)
+    with pytest.raises(soak.SoakError, match=r"nope.h: unreadable"):
+        soak.core_warmup_samples(observer_h=tmp_path / "nope.h")
 
 
 def test_rss_growth_of_one_page_after_warmup_fails(stats):

@@ -53,6 +53,7 @@ STATUS = {0: "INIT", 1: "VALID", 2: "DEGRADED", 3: "INVALID", 4: "CONFIG_FAULT"}
 F_SPRUNG_INV, F_UNSPRUNG_INV, F_CURRENT_INV = 1, 2, 4
 F_SPRUNG_E2E, F_UNSPRUNG_E2E, F_CURRENT_E2E, F_SENSOR, F_CLIPPED = 8, 16, 32, 64, 128
 INVALID_AFTER = 50        # gains/default invalid_after_samples (checked against design.json below)
+BIAS_AFTER_S = 3.5        # bias_step_sprung and its still-car reference run this long after the step
 STUCK_AFTER = 20          # firmware/app mrobs_app_default_config() stuck_after_samples (the ECU's default)
 E2E_TIMEOUT_ACCEL_MS, E2E_TIMEOUT_CMD_MS, E2E_TIMEOUT_OUT_MS = 5, 10, 5   # firmware/can/mrobs.dbc
 
@@ -66,14 +67,69 @@ def say(msg: str) -> None:
     print(f"mrobs-faults: {msg}", file=sys.stderr, flush=True)
 
 
+OBSERVER_H = ROOT / "firmware" / "core" / "include" / "mrobs" / "observer.h"
+
+
+def core_warmup_samples() -> int:
+    """The observer core's warm-up after every (re)initialisation (INIT in ObserverOutput):
+    max(round(MROBS_WARMUP_S / Ts) of observer.h, the default table's acquisition phase acq_samples,
+    gain_table.h step 4), read as test/can/vcan_ecu_check.py core_warmup_samples() does. A missing
+    or unreadable value ends the campaign (exit 2) naming the file and field."""
+    try:
+        text = OBSERVER_H.read_text()
+    except OSError as e:
+        die(f"{OBSERVER_H}: unreadable ({e.strerror or e})")
+    m = re.search(r"#define MROBS_WARMUP_S ([0-9.]+)f", text)
+    if not m:
+        die(f"{OBSERVER_H}: MROBS_WARMUP_S not found")
+    try:
+        d = json.loads(DESIGN.read_text())
+    except (OSError, ValueError) as e:
+        die(f"{DESIGN}: unreadable ({getattr(e, 'strerror', None) or e})")
+    try:
+        acq = int(d["table"]["fields"]["acq_samples"])
+    except (KeyError, TypeError, ValueError) as e:
+        die(f"{DESIGN}: table.fields.acq_samples unreadable ({type(e).__name__}: {e})")
+    try:
+        ts = float(d["Ts_s"])
+    except (KeyError, TypeError, ValueError) as e:
+        die(f"{DESIGN}: Ts_s unreadable ({type(e).__name__}: {e})")
+    if acq < 0:
+        die(f"{DESIGN}: table.fields.acq_samples {acq} < 0")
+    if abs(ts - DT_MS / 1000.0) > 1e-9:
+        die(f"{DESIGN}: Ts_s {ts:g} != {DT_MS / 1000.0:g} s assumed here (the campaign indexes samples at 1 kHz)")
+    return max(round(float(m.group(1)) / ts), acq)
+
+
+def core_warmup_s() -> float:
+    """W [s]: the core's warm-up, max(MROBS_WARMUP_S, acq_samples Ts); every case time below derives from it."""
+    return core_warmup_samples() * DT_MS / 1000.0
+
+
+def fault_t0(mode: str, warmup_s: float) -> float:
+    """When a run's fault starts [s]: lock-step W + 0.5 s, real time W + 1.0 s (see cases())."""
+    return round(warmup_s + (1.0 if mode == RT else 0.5), 3)
+
+
 # ----------------------------------------------------------------------------- the cases
-# t0/dur: fault window [s of simulated time]. Lock-step runs: INIT (warm-up) ends at 2.0 s, faults at
-# 2.5 s. Real-time runs: the ECU is up before host_sim's first sample, so it starts INVALID and
-# re-initialises at t = 0; faults at 3.0 s.
+# t0/dur: fault window [s of simulated time]. W = the core's warm-up, max(MROBS_WARMUP_S,
+# acq_samples Ts) (core_warmup_s(): 2.0 s with MROBS_WARMUP_S = 2 s and acq_samples = 0).
+# Lock-step runs: INIT (warm-up) ends at W, faults at W + 0.5 s. Real-time runs: the ECU is up
+# before host_sim's first sample, so it starts INVALID and re-initialises at t = 0; faults at
+# W + 1.0 s. Run lengths keep today's margin after the fault (the numbers in the comments are
+# those at W = 2 s); a case that re-initialises the core (gap > invalid_after_samples, ECU
+# restart) also keeps its margin after the re-init's own warm-up W.
 LS, RT = "lockstep", "realtime"
+RESTART_DOWN_S = 0.05     # ecu_restart: the new ECU process starts 50 ms after the kill
+RESTART_USABLE_S = 1.95   # ecu_restart: run length after kill + 50 ms + the new process's warm-up W
 
 
-def C(name, mode, fault=None, *, t0=2.5, dur=0.0, duration=None, expect, quick=False, **kw):
+def _s(x: float) -> str:
+    """A time in a --fault spec, as the literals had it: 2.5, 3.0, 5.5."""
+    return repr(float(round(x, 3)))
+
+
+def C(name, mode, fault=None, *, t0, dur=0.0, duration=None, expect, quick=False, **kw):
     d = dict(name=name, mode=mode, fault=fault, t0=t0, dur=dur, expect=expect, quick=quick, **kw)
     # runs end 1 s after the fault window (recovery is searched up to the end) unless a case needs longer
     d["duration"] = duration or round(t0 + dur + 1.0, 3)
@@ -87,86 +143,97 @@ def E(detect, status=None, flags=0, detect_ms=None, err="hold", recover=True, wh
                 why=why, **kw)
 
 
-def cases() -> list[dict]:
+def cases(warmup_s: float | None = None) -> list[dict]:
+    W = core_warmup_s() if warmup_s is None else warmup_s
+    ls, rt = fault_t0(LS, W), fault_t0(RT, W)   # 2.5 s, 3.0 s at W = 2 s
     L = []
-    L.append(C("loss_random_1pct", LS, "drop,ch=accel,p=0.01,t0=2.5,dur=0.5", dur=0.5, quick=True,
+    L.append(C("loss_random_1pct", LS, f"drop,ch=accel,p=0.01,t0={_s(ls)},dur=0.5", t0=ls, dur=0.5, quick=True,
                expect=E(True, ["DEGRADED"], F_SPRUNG_INV | F_UNSPRUNG_INV, 0,
                         why="a step without a fresh frame marks the channel invalid in that same output")))
     for ch, bit in (("sprung", F_SPRUNG_INV), ("unsprung", F_UNSPRUNG_INV)):
         for ms in (5, 20, 100):
-            L.append(C(f"loss_burst_{ms}ms_{ch}", LS, f"drop,ch={ch},t0=2.5,dur={ms / 1000:g}", dur=ms / 1000,
+            L.append(C(f"loss_burst_{ms}ms_{ch}", LS, f"drop,ch={ch},t0={_s(ls)},dur={ms / 1000:g}", t0=ls,
+                       dur=ms / 1000,
                        # in --quick; with the dyno-fit gains (small certified gains, ~6 s time
                        # constant) even a 5 ms gap misses the 200 ms recovery bar (README, results)
                        quick=(ms == 5 and ch == "sprung"),
-                       duration=6.0 if ms > INVALID_AFTER else None,
+                       # INVALID beyond 50 samples: a re-init, whose warm-up W must fit in the run too
+                       duration=round(ls + W + 1.5, 3) if ms > INVALID_AFTER else None,   # 6.0 s at W = 2 s
                        expect=E(True, ["DEGRADED", "INVALID"] if ms > INVALID_AFTER else ["DEGRADED"], bit, 0,
                                 why="missing frame: the same step's output flags it; INVALID after "
                                     f"{INVALID_AFTER} consecutive rejected samples" if ms > INVALID_AFTER else
                                     "missing frame: the same step's output flags it")))
-    L.append(C("loss_cmd_50ms", LS, "drop,ch=cmd,t0=2.5,dur=0.05", dur=0.05, quick=True,
+    L.append(C("loss_cmd_50ms", LS, f"drop,ch=cmd,t0={_s(ls)},dur=0.05", t0=ls, dur=0.05, quick=True,
                expect=E(True, ["DEGRADED"], F_CURRENT_INV, E2E_TIMEOUT_CMD_MS + 1, err="cmd",
                         why="a command is a held value: invalid only after its 10 ms E2E timeout (DBC)")))
-    L.append(C("crc_corruption_20ms", LS, "crc,ch=sprung,t0=2.5,dur=0.02", dur=0.02,
+    L.append(C("crc_corruption_20ms", LS, f"crc,ch=sprung,t0={_s(ls)},dur=0.02", t0=ls, dur=0.02,
                expect=E(True, ["DEGRADED"], F_SPRUNG_INV | F_SPRUNG_E2E, 0,
                         why="CRC-8 check fails on receipt: the frame is rejected in the step it belongs to")))
-    L.append(C("crc_random_2pct", LS, "crc,ch=accel,p=0.02,t0=2.5,dur=0.5", dur=0.5, quick=True,
+    L.append(C("crc_random_2pct", LS, f"crc,ch=accel,p=0.02,t0={_s(ls)},dur=0.5", t0=ls, dur=0.5, quick=True,
                expect=E(True, ["DEGRADED"], F_SPRUNG_E2E | F_UNSPRUNG_E2E, 0,
                         why="each corrupted frame fails its CRC-8 in its own step")))
-    L.append(C("frozen_counter_20ms", LS, "freeze,ch=sprung,t0=2.5,dur=0.02", dur=0.02,
+    L.append(C("frozen_counter_20ms", LS, f"freeze,ch=sprung,t0={_s(ls)},dur=0.02", t0=ls, dur=0.02,
                expect=E(True, ["DEGRADED"], F_SPRUNG_INV | F_SPRUNG_E2E, 1,
                         why="the first frozen frame still has counter +1 (accepted); from the second on the "
                             "counter delta is 0 (REPEATED, rejected); the jump after the window is one more "
                             "WRONG_SEQUENCE rejection")))
-    L.append(C("wrong_data_id_20ms", LS, "dataid,ch=unsprung,t0=2.5,dur=0.02", dur=0.02,
+    L.append(C("wrong_data_id_20ms", LS, f"dataid,ch=unsprung,t0={_s(ls)},dur=0.02", t0=ls, dur=0.02,
                expect=E(True, ["DEGRADED"], F_UNSPRUNG_INV | F_UNSPRUNG_E2E, 0,
                         why="the DataID is in the CRC, not on the wire: a frame protected with another "
                             "message's DataID fails the CRC check at once")))
-    L.append(C("stuck_sprung_200ms", LS, "stuck,ch=sprung,t0=2.5,dur=0.2", dur=0.2, duration=6.0,
+    L.append(C("stuck_sprung_200ms", LS, f"stuck,ch=sprung,t0={_s(ls)},dur=0.2", t0=ls, dur=0.2,
+               duration=round(ls + W + 1.5, 3),   # a re-init: as loss_burst_100ms (6.0 s at W = 2 s)
                expect=E(True, ["DEGRADED", "INVALID"], F_SPRUNG_INV | F_SENSOR, STUCK_AFTER,
                         why=f"the ECU's stuck monitor (app.h stuck_after_samples = {STUCK_AFTER}): valid frames "
                             f"(good CRC, counter, SensorStatus OK) whose value is bit-identical "
                             f"{STUCK_AFTER} times in a row; from the {STUCK_AFTER}th on SensorFault + "
                             f"SprungInvalid, INVALID after {INVALID_AFTER} rejected samples")))
-    L.append(C("saturation_unsprung_20ms", LS, "sat,ch=unsprung,t0=2.5,dur=0.02", dur=0.02,
+    L.append(C("saturation_unsprung_20ms", LS, f"sat,ch=unsprung,t0={_s(ls)},dur=0.02", t0=ls, dur=0.02,
                expect=E(True, ["DEGRADED"], F_UNSPRUNG_INV | F_SENSOR, 0,
                         why="the raw saturation code (+-32767) is decoded as SensorStatus SATURATED in the "
                             "same step")))
-    L.append(C("bias_step_sprung", LS, "bias,ch=sprung,value=0.5,t0=2.5", duration=6.0,
+    L.append(C("bias_step_sprung", LS, f"bias,ch=sprung,value=0.5,t0={_s(ls)}", t0=ls,
+               duration=round(ls + BIAS_AFTER_S, 3),   # 6.0 s at W = 2 s
                expect=E(False, err="bias", recover="adapt", bias_mps2=0.5,
                         why="a constant offset in a valid signal is not a detectable fault; the observer's "
                             "bias state b (gain_table.h) absorbs it")))
     # real time (timing faults)
-    L.append(C("delay_5ms", RT, "delay,ch=accel,delay_ms=5,t0=3.0,dur=0.5", t0=3.0, dur=0.5, duration=4.5,
+    L.append(C("delay_5ms", RT, f"delay,ch=accel,delay_ms=5,t0={_s(rt)},dur=0.5", t0=rt, dur=0.5,
+               duration=round(rt + 1.5, 3),   # 4.5 s at W = 2 s
                expect=E(True, ["DEGRADED"], F_SPRUNG_INV | F_UNSPRUNG_INV, 0, err="delay", delay_ms=5,
                         steady_after_ms=10,
                         why="onset only: its first 5 periods have no frame (flagged at once); the steady "
                             "delay is NOT detected: frames carry no time stamp and arrive in order at 1 kHz, "
                             "their age is measured from arrival")))
-    L.append(C("jitter_0_3ms", RT, "delay,ch=accel,delay_ms=0,jitter_ms=3,t0=3.0,dur=0.5", t0=3.0, dur=0.5,
-               duration=4.5,
+    L.append(C("jitter_0_3ms", RT, f"delay,ch=accel,delay_ms=0,jitter_ms=3,t0={_s(rt)},dur=0.5", t0=rt, dur=0.5,
+               duration=round(rt + 1.5, 3),   # 4.5 s at W = 2 s
                expect=E(True, ["DEGRADED"], F_SPRUNG_INV | F_UNSPRUNG_INV, 3, err="jitter", delay_ms=3,
                         why="a period whose frame is late has no fresh frame: flagged in that step; the "
                             "first late frame can be up to 3 ms late")))
-    L.append(C("duplicate_sprung_100ms", RT, "dup,ch=sprung,t0=3.0,dur=0.1", t0=3.0, dur=0.1, quick=True,
+    L.append(C("duplicate_sprung_100ms", RT, f"dup,ch=sprung,t0={_s(rt)},dur=0.1", t0=rt, dur=0.1, quick=True,
                expect=E(True, ["VALID"], F_SPRUNG_E2E, 0, err="nominal",
                         why="the copy has the same counter (REPEATED, rejected) but the original was "
                             "accepted: the sample is good, so VALID with SprungE2eError set")))
-    L.append(C("reorder_sprung_100ms", RT, "reorder,ch=sprung,t0=3.0,dur=0.1", t0=3.0, dur=0.1,
+    L.append(C("reorder_sprung_100ms", RT, f"reorder,ch=sprung,t0={_s(rt)},dur=0.1", t0=rt, dur=0.1,
                expect=E(True, ["DEGRADED"], F_SPRUNG_INV | F_SPRUNG_E2E, 0,
                         why="the held-back frame leaves its period without a frame (flagged in that step); "
                             "arriving after its successor it is a counter jump back (WRONG_SEQUENCE)")))
     for ms in (5, 20, 100):
-        L.append(C(f"vcan_down_{ms}ms", RT, f"linkdown,t0=3.0,dur={ms / 1000:g}", t0=3.0, dur=ms / 1000,
-                   quick=(ms == 5), duration=7.0 if ms > INVALID_AFTER else None,
+        L.append(C(f"vcan_down_{ms}ms", RT, f"linkdown,t0={_s(rt)},dur={ms / 1000:g}", t0=rt, dur=ms / 1000,
+                   # 100 ms: a re-init, whose warm-up W must fit in the run too (7.0 s at W = 2 s)
+                   quick=(ms == 5), duration=round(rt + W + 2.0, 3) if ms > INVALID_AFTER else None,
                    expect=E(True, ["INIT"] if ms > INVALID_AFTER else [], 0, E2E_TIMEOUT_OUT_MS + 1, err="linkdown",
                             consumer=True,
                             why="no frame reaches anyone: the damper controller (host_sim) sees ObserverOutput "
                                 "time out (5 ms, DBC); the ECU's outputs after the link is up show the "
                                 "gap (DEGRADED, or INVALID + re-init beyond 50 samples)")))
-    L.append(C("ecu_restart", RT, None, t0=3.0, dur=0.0, restart={"at_s": 3.0, "down_s": 0.05}, duration=7.0,
+    # the new process is usable after its own warm-up W: the run ends RESTART_USABLE_S after
+    # kill + 50 ms + W (7.0 s at W = 2 s)
+    L.append(C("ecu_restart", RT, None, t0=rt, dur=0.0, restart={"at_s": rt, "down_s": RESTART_DOWN_S},
+               duration=round(rt + RESTART_DOWN_S + W + RESTART_USABLE_S, 3),
                expect=E(True, ["INIT"], 0, E2E_TIMEOUT_OUT_MS + 1, err="restart", consumer=True,
                         why="the killed ECU sends nothing: ObserverOutput times out at the consumer (5 ms); "
-                            "the new process starts in INIT (2 s warm-up from x = 0)")))
+                            f"the new process starts in INIT ({W:g} s warm-up from x = 0)")))
     L.append(C("gain_table_crc", LS, None, duration=0.5, t0=0.0, gains="crc", quick=True,
                expect=E(True, ["CONFIG_FAULT"], 0, 0, err="config", recover=False,
                         why="the table's CRC-32 is checked at init: every output is CONFIG_FAULT with 0 "
@@ -174,7 +241,7 @@ def cases() -> list[dict]:
     L.append(C("gain_table_nan", LS, None, duration=0.5, t0=0.0, gains="nan",
                expect=E(True, ["CONFIG_FAULT"], 0, 0, err="config", recover=False,
                         why="a NaN entry with a correct CRC-32 fails the finite-entries check at init")))
-    L.append(C("replay_nan_garbage", "replay", None, t0=2.5, dur=0.35, quick=True,
+    L.append(C("replay_nan_garbage", "replay", None, t0=ls, dur=0.35, quick=True,
                expect=E(True, ["DEGRADED"], 0, 0, err="hold",
                         why="NaN/Inf/out-of-range samples (one every 50 ms, each channel) are rejected by the "
                             "core's input check in their own step; a non-numeric field is a malformed file: "
@@ -556,9 +623,13 @@ def verdict(case: dict, res: dict) -> None:
     res["reason"] = "; ".join(why)
 
 
-def still_bias_response(bias: float, t0: float, duration: float = 6.0) -> float:
+def still_bias_response(bias: float, t0: float, duration: float | None = None) -> float:
     """max |v_est| of the core (mrobs-replay) on a car at rest whose sprung accelerometer steps by
-    bias at t0: the error a bias step causes without the premise variation of a moving damper."""
+    bias at t0 (after the core's warm-up W): the error a bias step causes without the premise
+    variation of a moving damper. The CSV runs BIAS_AFTER_S past the step unless duration is given
+    (6.0 s with the step at 2.5 s at W = 2 s)."""
+    if duration is None:
+        duration = round(t0 + BIAS_AFTER_S, 3)
     import tempfile
 
     tmp = tempfile.TemporaryDirectory(prefix="mrobs-faults-still.")
@@ -647,7 +718,8 @@ def run_replay_case(case: dict, nominal_rec: Path, out: Path, exe: Path) -> tupl
                "accel_sprung_mps2": [float(r["accel_sprung_mps2"]) for r in rows],
                "accel_unsprung_mps2": [float(r["accel_unsprung_mps2"]) for r in rows]}
         # the replay reports no flag bits: DEGRADED is the detection; INIT is reported as DEGRADED
-        # during the warm-up by the core, so the first 2 s are not compared
+        # during the warm-up W by the core, so the first W s are not compared (the fault and the
+        # nominal reference start at W + 0.5 s, Nominal's skip)
         return rec, nan
 
     if "clean" not in recs or "faulty" not in recs:
@@ -665,9 +737,11 @@ def plan_cases(selected: list[dict], seed: int, out: Path) -> dict:
     plan = {"ecu": str(ex["ecu"]), "hostsim": str(ex["hostsim"]), "lockstep_wait_ms": 300, "cases": []}
     need = {c["mode"] for c in selected if c["mode"] in (LS, RT)} | (
         {LS} if any(c["mode"] == "replay" for c in selected) else set())
+    # at least 1 s past the fault start (3.5 s / 4.0 s at W = 2 s): Nominal evaluates from there
+    W = core_warmup_s()
     durations = {LS: max([c["duration"] for c in selected if c["mode"] in (LS, "replay") and not c.get("gains")]
-                         + [3.5]),
-                 RT: max([c["duration"] for c in selected if c["mode"] == RT] + [4.0])}
+                         + [round(fault_t0(LS, W) + 1.0, 3)]),
+                 RT: max([c["duration"] for c in selected if c["mode"] == RT] + [round(fault_t0(RT, W) + 1.0, 3)])}
     for mode in sorted(need):
         plan["cases"].append({"name": f"nominal_{mode}", "mode": mode,
                               "hostsim_args": hostsim_args({"mode": mode}, durations[mode], seed)})
@@ -719,7 +793,8 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--evaluate-only", action="store_true",
                     help="no new runs: evaluate the session already in --out (after changing a bound)")
     args = ap.parse_args(argv)
-    allc = cases()
+    W = core_warmup_s()
+    allc = cases(W)
     if args.list:
         for c in allc:
             print(f"{c['name']:28s} {c['mode']:9s} {'quick' if c['quick'] else '     '} {expected_text(c)}")
@@ -744,14 +819,20 @@ def main(argv: list[str]) -> int:
     if args.evaluate_only:
         if not (out / "session.json").exists():
             die(f"--evaluate-only: {out}/session.json missing (no finished session in --out)")
-        transport = json.loads((out / "session.json").read_text())["transport"]
+        sess = json.loads((out / "session.json").read_text())
+        transport = sess["transport"]
+        # sessions written before the warm-up was read from the sources ran with W = 2 s
+        if abs(sess.get("core_warmup_s", 2.0) - W) > 1e-9:
+            die(f"--evaluate-only: {out}/session.json was recorded with the core warm-up W = "
+                f"{sess.get('core_warmup_s', 2.0):g} s, the sources now give {W:g} s: run the campaign again")
     else:
         if out.exists():
             shutil.rmtree(out)
         out.mkdir(parents=True)
         plan = plan_cases(sel, args.seed, out)
         (out / "plan.json").write_text(json.dumps(plan, indent=1) + "\n")
-        say(f"{len(sel)} case(s), {len(plan['cases'])} ECU run(s) in one vcan session (guest clock: {QEMU_CLOCK})")
+        say(f"{len(sel)} case(s), {len(plan['cases'])} ECU run(s) in one vcan session (guest clock: {QEMU_CLOCK}); "
+            f"core warm-up W = {W:g} s: faults at {fault_t0(LS, W):g} s lock-step, {fault_t0(RT, W):g} s real time")
         from mrobs_vcan import VcanHarnessError, run_in_vcan
 
         os.environ["MROBS_VCAN_QEMU_EXTRA"] = (os.environ.get("MROBS_VCAN_QEMU_EXTRA", "") + " " +
@@ -769,14 +850,14 @@ def main(argv: list[str]) -> int:
             die(f"fault session failed (exit {res.returncode}); see {run}/vcan-run/cmd.stderr")
         transport = res.transport
         (out / "session.json").write_text(json.dumps({"transport": transport, "wall_s": res.wall_s,
-                                                      "boot_s": res.boot_s}) + "\n")
+                                                      "boot_s": res.boot_s, "core_warmup_s": W}) + "\n")
         say(f"session done in {res.wall_s:.1f} s ({transport.split(' (')[0]}); evaluating")
     results = []
     noms = {}
     for mode in (LS, RT):
         p = run / f"nominal_{mode}" / "record.csv"
         if p.exists():
-            noms[mode] = Nominal(read_record(p), mode == RT, 2.5 if mode == LS else 3.0)
+            noms[mode] = Nominal(read_record(p), mode == RT, fault_t0(mode, W))
     for c in sel:
         if c["mode"] == "replay":
             nrec, frec, extra = run_replay_case(c, run / f"nominal_{LS}" / "record.csv", out / c["name"],
@@ -787,7 +868,7 @@ def main(argv: list[str]) -> int:
                      "max_err_degraded_mps": 0.0, "err_bound_mps": 0.0, "pass": False,
                      "reason": "; ".join(extra["replay_problems"])}
             else:
-                r = evaluate(c, frec, Nominal(nrec, False, 2.5), design, extra)
+                r = evaluate(c, frec, Nominal(nrec, False, c["t0"]), design, extra)
         else:
             p = run / c["name"] / "record.csv"
             if not p.exists():
@@ -807,7 +888,7 @@ def main(argv: list[str]) -> int:
     summary = {"cases": results, "nominal": {m: {"nrmse": n.nrmse, "e_max_mps": n.e_max, "a_max_mps2": n.a_max,
                                                  "j_max_mps3": n.j_max, "noise_sigma_mps2": n.noise_sigma}
                                              for m, n in noms.items()},
-               "guest_clock": QEMU_CLOCK, "transport": transport, "wall_s": round(wall, 1), "seed": args.seed}
+               "core_warmup_s": W, "guest_clock": QEMU_CLOCK, "transport": transport, "wall_s": round(wall, 1), "seed": args.seed}
     (out / "results.json").write_text(json.dumps(summary, indent=1) + "\n")
     if args.json:
         Path(args.json).write_text(json.dumps(summary, indent=1) + "\n")

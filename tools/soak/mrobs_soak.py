@@ -18,8 +18,10 @@ Bars (exit 1 with a one-line reason naming every bar missed):
   deadline misses 0    timer overruns of either node (timerfd expirations > 1) and outputs on the bus
                        more than one period after their sample (late outputs, ECU's and host_sim's)
   complete             every cycle ran and every cycle's output arrived
-  valid                every output host_sim received is INIT (observer converging, at most the
-                       warm-up) or VALID: none DEGRADED, INVALID or CONFIG_FAULT
+  valid                every output host_sim received is INIT (observer converging: at most the
+                       core's warm-up W = max(MROBS_WARMUP_S, acq_samples Ts) + 3 s of outputs; W
+                       from observer.h and gains/default/design.json, independent of --warmup-s)
+                       or VALID: none DEGRADED, INVALID or CONFIG_FAULT
   memory flat          per process, from the first sample at or after --warmup-s to the end:
                        RSS (/proc/<pid>/smaps_rollup, exact) never above its warm-up value
                        (end - start <= 0 kB), VmHWM unchanged (no peak between samples) and VmData
@@ -61,6 +63,12 @@ sys.path.insert(0, str(ROOT / "tools" / "vcan"))
 ICOUNT = "-icount shift=0,sleep=off"
 CYCLES_PER_S = 1000
 MEMORY_TOLERANCE_KB = 0
+OBSERVER_H = ROOT / "firmware" / "core" / "include" / "mrobs" / "observer.h"
+ECU_DESIGN = ROOT / "gains" / "default" / "design.json"   # the ECU's compiled-in gain table's design
+# INIT outputs allowed beyond the core's warm-up: the core reports INIT for exactly its warm-up
+# after the re-init on the ECU's first sample (a later re-init would show INVALID first); the
+# margin only absorbs a core whose warm-up the sources below do not describe exactly
+INIT_MARGIN_S = 3.0
 
 
 class SoakError(Exception):
@@ -74,6 +82,35 @@ def die(msg: str, code: int = 2) -> "NoReturn":  # noqa: F821
 
 def say(msg: str) -> None:
     print(f"mrobs-soak: {msg}", file=sys.stderr, flush=True)
+
+
+def core_warmup_samples(observer_h: Path = OBSERVER_H, design: Path = ECU_DESIGN) -> int:
+    """The observer core's warm-up after every (re)initialisation (INIT in ObserverOutput):
+    max(round(MROBS_WARMUP_S / Ts) of observer.h, the table's acquisition phase acq_samples,
+    gain_table.h step 4), as test/can/vcan_ecu_check.py core_warmup_samples(). SoakError naming
+    the file and field when one is missing or unreadable."""
+    import re
+    try:
+        m = re.search(r"#define MROBS_WARMUP_S ([0-9.]+)f", observer_h.read_text())
+    except OSError as e:
+        raise SoakError(f"{observer_h}: unreadable ({e.strerror or e})") from None
+    if not m:
+        raise SoakError(f"{observer_h}: MROBS_WARMUP_S not found")
+    try:
+        d = json.loads(design.read_text())
+    except (OSError, ValueError) as e:
+        raise SoakError(f"{design}: unreadable ({getattr(e, 'strerror', None) or e})") from None
+    try:
+        acq = int(d["table"]["fields"]["acq_samples"])
+    except (KeyError, TypeError, ValueError) as e:
+        raise SoakError(f"{design}: table.fields.acq_samples unreadable ({type(e).__name__}: {e})") from None
+    try:
+        ts = float(d["Ts_s"])
+        if not ts > 0:
+            raise ValueError(f"{ts} <= 0")
+    except (KeyError, TypeError, ValueError) as e:
+        raise SoakError(f"{design}: Ts_s unreadable ({type(e).__name__}: {e})") from None
+    return max(round(float(m.group(1)) / ts), acq)
 
 
 # ----------------------------------------------------------------------------- memory
@@ -140,8 +177,13 @@ def memory_verdict(rows: list[dict], warmup_s: float) -> dict:
 
 # ----------------------------------------------------------------------------- summary and bars
 
-def summarise(hs: dict, ecu: dict, mem: dict[str, list[dict]], duration_s: float, warmup_s: float) -> dict:
-    """The soak's figures from host_sim's --stats, the ECU's --stats-json and memory.csv."""
+def summarise(hs: dict, ecu: dict, mem: dict[str, list[dict]], duration_s: float, warmup_s: float,
+              observer_warmup_samples: int | None = None) -> dict:
+    """The soak's figures from host_sim's --stats, the ECU's --stats-json and memory.csv.
+    warmup_s: the memory warm-up; observer_warmup_samples: the core's warm-up (default: read from
+    the sources, core_warmup_samples()), the INIT bar's base."""
+    if observer_warmup_samples is None:
+        observer_warmup_samples = core_warmup_samples()
     fr = hs["frames"]
     cycles = int(round(duration_s * CYCLES_PER_S))
     lost_in = max(0, fr["sent"] - ecu["frames_rx"]) + ecu["lost"]
@@ -187,6 +229,8 @@ def summarise(hs: dict, ecu: dict, mem: dict[str, list[dict]], duration_s: float
             "hostsim": memory_verdict(mem["hostsim"], warmup_s),
         },
         "warmup_s": warmup_s,
+        "observer_warmup_samples": observer_warmup_samples,
+        "init_allowed": observer_warmup_samples + int(round(INIT_MARGIN_S * CYCLES_PER_S)),
         "not_valid_after_warmup": hs["not_valid_after_warmup"],
         "status_counts": hs["status_counts"],
         "ecu_status": ecu["status"],
@@ -215,8 +259,10 @@ def bars_missed(s: dict) -> list[str]:
     bad = sc["DEGRADED"] + sc["INVALID"] + sc["CONFIG_FAULT"]
     if bad:
         why.append(f"{bad} outputs DEGRADED/INVALID/CONFIG_FAULT (bar 0)")
-    if sc["INIT"] > s["warmup_s"] * CYCLES_PER_S:
-        why.append(f"{sc['INIT']} outputs INIT: the observer did not converge within the {s['warmup_s']:g} s warm-up")
+    if sc["INIT"] > s["init_allowed"]:
+        why.append(f"{sc['INIT']} outputs INIT: the observer did not converge within its "
+                   f"{s['observer_warmup_samples'] / CYCLES_PER_S:g} s warm-up + {INIT_MARGIN_S:g} s "
+                   f"({s['init_allowed']} outputs)")
     for proc in ("ecu", "hostsim"):
         m = s["memory"][proc]
         if not m["flat"]:
@@ -272,7 +318,7 @@ def print_summary(s: dict) -> None:
     sc = s["status_counts"]
     bad = sc["DEGRADED"] + sc["INVALID"] + sc["CONFIG_FAULT"]
     print(f"  observer         outputs INIT {sc['INIT']}, VALID {sc['VALID']}, DEGRADED {sc['DEGRADED']}, INVALID "
-          f"{sc['INVALID']}, CONFIG_FAULT {sc['CONFIG_FAULT']}   [{ok(bad == 0 and sc['INIT'] <= s['warmup_s'] * 1000)}]; "
+          f"{sc['INVALID']}, CONFIG_FAULT {sc['CONFIG_FAULT']}   [{ok(bad == 0 and sc['INIT'] <= s['init_allowed'])}]; "
           f"NRMSE {100 * s['nrmse']:.2f} % (reported, no bar)")
 
 
@@ -364,6 +410,10 @@ def main(argv: list[str]) -> int:
     warmup_s = args.warmup_s if args.warmup_s is not None else min(60.0, duration_s / 6.0)
     if not (0 <= warmup_s <= duration_s - 2 * args.sample_s):
         die(f"--warmup-s {warmup_s:g}: want 0..{duration_s - 2 * args.sample_s:g} (two samples after it)")
+    try:
+        observer_warmup = core_warmup_samples()   # before the run: an unreadable source fails at once
+    except SoakError as e:
+        die(str(e))
     out = Path(args.out).resolve()
     out.mkdir(parents=True, exist_ok=True)
     for n in ("hostsim_stats.json", "ecu_stats.json", "memory.csv", "summary.json", "hostsim.stderr",
@@ -377,7 +427,7 @@ def main(argv: list[str]) -> int:
     try:
         res = run_session(out, args, duration_s)
         summary = summarise(load_json(out / "hostsim_stats.json"), load_json(out / "ecu_stats.json"),
-                            read_memory_csv(out / "memory.csv"), duration_s, warmup_s)
+                            read_memory_csv(out / "memory.csv"), duration_s, warmup_s, observer_warmup)
     except SoakError as e:
         die(str(e))
     guest = res.transport.startswith("QEMU guest")
