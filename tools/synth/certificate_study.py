@@ -28,6 +28,9 @@ def main(argv=None) -> int:
     ap.add_argument("--q-b", default="profile,0.003,0.02",
                     help="bias-walk intensities [m/s^2/sqrt(s)] of the frozen-optimal sets; 'profile' = the profile's own (default %(default)s)")
     ap.add_argument("--quick", action="store_true", help="only the 2 Hz accuracy scenarios")
+    ap.add_argument("--binding", action="store_true",
+                    help="also find which premise dimension limits a fast certificate (synthesis LMIs on "
+                         "restricted regions; adds ~4 min)")
     ap.add_argument("--json", default=str(ROOT / "out" / "synth" / "certificate_study.json"))
     args = ap.parse_args(argv)
 
@@ -55,7 +58,7 @@ def main(argv=None) -> int:
         print(f"mrobs synth-study: error: --q-b: every value must be finite and > 0 ({args.q_b})", file=sys.stderr)
         return 2
     warnings.filterwarnings("ignore", module="cvxpy")
-    res = study.run(veh, fit, prof.cfg, rec["gains"], qbs, args.quick)
+    res = study.run(veh, fit, prof.cfg, rec["gains"], qbs, args.quick, binding=args.binding)
 
     scen = [a["scenario"] for a in res["sets"][0]["accuracy"]]
     print(f"\ncertificate study, gains/{args.profile} (profile {prof.path.relative_to(ROOT)}), Ts {res['Ts_s']:g} s")
@@ -77,6 +80,17 @@ def main(argv=None) -> int:
     print(f"  {'scenario':<44s} " + " ".join(f"{s['name'][:22]:>22s}" for s in res["sets"]))
     for k, sc in enumerate(scen):
         print(f"  {sc:<44s} " + " ".join(f"{100 * s['accuracy'][k]['nrmse']:21.2f}%" for s in res["sets"]))
+    bd = res.get("binding_dimension")
+    if bd:
+        print(f"which premise limits a fast certificate (synthesis, gains free, one P; J2 <= {bd['j2_cap_per_s']:g}/s, "
+              f"premises matched per segment; rates tried {bd['rates_tried_per_s']} /s):")
+        for c in bd["cases"]:
+            ff = c["first_failed"]
+            print(f"  {c['restriction']:<36s} certifiable up to {c['max_feasible_rate_per_s']} /s"
+                  + (f" ({ff['status']} at {ff['rate_per_s']:g} /s)" if ff else ""))
+        e = bd["frozen_optimal_decay_at_strict_edge_per_s"]
+        print(f"  frozen-optimal gains' own decay at the strict edge J2 = J2_strict: {e['min']:.2f}-{e['max']:.2f} /s "
+              "(the static force-balance direction turns unobservable there, whatever the gain)")
     out = Path(args.json)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(res, indent=1) + "\n")

@@ -394,3 +394,57 @@ def choose_corner_cut(prob: Problem, log=print) -> None:
                 log(f"synth: strict region: corner J1 > {j1c:.4g}, J2 > {j2c:.4g} 1/s cut off (certifiable)")
                 return
     prob.corner_cut = None
+
+
+def analyse_fixed_gains(prob: Problem, K: list, log=print) -> dict:
+    """LMI analysis with the gains FIXED (P the only unknown): one common P > 0 with
+    A_cl' P A_cl <= rho_design^2 P at every strict block and <= rho_marginal_design^2 P at every
+    marginal block (the same blocks certify.check recomputes), for gains that were not synthesised
+    by `synthesize` (the frozen-bias acquisition set). Solved in the delta form A = I + Ts F:
+        [[-(F'P + P F) - c P, sqrt(Ts) F'P], [sqrt(Ts) P F, P]] >= 0,  c = (1 - rho^2) / Ts,
+    which is exactly A'PA <= rho^2 P and conditions far better at 1 kHz than the Schur form (whose
+    blocks differ from P by O(Ts)); the slack-G form is for synthesis, not needed here."""
+    import cvxpy as cp
+
+    n, Ts = prob.n, prob.Ts
+    P = cp.Variable((n, n), symmetric=True)
+    cons = [P >> np.eye(n), P << 1e7 * np.eye(n)]
+
+    def block(A, rho):
+        F = (A - np.eye(n)) / Ts
+        c = (1.0 - rho ** 2) / Ts
+        M = cp.bmat([[-(F.T @ P + P @ F) - c * P, math.sqrt(Ts) * F.T @ P], [math.sqrt(Ts) * P @ F, P]])
+        return 0.5 * (M + M.T) >> 0
+
+    for jJ in range(4):
+        for _, sa, sb in current_control_points(prob):
+            for th in jacobian_vertices(prob, "strict"):
+                A = np.linalg.solve(prob.S, closed_loop(prob, K, jJ, sa, sb, th) @ prob.S)
+                cons.append(block(A, prob.rho_design))
+            if prob.rho_marginal > 1.0:
+                for th in jacobian_vertices(prob, "marginal"):
+                    A = np.linalg.solve(prob.S, closed_loop(prob, K, jJ, sa, sb, th) @ prob.S)
+                    cons.append(block(A, prob.rho_marginal_design))
+    pr = cp.Problem(cp.Minimize(cp.trace(P)), cons)
+    t0 = time.monotonic()
+    status, used = None, None
+    for solver in ("CLARABEL", "SCS"):
+        try:
+            pr.solve(solver=solver)
+            status = pr.status
+        except cp.error.SolverError as exc:
+            status = f"solver error: {str(exc).splitlines()[0]}"
+        log(f"synth: analysis LMI ({len(cons)} constraints, gains fixed) with {solver}: {status} "
+            f"in {time.monotonic() - t0:.1f} s")
+        if status in ("optimal", "optimal_inaccurate") and P.value is not None:
+            used = solver      # accepted only if the independent numpy certificate passes
+            break
+        if status in ("infeasible", "infeasible_inaccurate"):
+            break
+    if used is None:
+        raise DesignError(f"analysis LMI {status}: no common P for the fixed gains over the strict "
+                          f"(decay {prob.rho:.9f}/step) and marginal blocks")
+    Ps = np.asarray(P.value)
+    Si = np.linalg.inv(prob.S)
+    return {"P_scaled": Ps, "P": Si.T @ Ps @ Si, "solver": used, "status": status,
+            "objective_trace_P": float(pr.value), "solve_s": time.monotonic() - t0, "n_lmi": len(cons)}

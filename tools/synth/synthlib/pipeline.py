@@ -5,7 +5,7 @@ from __future__ import annotations
 import hashlib
 import math
 import time
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
@@ -14,8 +14,8 @@ import synthlib
 
 from . import certify, emit, paper, simcheck
 from . import table as T
-from .design import (DesignConfig, DesignError, build_problem, current_control_points, jacobian_vertices,
-                     synthesize)
+from .design import (DesignConfig, DesignError, analyse_fixed_gains, build_problem, current_control_points,
+                     jacobian_vertices, synthesize)
 from .inputs import FitInput, Vehicle
 from .model import sectors, z_max
 
@@ -159,6 +159,14 @@ def accuracy_scenarios(veh: Vehicle, quick: bool) -> list:
     return scs
 
 
+def restart_scenarios() -> list:
+    """The observer (re)started from x = 0 in the middle of a drive (ECU restart, re-initialisation
+    after an input outage) at four phases of the 2 Hz paper road (0, 90, 180, 270 degrees), current
+    stepped 0 -> 1 A at 15 s. Recorded, not gated: a power-up at rest starts from the true state."""
+    return [simcheck.Scenario(name=f"2Hz/14.8mm 0->1A observer started at {t:g} s", duration_s=30.0,
+                              observer_start_s=t) for t in (3.0, 3.125, 3.25, 3.375)]
+
+
 def _config_record(cfg: DesignConfig) -> dict:
     """asdict(cfg) without the fields added after the default set was committed while they hold
     their defaults, so that gains/default/design.json regenerates byte-identically."""
@@ -198,7 +206,20 @@ def build_dmvt(veh: Vehicle, fit: FitInput, cfg: DesignConfig, root: Path, veh_p
     res = synthesize(prob, cfg, log=log)
     n_states = prob.n_states
     acq = None
-    if profile is not None and profile.acq_cfg is not None:
+    if profile is not None and profile.acq_cfg is not None and profile.acq_freeze_bias:
+        # acquisition phase with the bias frozen: the steady gains with the bias-state gain 0, so b
+        # keeps its (re)initial value while x1, v, z converge and cannot soak up their transient (it
+        # did: after a mid-drive restart b took 0.02 m/s^2 of it and gave it back over ~10 s). The
+        # error then splits into e_b (constant) and the (x1, v, z) block, whose closed loop is the
+        # 3-state one with the steady gains' first three columns: certified by analysis below.
+        prob_acq = build_problem(fit.damper, veh, sec, replace(cfg, bias_state=False))
+        prob_acq.corner_cut = prob.corner_cut
+        K_acq = [np.array([k[0], k[1], k[2], 0.0]) for k in res["K"]]
+        log(f"synth[{cfg.name}]: acquisition phase: first {profile.acq_seconds:g} s after (re)initialisation, "
+            f"the steady gains with the bias gain 0 (bias frozen)")
+        acq = {"prob": prob_acq, "res": {"K": K_acq}, "samples": int(round(profile.acq_seconds / veh.Ts_s)),
+               "freeze_bias": True}
+    elif profile is not None and profile.acq_cfg is not None:
         # acquisition phase: its own design and certificate over the same sectors (gain_table.h step 4)
         if profile.acq_cfg.z_step != cfg.z_step or profile.acq_cfg.bias_state != cfg.bias_state:
             raise DesignError(f"variant '{cfg.name}': the acquisition phase must keep z_step and bias_state")
@@ -212,16 +233,23 @@ def build_dmvt(veh: Vehicle, fit: FitInput, cfg: DesignConfig, root: Path, veh_p
     K32 = [np.array(row[:n_states], dtype=float) for row in tab["gain"]]
     cert = certify.check(prob, K32, res["P_scaled"])
     if acq is not None:
-        K32a = [np.array(row[:n_states], dtype=float) for row in tab["gain_acq"]]
+        K32a = [np.array(row[:acq["prob"].n], dtype=float) for row in tab["gain_acq"]]
+        if acq.get("freeze_bias"):
+            acq["res"] = {**analyse_fixed_gains(acq["prob"], K32a, log=log), "K": acq["res"]["K"]}
         acq["cert"] = certify.check(acq["prob"], K32a, acq["res"]["P_scaled"])
         ca = acq["cert"]
         # the one switch acquisition -> steady: V_steady(e) <= kappa V_acq(e) with
-        # kappa = lambda_max(P_acq^-1/2 P_steady P_acq^-1/2) (same state scaling S in both)
+        # kappa = lambda_max(P_acq^-1/2 P_steady P_acq^-1/2) (same state scaling S in both); with the
+        # bias frozen V_acq covers (x1, v, z) only and the constant e_b is weighted by P_steady's own
+        # b entry: V_steady(e) <= kappa (V_acq(e_xvz) + P_bb e_b^2)
         Pa, Ps = np.asarray(acq["res"]["P_scaled"]), np.asarray(res["P_scaled"])
+        if Pa.shape != Ps.shape:
+            Pa = np.block([[Pa, np.zeros((Pa.shape[0], 1))], [np.zeros((1, Pa.shape[0])), Ps[-1:, -1:]]])
         La = np.linalg.cholesky(Pa)
         Li = np.linalg.inv(La)
         acq["switch_kappa"] = float(np.max(np.linalg.eigvalsh(Li @ Ps @ Li.T)))
-        log(f"synth[{cfg.name}]: acquisition certificate (numpy, float32 gains): worst lambda_max = "
+        log(f"synth[{cfg.name}]: acquisition certificate (numpy, float32 gains"
+            f"{', (x1, v, z) block' if acq.get('freeze_bias') else ''}): worst lambda_max = "
             f"{ca['strict_lambda_max']:.6g} at {ca['strict_worst_block']}, rho = {acq['prob'].rho:.9f}/step, "
             f"spectral radii " + " ".join(f"{r:.6f}" for r in ca["vertex_spectral_radius"])
             + f"; switch to the steady gains: V_steady <= {acq['switch_kappa']:.4g} V_acq")
@@ -254,7 +282,7 @@ def build_dmvt(veh: Vehicle, fit: FitInput, cfg: DesignConfig, root: Path, veh_p
     if not cert["passed"]:
         raise DesignError(f"variant '{cfg.name}': certificate failed at gain vertex "
                           f"{cert['strict_worst_block']} (lambda_max {cert['strict_lambda_max']:.3g} >= 0)")
-    acc, mism, gated = [], [], []
+    acc, mism, gated, restart = [], [], [], []
     if sim:
         ts = time.monotonic()
         acc = simcheck.check(fit.damper, veh, tab, accuracy_scenarios(veh, quick=False), j2_strict=prob.j2_strict)
@@ -269,6 +297,10 @@ def build_dmvt(veh: Vehicle, fit: FitInput, cfg: DesignConfig, root: Path, veh_p
             r = simcheck.check(dd, veh, tab, [sc], j2_strict=prob.j2_strict)[0]
             mism.append(r)
             log(f"synth[{cfg.name}]: model mismatch {r['scenario']:<38s} NRMSE {100 * r['nrmse']:.2f} % (not gated)")
+        restart = simcheck.check(fit.damper, veh, tab, restart_scenarios(), j2_strict=prob.j2_strict)
+        for r in restart:
+            log(f"synth[{cfg.name}]: restart {r['scenario']:<44s} after the {r['skipped_warmup_s']:g} s warm-up: "
+                f"NRMSE {100 * r['nrmse']:.2f} %, max |error| {1000 * r['max_error_after_warmup_mps']:.1f} mm/s (not gated)")
         gated = [r for r in acc if not (profile is not None and profile.ungate_bias_scenarios
                                         and "bias" in r["scenario"])]
         if len(gated) < len(acc):
@@ -354,23 +386,35 @@ def build_dmvt(veh: Vehicle, fit: FitInput, cfg: DesignConfig, root: Path, veh_p
                                      "sine road, current stepped at 15 s, white noise per accelerometer, seed 1, "
                                      "NRMSE = RMS(v_hat - v) / RMS(v) after the first second",
                            "results": acc,
-                           "model_mismatch_not_gated": mism},
+                           "model_mismatch_not_gated": mism,
+                           "restart_mid_drive_not_gated": restart},
     })
     if acq is not None:
         pa, ra, ca = acq["prob"], acq["res"], acq["cert"]
+        fb = bool(acq.get("freeze_bias"))
         rec["acquisition"] = {
             "seconds": profile.acq_seconds, "samples": acq["samples"],
             "what": "gain_acq runs for the first 'samples' steps after every (re)initialisation "
                     "(gain_table.h step 4), then the steady gains; status is DEGRADED throughout",
-            "config": _config_record(profile.acq_cfg),
+            **({"freeze_bias": True,
+                "gains": "the steady gains with the bias-state column 0: b keeps its (re)initial value "
+                         "during the phase; the error splits into the constant e_b and the (x1, v, z) "
+                         "block, whose closed loop (I - K C) A_d is the 3-state one with the steady gains' "
+                         "first three columns; its certificate below is over that block (P from an "
+                         "analysis LMI with the gains fixed, checked with numpy like the steady one)",
+                "error_state": ["x1", "v", "z"]} if fb else {"config": _config_record(profile.acq_cfg)}),
             "rho_per_step": pa.rho, "solver": ra["solver"], "solver_status": ra["status"],
-            "h2_objective_mean_trace": ra["objective_h2_mean_trace"],
+            **({"h2_objective_mean_trace": ra["objective_h2_mean_trace"]} if not fb else {}),
             "P_scaled": ra["P_scaled"], "P_physical": ra["P"],
             "certificate": {k: v for k, v in ca.items() if k != "blocks"},
             "switch_to_steady_kappa": acq["switch_kappa"],
-            "switch_bound": "V_steady(e) <= kappa V_acq(e) at the one switch (kappa = largest eigenvalue of "
-                            "P_acq^-1/2 P_steady P_acq^-1/2, scaled states): a single bounded jump, after "
-                            "which the steady certificate applies",
+            "switch_bound": ("V_steady(e) <= kappa (V_acq(e_xvz) + P_bb e_b^2) at the one switch (kappa = largest "
+                             "eigenvalue of Pa^-1/2 P_steady Pa^-1/2 with Pa = blockdiag(P_acq, P_steady[b, b]), "
+                             "scaled states): a single bounded jump, after which the steady certificate applies"
+                             if fb else
+                             "V_steady(e) <= kappa V_acq(e) at the one switch (kappa = largest eigenvalue of "
+                             "P_acq^-1/2 P_steady P_acq^-1/2, scaled states): a single bounded jump, after "
+                             "which the steady certificate applies"),
         }
         rec["certificate"]["passed"] = bool(cert["passed"] and ca["passed"])
     if profile is not None:

@@ -4,7 +4,8 @@ files with a different envelope and performance objective, e.g. gains/robust/pro
 A profile may override the vehicle's [envelope] and [sensors] limits the sectors and the table are
 built on, and sets DesignConfig fields (design.py, z_step included) in [design]. [acquisition]
 (`seconds` plus DesignConfig overrides) adds a separately certified acquisition-phase set
-(gain_table.h step 4). [accuracy] may exempt the sensor-
+(gain_table.h step 4); with `freeze_bias = true` (and no overrides) that set is the steady gains
+with the bias-state gain 0, certified on the (x1, v, z) error block. [accuracy] may exempt the sensor-
 bias scenarios from the 2 % gate, with a reason that is recorded in design.json (never silently).
 Every key is validated: an unknown or ill-typed one is an InputError naming the file and key.
 """
@@ -42,6 +43,9 @@ class Profile:
     # synthesised with acq_cfg (the steady cfg with the [acquisition] overrides); None = no phase
     acq_seconds: float | None = None
     acq_cfg: DesignConfig | None = None
+    # freeze_bias: the acquisition set is the steady gains with the bias-state gain 0 (b is not
+    # learned while the other errors are large), certified on the (x1, v, z) block by analysis
+    acq_freeze_bias: bool = False
 
     def vehicle(self, veh: Vehicle) -> Vehicle:
         return dataclasses.replace(veh, **self.envelope, **self.sensors)
@@ -49,6 +53,7 @@ class Profile:
     def record(self) -> dict:
         return {"name": self.name, "description": self.description, "envelope_overrides": self.envelope,
                 "sensor_overrides": self.sensors, "acquisition_seconds": self.acq_seconds,
+                **({"acquisition_freeze_bias": True} if self.acq_freeze_bias else {}),
                 "accuracy_gate": {"bias_scenarios_gated": not self.ungate_bias_scenarios,
                                   "reason": self.ungate_reason or None}}
 
@@ -126,15 +131,25 @@ def load_profile(path: Path) -> Profile:
         raise InputError(f"{path} [accuracy]: 'gate_bias_scenarios = false' needs a 'reason' (a sentence)")
     cfg = DesignConfig(name=name, **kw)
     acq_seconds, acq_cfg = None, None
-    acq = _section(path, doc, "acquisition", (DESIGN_KEYS | {"seconds"}) - {"z_step", "bias_state"})
+    freeze_bias = False
+    acq = _section(path, doc, "acquisition", (DESIGN_KEYS | {"seconds", "freeze_bias"}) - {"z_step", "bias_state"})
     if acq:
         if "seconds" not in acq:
             raise InputError(f"{path} [acquisition]: field 'seconds' missing (length of the phase)")
         acq_seconds = _positive(path, "acquisition", "seconds", acq["seconds"])
         if acq_seconds > 60.0:
             raise InputError(f"{path} [acquisition]: field 'seconds' must be <= 60, got {acq_seconds!r}")
-        akw = _design_fields(path, "acquisition", {k: v for k, v in acq.items() if k != "seconds"})
+        freeze_bias = acq.get("freeze_bias", False)
+        if not isinstance(freeze_bias, bool):
+            raise InputError(f"{path} [acquisition]: field 'freeze_bias' must be true or false, got {freeze_bias!r}")
+        akw = _design_fields(path, "acquisition", {k: v for k, v in acq.items() if k not in ("seconds", "freeze_bias")})
+        if freeze_bias and akw:
+            raise InputError(f"{path} [acquisition]: 'freeze_bias = true' runs the steady gains with the bias "
+                             f"gain 0, so design field '{sorted(akw)[0]}' has no meaning there")
+        if freeze_bias and not cfg.bias_state:
+            raise InputError(f"{path} [acquisition]: 'freeze_bias = true' needs the bias state (bias_state = true)")
         acq_cfg = dataclasses.replace(cfg, name=name + "/acquisition", **akw)
     return Profile(path=path, name=name, description=str(doc.get("description", "")), envelope=env,
                    sensors=sen, cfg=cfg, ungate_bias_scenarios=not gate,
-                   ungate_reason=str(reason).strip(), acq_seconds=acq_seconds, acq_cfg=acq_cfg)
+                   ungate_reason=str(reason).strip(), acq_seconds=acq_seconds, acq_cfg=acq_cfg,
+                   acq_freeze_bias=freeze_bias)

@@ -31,6 +31,19 @@ class Scenario:
     # semi-active law's command), on for i_on_share of each period; 0: a plain step
     i_switch_Hz: float = 0.0
     i_on_share: float = 0.5
+    # > 0: the observer starts (from x = 0, as after an ECU restart or a re-initialisation) at this
+    # time of a moving run instead of with the plant at rest; NRMSE is then taken after the core's
+    # warm-up from that start (warmup_s), and the largest error after it is reported too
+    observer_start_s: float = 0.0
+
+
+# firmware/core/include/mrobs/observer.h MROBS_WARMUP_S: the core reports its warm-up for
+# max(MROBS_WARMUP_S, acq_samples Ts) after every (re)initialisation (tests check the two agree)
+CORE_WARMUP_S = 2.0
+
+
+def warmup_s(tab: dict) -> float:
+    return max(CORE_WARMUP_S, int(tab.get("acq_samples", 0)) * tab["Ts_s"])
 
 
 def z_flow(z0: float, v: float, tau_s: float, A: float, gam: float, bet: float) -> float:
@@ -250,13 +263,20 @@ def check(d: Damper, veh: Vehicle, tab: dict, scenarios: list[Scenario], j2_stri
         rng = np.random.default_rng(sc.seed)
         ms_ = acc_s + sc.noise_rms_mps2 * rng.standard_normal(len(acc_s)) + sc.bias_s_mps2
         mu_ = acc_u + sc.noise_rms_mps2 * rng.standard_normal(len(acc_u)) + sc.bias_u_mps2
-        vhat = run_observer(tab, ms_, mu_, ucmd)
-        k0 = int(round(1.0 / Ts))
-        err = vhat[k0:] - vtrue[k0:]
-        res.append({"scenario": sc.name, "noise_rms_mps2": sc.noise_rms_mps2,
-                    "bias_mps2": [sc.bias_s_mps2, sc.bias_u_mps2],
-                    "nrmse": nrmse(vhat, vtrue, Ts), "rms_error_mps": float(np.sqrt(np.mean(err * err))),
-                    "rms_v_mps": float(np.sqrt(np.mean(vtrue[k0:] ** 2))),
-                    "share_of_steps_with_true_J2_le_J2_strict":
-                        None if j2_strict is None else float(np.mean(j2[k0:] <= j2_strict))})
+        ks = int(round(sc.observer_start_s / Ts))
+        vhat = run_observer(tab, ms_[ks:], mu_[ks:], ucmd[ks:])
+        vt = vtrue[ks:]
+        skip = warmup_s(tab) if ks > 0 else 1.0
+        k0 = int(round(skip / Ts))
+        err = vhat[k0:] - vt[k0:]
+        r = {"scenario": sc.name, "noise_rms_mps2": sc.noise_rms_mps2,
+             "bias_mps2": [sc.bias_s_mps2, sc.bias_u_mps2],
+             "nrmse": nrmse(vhat, vt, Ts, skip_s=skip), "rms_error_mps": float(np.sqrt(np.mean(err * err))),
+             "rms_v_mps": float(np.sqrt(np.mean(vt[k0:] ** 2))),
+             "share_of_steps_with_true_J2_le_J2_strict":
+                 None if j2_strict is None else float(np.mean(j2[ks + k0:] <= j2_strict))}
+        if ks > 0:
+            r.update({"observer_start_s": sc.observer_start_s, "skipped_warmup_s": skip,
+                      "max_error_after_warmup_mps": float(np.max(np.abs(err)))})
+        res.append(r)
     return res

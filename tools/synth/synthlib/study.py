@@ -20,6 +20,10 @@ the fault-recovery bars fail. This module asks the two questions that decide wha
      - the same for every pair of gain vertices (which pair breaks it).
    The analysis is validated on the committed certified gains (it must find them feasible at their
    certified decay) before it is believed on the frozen-optimal ones.
+3. Which premise dimension limits a fast certificate (binding_dimension): synthesis feasibility
+   (gains free) of the decay LMI on the fast-z part of the strict region with the premises matched
+   up to one segment, for both currents with one gain, each current alone, and a gain per current;
+   and the frozen-optimal gains' own decay at the strict edge J2 = J2_strict.
 Nothing here writes a gain table: the frozen-optimal gains are NOT certified (that is the finding).
 """
 from __future__ import annotations
@@ -60,6 +64,20 @@ def _acl(prob: Problem, k: np.ndarray, th, s: float) -> np.ndarray:
     return np.linalg.solve(prob.S, A @ prob.S)
 
 
+def _feasibility_status(cons: list) -> str:
+    """cvxpy status of the feasibility problem with these constraints (Clarabel, SCS fallback)."""
+    import cvxpy as cp
+
+    pr = cp.Problem(cp.Minimize(0), cons)
+    for solver in ("CLARABEL", "SCS"):
+        try:
+            pr.solve(solver=solver)
+            return pr.status
+        except cp.error.SolverError:
+            continue
+    return "solver failed"
+
+
 def common_P_feasible(prob: Problem, mats: list, rate_per_s: float) -> str:
     """Is there one P > 0 with A'PA <= rho^2 P for every A in mats (rho = exp(-rate Ts))? cvxpy
     status ('optimal' = yes; 'infeasible' = provably no; anything else = the solver could not say)."""
@@ -73,14 +91,7 @@ def common_P_feasible(prob: Problem, mats: list, rate_per_s: float) -> str:
         F = (A - np.eye(n)) / Ts
         M = cp.bmat([[-(P @ F + F.T @ P) - c * P, math.sqrt(Ts) * F.T @ P], [math.sqrt(Ts) * P @ F, P]])
         cons.append(0.5 * (M + M.T) >> 0)
-    pr = cp.Problem(cp.Minimize(0), cons)
-    for solver in ("CLARABEL", "SCS"):
-        try:
-            pr.solve(solver=solver)
-            return pr.status
-        except cp.error.SolverError:
-            continue
-    return "solver failed"
+    return _feasibility_status(cons)
 
 
 def all_pairs(prob: Problem, K: list) -> list:
@@ -161,7 +172,7 @@ def accuracy(d, veh, tab, prob, quick: bool) -> list:
     return out
 
 
-def run(veh, fit, cfg, committed_gains: list, q_b_list: list, quick: bool, log=print) -> dict:
+def run(veh, fit, cfg, committed_gains: list, q_b_list: list, quick: bool, log=print, binding: bool = False) -> dict:
     t0 = time.monotonic()
     sec = sectors(fit.damper, veh, fit.current_max_A, z_step=cfg.z_step)
     prob = build_problem(fit.damper, veh, sec, cfg)
@@ -197,5 +208,95 @@ def run(veh, fit, cfg, committed_gains: list, q_b_list: list, quick: bool, log=p
         rec["seconds"] = time.monotonic() - ts
         out["sets"].append(rec)
         log(f"certstudy: {name}: done in {rec['seconds']:.0f} s")
+    # which premise dimension limits a fast certificate (the last frozen-optimal set: the fastest)
+    if binding:
+        out["binding_dimension"] = binding_dimension(prob, [np.asarray(k) for k in sets[-1][1]], log=log)
     out["seconds"] = time.monotonic() - t0
+    return out
+
+
+def restricted_feasible(prob: Problem, rate_per_s: float, j2_cap: float, currents=(0.0, 1.0),
+                        current_scheduled: bool = False, j1_segments: int = 2, j2_segments: int = 4) -> str:
+    """Which premise dimension limits a FAST certificate? Synthesis feasibility (slack-G LMI, gains
+    free, one common P, decay rate_per_s) on a restricted strict region J2 in [J2_min, j2_cap], with
+    the premises matched up to one segment: the region is cut into j1_segments x j2_segments boxes
+    (J1 x J2); the gain, blended in (J1, J2) exactly as the firmware blends, is taken at the box's
+    corners and meets only the Jacobians of the same box (the closed loop is multi-affine in the box
+    coordinates, so the corners cover the box). currents: the current vertices included; with
+    current_scheduled the gain differs per current vertex (only those vertices are constrained,
+    not the blend between them). Returns the cvxpy status."""
+    import cvxpy as cp
+
+    n, Ts = prob.n, prob.Ts
+    S, Si = prob.S, np.linalg.inv(prob.S)
+    j1lo, j1hi = prob.J1
+    j2min = (1.0 - 1.0 / prob.theta_z_strict[0]) / Ts
+    P = cp.Variable((n, n), symmetric=True)
+    G = cp.Variable((n, n))
+    Y = {(jJ, c): cp.Variable((n, 1)) for jJ in range(4) for c in (0, 1)}
+    if not current_scheduled:
+        for jJ in range(4):
+            Y[(jJ, 1)] = Y[(jJ, 0)]
+    GG = G + G.T - P
+    rho2 = math.exp(-2.0 * rate_per_s * Ts)
+    cons = [P >> np.eye(n)]
+
+    def Yat(j1, j2, c):
+        u1, l2 = (j1 - j1lo) / (j1hi - j1lo), j2 / j2min      # J2 membership as the firmware: J2 in [J2_min, 0]
+        return ((1 - u1) * (l2 * Y[(0, c)] + (1 - l2) * Y[(2, c)]) + u1 * (l2 * Y[(1, c)] + (1 - l2) * Y[(3, c)]))
+
+    e1 = np.linspace(j1lo, j1hi, j1_segments + 1)
+    e2 = np.linspace(j2min, j2_cap, j2_segments + 1)
+    for a2, b2 in zip(e2[:-1], e2[1:]):
+        for a1, b1 in zip(e1[:-1], e1[1:]):
+            for s in currents:
+                c = int(round(s))
+                Cs = prob.C_of(s * prob.i_max) @ S / prob.y_scale
+                for g1 in (a1, b1):
+                    for g2 in (a2, b2):
+                        YC = Yat(g1, g2, c) @ Cs
+                        for t1 in (a1, b1):
+                            for t2 in (a2, b2):
+                                tz = 1.0 / (1.0 - Ts * t2)
+                                Ad = Si @ step_error_matrix(Ts, Ts * t1 * tz, tz, n == 4) @ S
+                                GA = (G - YC) @ Ad
+                                M = cp.bmat([[rho2 * P, GA.T], [GA, GG]])
+                                cons.append(0.5 * (M + M.T) >> 1e-7 * np.eye(2 * n))
+    return _feasibility_status(cons)
+
+
+def binding_dimension(prob: Problem, K_frozen: list, rates=(1.0, 2.0, 5.0, 30.0),
+                      j2_cap: float = -5000.0, log=print) -> dict:
+    """The largest decay rate (of `rates`) a certificate of the restricted kind above admits, per
+    restriction, and the frozen-optimal gains' own decay at the strict region's edge J2 = J2_strict
+    (where the static force-balance direction becomes unobservable, whatever the gain)."""
+    cases = [("both currents, one gain", (0.0, 1.0), False), ("0 A only", (0.0,), False),
+             ("1 A only", (1.0,), False), ("both currents, a gain per current", (0.0, 1.0), True)]
+    out = {"j2_cap_per_s": j2_cap, "rates_tried_per_s": list(rates), "cases": []}
+    for label, cur, sched in cases:
+        best, first_fail = None, None
+        for r in rates:
+            st = restricted_feasible(prob, r, j2_cap, cur, sched)
+            if st.startswith("optimal"):
+                best = r
+            else:
+                first_fail = (r, st)
+                break
+        out["cases"].append({"restriction": label, "max_feasible_rate_per_s": best,
+                             "first_failed": None if first_fail is None else
+                             {"rate_per_s": first_fail[0], "status": first_fail[1]}})
+        log(f"certstudy: fast-z region J2 <= {j2_cap:g}/s, premises matched per segment, {label}: "
+            f"certifiable up to {best} /s" + (f" ({first_fail[1]} at {first_fail[0]:g} /s)" if first_fail else ""))
+    # own-vertex decay of the frozen-optimal gains at the strict edge, both currents
+    tz = prob.theta_z_strict[1]
+    edge = []
+    for b1, j1 in ((0, prob.J1[0]), (1, prob.J1[1])):
+        # gain vertex (J1 b1, J2 hi) at the strict edge with its own J1: blend weight of the J2-lo
+        # vertex there is J2_strict / J2_min, as the firmware blends
+        l2 = prob.j2_strict / ((1.0 - 1.0 / prob.theta_z_strict[0]) / prob.Ts)
+        k = l2 * K_frozen[2 * b1] + (1.0 - l2) * K_frozen[2 * (b1 + 2)]
+        for s in (0.0, 1.0):
+            r = float(np.max(np.abs(np.linalg.eigvals(_acl(prob, k, (prob.Ts * j1 * tz, tz), s)))))
+            edge.append(-math.log(r) / prob.Ts)
+    out["frozen_optimal_decay_at_strict_edge_per_s"] = {"min": min(edge), "max": max(edge)}
     return out

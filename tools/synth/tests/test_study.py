@@ -101,3 +101,14 @@ def test_study_cli_bad_input_is_one_line_naming_the_field(args, field, tmp_path)
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and field in lines[0], p.stderr
     assert not (tmp_path / "s.json").exists()
+
+
+def test_restricted_synthesis_finds_the_current_binding(committed):
+    """binding_dimension's LMI: consistent with the committed certificate (its gains and P satisfy
+    the restricted problem at the certified decay, so the synthesis must be feasible there), and the
+    finding it reports: on the fast-z region a decay of 5 /s is certifiable at one current (0 A) but
+    not with one gain over both currents (measured 2026-12-20: up to 30 /s at 0 A, 2 /s both)."""
+    rec, cfg, prob, K, *_ = committed
+    assert study.restricted_feasible(prob, cfg.decay_rate_per_s, -5000.0).startswith("optimal")
+    assert study.restricted_feasible(prob, 5.0, -5000.0, currents=(0.0,)).startswith("optimal")
+    assert study.restricted_feasible(prob, 5.0, -5000.0).startswith("infeasible")
