@@ -1,7 +1,7 @@
 # Soak (issue 7): tools/mrobs soak = host_sim + mrobs-ecu in real-time 1 kHz operation over vcan0,
 # bars: 0 frames lost, 0 deadline misses, flat memory (tools/soak/README.md).
 #   host.soak.bars  the soak's bar and memory logic on recorded stats (no CAN; seconds)
-#   host.soak.60s   the 60-second soak in the vcan guest, same bars as the 10-minute one (~90 s)
+#   host.soak.60s   the 60-second soak in the vcan guest, same bars as the 10-minute one (2-5 min)
 if(NOT (MROBS_HOST AND MROBS_SYSTEM_TESTS))
   return()
 endif()
@@ -17,6 +17,6 @@ else()
   set(_soak soak.60s)
 endif()
 mrobs_add_pytest(NAME ${_soak} PATH ${CMAKE_CURRENT_SOURCE_DIR}/test_soak_60s.py
-                 LABELS vcan TIMEOUT 420 ARGS -s)
+                 LABELS vcan TIMEOUT 1100 ARGS -s)   # wall time = this host's emulation speed: 125-294 s measured
 # one emulated CPU, timing-sensitive: never beside another vcan test
 set_tests_properties(${MROBS_TEST_PREFIX}.${_soak} PROPERTIES RUN_SERIAL TRUE)

@@ -40,7 +40,7 @@ def test_soak_60s():
     cmd = [sys.executable, str(ROOT / "tools" / "soak" / "mrobs_soak.py"), "--minutes", f"{CYCLES / 60000:.6g}",
            "--clock", "icount", *([] if timing_judged else ["--sample-s", "5"]),
            "--out", str(out), "--json", str(js)]
-    p = subprocess.run(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=400,
+    p = subprocess.run(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=1000,
                        env=dict(os.environ, MROBS_SOURCE_DIR=str(ROOT), MROBS_BUILD_DIR=str(BUILD)))
     print(p.stdout)
     s = json.loads(js.read_text())

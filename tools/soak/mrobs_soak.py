@@ -352,8 +352,11 @@ def run_session(out: Path, args: argparse.Namespace, duration_s: float):
     extra = os.environ.get("MROBS_VCAN_QEMU_EXTRA", "")
     if args.clock == "icount":
         os.environ["MROBS_VCAN_QEMU_EXTRA"] = (extra + " " + ICOUNT).strip()
-    # guest time runs at about host speed here (icount: 1.1-1.4x slower); boot 5-20 s
-    timeout = 180.0 + 3.0 * duration_s
+    # The guest's wall time is the emulation speed of this host, which varies: the 60 s CI soak took
+    # 125 s, 213 s and 294 s of wall time in three CI runs on 2026-12-20 (boot 10-11 s each), i.e. up
+    # to ~4.7x its guest time; the margin below is ~2x that worst case (the bars are guest-time
+    # figures, so a slow host only makes the run longer, not different)
+    timeout = 300.0 + 10.0 * duration_s
     try:
         res = run_in_vcan(cmd, timeout=timeout, out_dir=run, cwd=ROOT, transport=args.transport, stream=True)
     except VcanHarnessError as e:
