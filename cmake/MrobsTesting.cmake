@@ -48,3 +48,14 @@ function(mrobs_finish_aggregation)
   endforeach()
   set_property(DIRECTORY "${CMAKE_SOURCE_DIR}" APPEND PROPERTY TEST_INCLUDE_FILES "${inc}")
 endfunction()
+
+# mrobs_guest_test(<full test name>): a test that boots the vcan harness's QEMU guest. One guest at
+# a time (a lock, not RUN_SERIAL): the guest runs QEMU's instruction-count clock with sleep=off
+# (tools/vcan), so what its tests measure (latency, deadline misses, frame counts) is guest time and
+# does not depend on a CPU-bound test running beside it on the other core; what does change from
+# boot to boot (the phase between the ECU's and host_sim's 1 kHz timers) changes with or without
+# that neighbour. Running the guest chain (~20 min of a CI run) beside the CPU-bound tests instead
+# of alone is what keeps the suite inside its time budget.
+function(mrobs_guest_test name)
+  set_tests_properties(${name} PROPERTIES RESOURCE_LOCK mrobs_vcan_guest)
+endfunction()

@@ -4,8 +4,8 @@ if(NOT (MROBS_HOST AND MROBS_SYSTEM_TESTS))
   return()
 endif()
 mrobs_add_pytest(NAME faults.quick PATH ${CMAKE_CURRENT_SOURCE_DIR}/test_faults_quick.py
-                 LABELS vcan faults TIMEOUT 400 ARGS -s)
-set_tests_properties(${MROBS_TEST_PREFIX}.faults.quick PROPERTIES RUN_SERIAL TRUE)
+                 LABELS vcan faults TIMEOUT 700 ARGS -s)   # 79-209 s measured (asan)
+mrobs_guest_test(${MROBS_TEST_PREFIX}.faults.quick)
 # the campaign's measurements on synthetic records with independently known answers (no CAN)
 if(MROBS_TREE_INDEPENDENT_TESTS)
   mrobs_add_pytest(NAME faults.metrics PATH ${CMAKE_CURRENT_SOURCE_DIR}/test_faults_metrics.py

@@ -1,12 +1,12 @@
 # System tests of the whole CAN path (tools/mrobs demo over vcan0: host_sim + mrobs-ecu as two
-# processes, candump cross-check, LCM log). Timing-sensitive (one emulated CPU): run serially.
+# processes, candump cross-check, LCM log). One guest at a time (mrobs_guest_test).
 if(NOT (MROBS_HOST AND MROBS_SYSTEM_TESTS))
   return()
 endif()
 
 mrobs_add_pytest(NAME integration.demo_vcan PATH ${CMAKE_CURRENT_SOURCE_DIR}/test_demo_vcan.py
                  LABELS integration vcan TIMEOUT 600 ARGS -s)
-set_tests_properties(${MROBS_TEST_PREFIX}.integration.demo_vcan PROPERTIES RUN_SERIAL TRUE)
+mrobs_guest_test(${MROBS_TEST_PREFIX}.integration.demo_vcan)
 
 # Allocation test: the malloc-counting LD_PRELOAD shim (test-only). Not in the ASan tree: ASan
 # replaces malloc itself and refuses a preloaded allocator (host-release runs it).
@@ -19,4 +19,4 @@ target_link_libraries(mrobs_malloc_count PRIVATE ${CMAKE_DL_LIBS})
 target_compile_options(mrobs_malloc_count PRIVATE -Wall -Wextra -Werror)
 mrobs_add_pytest(NAME integration.alloc_free PATH ${CMAKE_CURRENT_SOURCE_DIR}/test_alloc_free.py
                  LABELS integration vcan TIMEOUT 300 ARGS -s)
-set_tests_properties(${MROBS_TEST_PREFIX}.integration.alloc_free PROPERTIES RUN_SERIAL TRUE)
+mrobs_guest_test(${MROBS_TEST_PREFIX}.integration.alloc_free)

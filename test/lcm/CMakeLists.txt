@@ -12,11 +12,12 @@ set_target_properties(lcm_smoke_pub PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED
 target_compile_options(lcm_smoke_pub PRIVATE -Wall -Wextra -Wpedantic -Wconversion -Wshadow -Werror)
 target_link_libraries(lcm_smoke_pub PRIVATE mrobs_smoke_lcm)
 
-# Multicast timing: serial, like the vcan tests. The guest variant also proves LCM works inside the
-# vcan guest (the demo's host_sim + ECU run there).
+# The netns variant's multicast runs on the host in real time: serial. The guest variant also
+# proves LCM works inside the vcan guest (the demo's host_sim + ECU run there): one guest at a time.
 foreach(where netns guest)
   mrobs_add_pytest(NAME lcm.udpm_file_smoke_${where} PATH ${CMAKE_CURRENT_SOURCE_DIR}/test_lcm_smoke.py
                    LABELS lcm TIMEOUT 300 ARGS -s -k ${where})
-  set_tests_properties(${MROBS_TEST_PREFIX}.lcm.udpm_file_smoke_${where} PROPERTIES RUN_SERIAL TRUE)
 endforeach()
+set_tests_properties(${MROBS_TEST_PREFIX}.lcm.udpm_file_smoke_netns PROPERTIES RUN_SERIAL TRUE)
+mrobs_guest_test(${MROBS_TEST_PREFIX}.lcm.udpm_file_smoke_guest)
 set_tests_properties(${MROBS_TEST_PREFIX}.lcm.udpm_file_smoke_guest PROPERTIES LABELS "${MROBS_TEST_PREFIX};python;lcm;vcan")

@@ -54,6 +54,6 @@ if(MROBS_SYSTEM_TESTS)
   if(TARGET mrobs-ecu AND TARGET mrobs-hostsim)
     mrobs_add_pytest(NAME security.ecu_unprivileged PATH test/security/test_ecu_unprivileged.py
       LABELS security vcan TIMEOUT 300 ARGS -s)
-    set_tests_properties(${MROBS_TEST_PREFIX}.security.ecu_unprivileged PROPERTIES RUN_SERIAL TRUE)
+    mrobs_guest_test(${MROBS_TEST_PREFIX}.security.ecu_unprivileged)
   endif()
 endif()

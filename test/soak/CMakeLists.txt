@@ -18,5 +18,5 @@ else()
 endif()
 mrobs_add_pytest(NAME ${_soak} PATH ${CMAKE_CURRENT_SOURCE_DIR}/test_soak_60s.py
                  LABELS vcan TIMEOUT 1100 ARGS -s)   # wall time = this host's emulation speed: 125-294 s measured
-# one emulated CPU, timing-sensitive: never beside another vcan test
-set_tests_properties(${MROBS_TEST_PREFIX}.${_soak} PROPERTIES RUN_SERIAL TRUE)
+# never beside another guest; its latency and deadline bars are guest time (mrobs_guest_test)
+mrobs_guest_test(${MROBS_TEST_PREFIX}.${_soak})

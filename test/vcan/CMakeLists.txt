@@ -1,6 +1,6 @@
 # vcan0 harness smoke tests (tools/vcan/mrobs_vcan.py): can-utils round trip, a 1 kHz burst of
 # 10,000 frames from a C sender, and the harness's own exit-code/failure behaviour.
-# Timing-sensitive (one emulated CPU each), so they run serially.
+# One guest at a time (mrobs_guest_test, cmake/MrobsTesting.cmake).
 if(NOT (MROBS_HOST AND MROBS_SYSTEM_TESTS))
   return()
 endif()
@@ -22,5 +22,5 @@ endif()
 while(_vcan_tests)
   list(POP_FRONT _vcan_tests name file timeout)
   mrobs_add_pytest(NAME vcan.${name} PATH ${CMAKE_CURRENT_SOURCE_DIR}/${file} LABELS vcan TIMEOUT ${timeout} ARGS -s)
-  set_tests_properties(${MROBS_TEST_PREFIX}.vcan.${name} PROPERTIES RUN_SERIAL TRUE)
+  mrobs_guest_test(${MROBS_TEST_PREFIX}.vcan.${name})
 endwhile()

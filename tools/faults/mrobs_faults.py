@@ -41,7 +41,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(os.environ.get("MROBS_SOURCE_DIR", Path(__file__).resolve().parents[2]))
-BUILD = Path(os.environ.get("MROBS_BUILD_DIR", ROOT / "build" / "host-release"))
+BUILD = Path(os.environ.get("MROBS_BUILD_DIR", ROOT / "build" / "host-release")).resolve()
 sys.path.insert(0, str(ROOT / "tools" / "vcan"))
 
 DESIGN = ROOT / "gains" / "default" / "design.json"
