@@ -56,6 +56,12 @@ endfunction()
 # boot to boot (the phase between the ECU's and host_sim's 1 kHz timers) changes with or without
 # that neighbour. Running the guest chain (~20 min of a CI run) beside the CPU-bound tests instead
 # of alone is what keeps the suite inside its time budget.
+# COST (seconds measured in CI, default 25) starts the longest first in a fresh tree (no
+# CTestCostData yet), so the chain begins at once and the short ones fill its end.
 function(mrobs_guest_test name)
-  set_tests_properties(${name} PROPERTIES RESOURCE_LOCK mrobs_vcan_guest)
+  set(cost 25)
+  if(ARGC GREATER 1)
+    set(cost ${ARGV1})
+  endif()
+  set_tests_properties(${name} PROPERTIES RESOURCE_LOCK mrobs_vcan_guest COST ${cost})
 endfunction()

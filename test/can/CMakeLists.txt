@@ -39,7 +39,7 @@ if(MROBS_HOST)
     mrobs_add_pytest(NAME can.ecu_cli PATH test/can/test_ecu_cli.py LABELS can TIMEOUT 60)
     # mrobs-ecu on a real vcan0 (QEMU guest on hosts without kernel CAN): ~30 s, one vCPU.
     mrobs_add_pytest(NAME can.ecu_vcan PATH test/can/test_ecu_vcan.py LABELS can vcan TIMEOUT 300 ARGS -s)
-    mrobs_guest_test(${MROBS_TEST_PREFIX}.can.ecu_vcan)
+    mrobs_guest_test(${MROBS_TEST_PREFIX}.can.ecu_vcan 50)
   endif()
 endif()
 

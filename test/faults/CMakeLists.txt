@@ -5,7 +5,7 @@ if(NOT (MROBS_HOST AND MROBS_SYSTEM_TESTS))
 endif()
 mrobs_add_pytest(NAME faults.quick PATH ${CMAKE_CURRENT_SOURCE_DIR}/test_faults_quick.py
                  LABELS vcan faults TIMEOUT 700 ARGS -s)   # 79-209 s measured (asan)
-mrobs_guest_test(${MROBS_TEST_PREFIX}.faults.quick)
+mrobs_guest_test(${MROBS_TEST_PREFIX}.faults.quick 140)
 # the campaign's measurements on synthetic records with independently known answers (no CAN)
 if(MROBS_TREE_INDEPENDENT_TESTS)
   mrobs_add_pytest(NAME faults.metrics PATH ${CMAKE_CURRENT_SOURCE_DIR}/test_faults_metrics.py

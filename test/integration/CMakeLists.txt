@@ -6,7 +6,7 @@ endif()
 
 mrobs_add_pytest(NAME integration.demo_vcan PATH ${CMAKE_CURRENT_SOURCE_DIR}/test_demo_vcan.py
                  LABELS integration vcan TIMEOUT 600 ARGS -s)
-mrobs_guest_test(${MROBS_TEST_PREFIX}.integration.demo_vcan)
+mrobs_guest_test(${MROBS_TEST_PREFIX}.integration.demo_vcan 90)
 
 # Allocation test: the malloc-counting LD_PRELOAD shim (test-only). Not in the ASan tree: ASan
 # replaces malloc itself and refuses a preloaded allocator (host-release runs it).
@@ -19,4 +19,4 @@ target_link_libraries(mrobs_malloc_count PRIVATE ${CMAKE_DL_LIBS})
 target_compile_options(mrobs_malloc_count PRIVATE -Wall -Wextra -Werror)
 mrobs_add_pytest(NAME integration.alloc_free PATH ${CMAKE_CURRENT_SOURCE_DIR}/test_alloc_free.py
                  LABELS integration vcan TIMEOUT 300 ARGS -s)
-mrobs_guest_test(${MROBS_TEST_PREFIX}.integration.alloc_free)
+mrobs_guest_test(${MROBS_TEST_PREFIX}.integration.alloc_free 36)

@@ -19,4 +19,8 @@ endif()
 mrobs_add_pytest(NAME ${_soak} PATH ${CMAKE_CURRENT_SOURCE_DIR}/test_soak_60s.py
                  LABELS vcan TIMEOUT 1100 ARGS -s)   # wall time = this host's emulation speed: 125-294 s measured
 # never beside another guest; its latency and deadline bars are guest time (mrobs_guest_test)
-mrobs_guest_test(${MROBS_TEST_PREFIX}.${_soak})
+if(MROBS_SANITIZED)
+  mrobs_guest_test(${MROBS_TEST_PREFIX}.${_soak} 80)
+else()
+  mrobs_guest_test(${MROBS_TEST_PREFIX}.${_soak} 200)
+endif()

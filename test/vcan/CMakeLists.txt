@@ -14,13 +14,13 @@ endforeach()
 
 # the can-utils round trip and the harness's own behaviour run no binary of this tree: once, in
 # host-release (MROBS_TREE_INDEPENDENT_TESTS); the burst runs this tree's sender/receiver
-set(_vcan_tests burst_1khz_10000 test_vcan_burst.py 240)
+set(_vcan_tests burst_1khz_10000 test_vcan_burst.py 240 22)
 if(MROBS_TREE_INDEPENDENT_TESTS)
-  list(APPEND _vcan_tests candump_roundtrip test_vcan_candump.py 180
-       harness_exit_codes test_vcan_harness.py 420)
+  list(APPEND _vcan_tests candump_roundtrip test_vcan_candump.py 180 12
+       harness_exit_codes test_vcan_harness.py 420 57)
 endif()
 while(_vcan_tests)
-  list(POP_FRONT _vcan_tests name file timeout)
+  list(POP_FRONT _vcan_tests name file timeout cost)   # cost: seconds in CI
   mrobs_add_pytest(NAME vcan.${name} PATH ${CMAKE_CURRENT_SOURCE_DIR}/${file} LABELS vcan TIMEOUT ${timeout} ARGS -s)
-  mrobs_guest_test(${MROBS_TEST_PREFIX}.vcan.${name})
+  mrobs_guest_test(${MROBS_TEST_PREFIX}.vcan.${name} ${cost})
 endwhile()

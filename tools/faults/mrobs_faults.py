@@ -20,7 +20,7 @@ from host_sim's record of every ObserverOutput frame:
                 OutputClipped set; the replay case reads the estimates themselves): must be 0;
   max error     |v_est - v_true| over the samples a consumer could use (VALID/DEGRADED) from the
                 fault start to recovery: within the case's bound; INVALID outputs must be exactly 0;
-  recovered_ms  first time after the fault cleared from which the 50 ms windowed NRMSE stays within
+  recovered_ms  first time after the fault cleared from which the 20 ms moving RMS error (W_MS) stays within
                 2x the fault-free run's (same scenario, seed, mode): <= 200 ms.
 Prints a table with progress, writes --json FILE as {"cases": [...]}, exits 0 when every case
 passed, 1 when one failed (one line per failed case naming it and the reason), 2 when the

@@ -2,6 +2,7 @@
 if(MROBS_HOST AND MROBS_SYSTEM_TESTS AND MROBS_TREE_INDEPENDENT_TESTS)
   # unit tests of the T-S model, the certificate check, the writers and bad-input handling
   mrobs_add_pytest(NAME synth.pytest PATH tools/synth/tests LABELS synth TIMEOUT 600)   # 98-180 s measured in CI
+  set_tests_properties(${MROBS_TEST_PREFIX}.synth.pytest PROPERTIES COST 180)
   # the committed gains/<name>/ sets are exactly what the tool generates from their recorded inputs
   mrobs_add_test(NAME synth.check
     COMMAND ${CMAKE_COMMAND} -E env MROBS_SOURCE_DIR=${CMAKE_SOURCE_DIR}
