@@ -56,12 +56,15 @@ endfunction()
 # boot to boot (the phase between the ECU's and host_sim's 1 kHz timers) changes with or without
 # that neighbour. Running the guest chain (~20 min of a CI run) beside the CPU-bound tests instead
 # of alone is what keeps the suite inside its time budget.
-# COST (seconds measured in CI, default 25) starts the longest first in a fresh tree (no
-# CTestCostData yet), so the chain begins at once and the short ones fill its end.
+# The chain is the suite's critical path: its tests get COST 1000 + their CI seconds (default 25),
+# above every other test, so ctest (which starts the highest COST first when the tree has no
+# CTestCostData yet, as in CI) keeps one job on the guest from the start to the end and fills
+# the other with the rest, longest first.
 function(mrobs_guest_test name)
   set(cost 25)
   if(ARGC GREATER 1)
     set(cost ${ARGV1})
   endif()
+  math(EXPR cost "1000 + ${cost}")
   set_tests_properties(${name} PROPERTIES RESOURCE_LOCK mrobs_vcan_guest COST ${cost})
 endfunction()

@@ -224,6 +224,9 @@ def lockstep_run(ecu: str, n: int, outdir: Path) -> dict:
         fail(f"status counts {[statuses.count(i) for i in range(5)]}: want {n - warmup} VALID, 4 DEGRADED")
     if st["partial_samples"] != 4:
         fail(f"{st['partial_samples']} samples without both accelerometer frames, want the 4 faults")
+    # the 4 faults fall in the warm-up, before the first VALID output: not input gaps of a running core
+    if st["longest_input_gap_steps"] != 0:
+        fail(f"longest_input_gap_steps {st['longest_input_gap_steps']}: the faults are before the first VALID, want 0")
     if diag_frames != n // 100:
         fail(f"{diag_frames} ObserverDiag frames for {n} samples, want {n // 100}")
     if "mrobs-ecu: mode=lockstep" not in out or "latency_us p50=" not in out:

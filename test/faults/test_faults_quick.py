@@ -140,6 +140,14 @@ def test_injected_faults_are_what_they_say(run):
     n_burst = len(rows("loss_burst_5ms_sprung"))
     assert b5["frames_rx"] == 3 * n_burst - 5
     assert nom["frames_rx"] == 3 * len(rows("nominal_lockstep"))
+    # ... and its own count of consecutive steps without both accelerometer samples (after its
+    # first VALID output): the 5 dropped frames, plus the first frame after them when its counter
+    # step (6) exceeds the DBC's MrobsE2EMaxDeltaCounter (E2E WRONG_SEQUENCE, rejected); the
+    # fault-free run has no gap at all
+    max_delta = int(DBC.get_message_by_name("AccelSprung").dbc.attributes["MrobsE2EMaxDeltaCounter"].value)
+    want_gap = 5 + (1 if 5 + 1 > max_delta else 0)
+    assert b5["longest_input_gap_steps"] == want_gap and nom["longest_input_gap_steps"] == 0
+    assert b5["longest_input_gap_end_step"] == K_FAULT + want_gap
 
 
 def test_deterministic_before_the_fault(run):

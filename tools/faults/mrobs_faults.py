@@ -572,6 +572,11 @@ def evaluate(case: dict, rec: dict, nom: Nominal, design: dict, extra: dict | No
     gap_ms = max((b - a for a, b in clusters(affected, 2 | 4 | 8 | 16)), default=max(1, k_clear - k_fault))
     if ex["err"] == "linkdown":
         gap_ms = (k_clear - k_fault)
+    if ex["err"] in ("hold", "linkdown"):
+        # T is the held-input time: longer when the ECU's own count of consecutive steps without both
+        # accelerometer samples says so (a burst's first frame after it fails the counter-jump check;
+        # where a link-down falls in the ECU's step phase varies by boot)
+        gap_ms = max(gap_ms, (extra or {}).get("ecu_gap_ms") or 0)
     bound, why = error_bound(case, nom, gap_ms, design)
     res["err_bound_mps"] = bound
     res["err_bound_reason"] = why
@@ -876,7 +881,10 @@ def main(argv: list[str]) -> int:
                      "detect_ms": None, "nan_outputs": 0, "recovered_ms": None, "max_err_degraded_mps": 0.0,
                      "err_bound_mps": 0.0, "pass": False, "reason": f"no record ({p} missing)"}
             else:
-                r = evaluate(c, read_record(p), noms[c["mode"]], design)
+                es = run / c["name"] / "ecu_stats.json"
+                gap = json.loads(es.read_text()).get("longest_input_gap_steps") if es.exists() else None
+                r = evaluate(c, read_record(p), noms[c["mode"]], design,
+                             {"ecu_gap_ms": None if gap is None else gap * DT_MS})
                 hs = json.loads((run / c["name"] / "hostsim_stats.json").read_text())
                 r["ecu_diag"] = hs.get("ecu_diag")
                 r["hostsim_fault"] = hs.get("fault")

@@ -69,6 +69,12 @@ typedef struct {
     uint64_t late_outputs;       /* outputs sent > 1 ms after their later accelerometer frame */
     uint64_t status_count[5];
     uint64_t partial_samples; /* steps with an accel frame missing (lock-step) */
+    /* input gaps as the core saw them: consecutive steps with the sprung or unsprung sample
+     * invalid, counted once a VALID output was sent (the start-up before it is not a gap) */
+    uint32_t seen_valid;
+    uint64_t gap_run_steps;
+    uint64_t gap_max_steps;
+    uint64_t gap_max_end_step; /* app step count at the end of the longest gap */
     uint64_t start_ns;
     uint32_t virtual_us; /* lock-step clock */
 } ecu_t;
@@ -268,6 +274,22 @@ static void do_step(ecu_t *e, uint32_t now_us)
     if (g_app.last.status < 5u) {
         e->status_count[g_app.last.status]++;
     }
+    if ((g_app.last.input_flags & (MROBS_APP_IN_SPRUNG_INVALID | MROBS_APP_IN_UNSPRUNG_INVALID)) != 0u) {
+        if (e->seen_valid != 0u) {
+            e->gap_run_steps++;
+        }
+    } else {
+        /* a gap counts once data is back: the open one at the end of a run (the sender
+         * stopped first) is not a gap the core came through */
+        if (e->gap_run_steps > e->gap_max_steps) {
+            e->gap_max_steps = e->gap_run_steps;
+            e->gap_max_end_step = g_app.stats.steps - 1u;
+        }
+        e->gap_run_steps = 0u;
+    }
+    if (g_app.last.status == MROBS_APP_STATUS_VALID) {
+        e->seen_valid = 1u;
+    }
     /* latency: the later accelerometer frame's kernel receive stamp -> output frame sent */
     if (((g_app.last.fresh_mask & 3u) == 3u) && (e->ts_have == 3u)) {
         const int64_t a = ts_ns(&e->ts_accel[0]);
@@ -434,10 +456,10 @@ static void report(const options_t *o, const ecu_t *e)
     printf("mrobs-ecu: mode=%s steps=%" PRIu32 " frames_rx=%" PRIu32 " frames_tx=%" PRIu32
            " crc_errors=%" PRIu64 " counter_errors=%" PRIu64 " lost=%" PRIu64 " timeouts=%" PRIu64
            " rx_drops=%" PRIu32 " deadline_misses=%" PRIu64 " late_outputs=%" PRIu64 " tx_errors=%" PRIu32
-           " partial_samples=%" PRIu64 "\n",
+           " partial_samples=%" PRIu64 " longest_input_gap_steps=%" PRIu64 "\n",
            o->lockstep ? "lockstep" : "realtime", g_app.stats.steps, e->can.rx_frames, e->can.tx_frames, crc,
            seq, lost, timeouts, e->can.rxq_ovfl, e->deadline_misses, e->late_outputs, g_app.stats.tx_errors,
-           e->partial_samples);
+           e->partial_samples, e->gap_max_steps);
     printf("mrobs-ecu: latency_us p50=%.0f p99=%.0f p99.9=%.0f max=%.1f n=%" PRIu64 "\n",
            mrobs_latency_percentile_us(&g_lat, 0.5), mrobs_latency_percentile_us(&g_lat, 0.99),
            mrobs_latency_percentile_us(&g_lat, 0.999), mrobs_latency_max_us(&g_lat), g_lat.count);
@@ -458,16 +480,18 @@ static void report(const options_t *o, const ecu_t *e)
                 ", \"frames_tx\": %" PRIu32 ", \"crc_errors\": %" PRIu64 ", \"counter_errors\": %" PRIu64
                 ", \"lost\": %" PRIu64 ", \"timeouts\": %" PRIu64 ", \"rx_drops\": %" PRIu32
                 ", \"deadline_misses\": %" PRIu64 ", \"late_outputs\": %" PRIu64 ", \"tx_errors\": %" PRIu32
-                ", \"partial_samples\": %" PRIu64
+                ", \"partial_samples\": %" PRIu64 ", \"longest_input_gap_steps\": %" PRIu64
+                ", \"longest_input_gap_end_step\": %" PRIu64
                 ", \"latency_us\": {\"p50\": %.1f, \"p99\": %.1f, \"p999\": %.1f, \"max\": %.1f, "
                 "\"count\": %" PRIu64 "}, \"status\": {\"init\": %" PRIu64 ", \"valid\": %" PRIu64
                 ", \"degraded\": %" PRIu64 ", \"invalid\": %" PRIu64 ", \"config_fault\": %" PRIu64 "}}\n",
                 o->lockstep ? "lockstep" : "realtime", g_app.stats.steps, e->can.rx_frames, e->can.tx_frames,
                 crc, seq, lost, timeouts, e->can.rxq_ovfl, e->deadline_misses, e->late_outputs,
-                g_app.stats.tx_errors, e->partial_samples, mrobs_latency_percentile_us(&g_lat, 0.5),
-                mrobs_latency_percentile_us(&g_lat, 0.99), mrobs_latency_percentile_us(&g_lat, 0.999),
-                mrobs_latency_max_us(&g_lat), g_lat.count, e->status_count[0], e->status_count[1],
-                e->status_count[2], e->status_count[3], e->status_count[4]);
+                g_app.stats.tx_errors, e->partial_samples, e->gap_max_steps, e->gap_max_end_step,
+                mrobs_latency_percentile_us(&g_lat, 0.5), mrobs_latency_percentile_us(&g_lat, 0.99),
+                mrobs_latency_percentile_us(&g_lat, 0.999), mrobs_latency_max_us(&g_lat), g_lat.count,
+                e->status_count[0], e->status_count[1], e->status_count[2], e->status_count[3],
+                e->status_count[4]);
         (void)fclose(f);
     }
 }
