@@ -94,3 +94,27 @@ def test_realtime_error_uses_arrival_time():
 
 def test_clusters():
     assert mf.clusters([0, 2, 2, 0, 0, 4, 0, 2], 2 | 4) == [(1, 3), (5, 6), (7, 8)]
+
+
+def test_hold_bound_takes_the_ecus_own_gap_when_longer():
+    """loss_burst_5ms_sprung on a synthetic run: host_sim marks 5 samples, the ECU reports 6 steps
+    without the sample (the counter-jump rejection after the burst). The bound is the hold formula
+    1.5 (e_max + j_max T^2 / 2 + 4 sigma T) evaluated here by hand with T = 6 ms; with no ECU figure
+    (or a shorter one) T is the marked 5 ms."""
+    case = next(c for c in mf.cases(2.0) if c["name"] == "loss_burst_5ms_sprung")
+    n, k0 = 4000, int(round(case["t0"] * 1000))
+    t = np.arange(n) / 1000
+    v = 0.2 * np.sin(2 * np.pi * 2 * t)
+    est = v + 2e-4 * np.sin(2 * np.pi * 4 * t)
+    nom = mf.Nominal(record(n, v, est), False, 1.0)
+    rec = record(n, v, est)
+    rec["fault_flags"] = [2 if k0 <= k < k0 + 5 else 0 for k in range(n)]
+
+    def by_hand(T_ms):
+        T = T_ms / 1000
+        return 1.5 * (nom.e_max + 0.5 * nom.j_max * T * T + 4 * nom.noise_sigma * T)
+
+    for extra, T_ms in (({"ecu_gap_ms": 6.0}, 6), ({"ecu_gap_ms": 3.0}, 5), ({"ecu_gap_ms": None}, 5), (None, 5)):
+        r = mf.evaluate(case, rec, nom, {}, extra)
+        assert math.isclose(r["err_bound_mps"], by_hand(T_ms), rel_tol=1e-12), (extra, r["err_bound_mps"])
+    assert by_hand(6) > by_hand(5)
