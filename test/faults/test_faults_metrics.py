@@ -118,3 +118,20 @@ def test_hold_bound_takes_the_ecus_own_gap_when_longer():
         r = mf.evaluate(case, rec, nom, {}, extra)
         assert math.isclose(r["err_bound_mps"], by_hand(T_ms), rel_tol=1e-12), (extra, r["err_bound_mps"])
     assert by_hand(6) > by_hand(5)
+
+
+def test_spread_over_boots():
+    """--boots: a case passes only when it passed in every boot; the per-boot figures are kept in
+    boot order and the distinct failure reasons listed once."""
+    def boot(rec_a, pass_a, reason_a=""):
+        return {"cases": [{"name": "a", "pass": pass_a, "reason": reason_a, "recovered_ms": rec_a,
+                           "max_err_degraded_mps": 1e-3, "err_bound_mps": 4e-3},
+                          {"name": "b", "pass": True, "reason": "", "recovered_ms": 0.0,
+                           "max_err_degraded_mps": 2e-3, "err_bound_mps": 4e-3}]}
+    sp = mf.spread([boot(17.0, True), boot(704.0, False, "recovered after 704 ms > 200 ms"),
+                    boot(None, False, "not recovered by the end of the run"), boot(20.0, True)])
+    a, b = sp
+    assert (a["name"], a["boots"], a["passed"], a["pass"]) == ("a", 4, 2, False)
+    assert a["recovered_ms"] == [17.0, 704.0, None, 20.0]
+    assert a["reasons"] == ["not recovered by the end of the run", "recovered after 704 ms > 200 ms"]
+    assert (b["passed"], b["pass"], b["reasons"]) == (4, True, [])

@@ -2,6 +2,7 @@
 """mrobs fault-injection campaign: one fault per run of the ECU over vcan0, checked from its output frames.
 
   tools/mrobs faults [--quick] [--case NAME ...] [--json FILE] [--out DIR] [--list] [--transport auto|host|guest]
+                     [--boots N]
 
 mrobs-hostsim (host_sim/can: plant + sensor and damper-controller nodes) injects the fault into the
 frames it sends (--fault, host_sim/can/README.md); mrobs-ecu (firmware/port/linux) runs the
@@ -797,7 +798,16 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--list", action="store_true", help="list the cases and exit")
     ap.add_argument("--evaluate-only", action="store_true",
                     help="no new runs: evaluate the session already in --out (after changing a bound)")
+    ap.add_argument("--boots", type=int, default=1, metavar="N",
+                    help="run the selection in N guest boots (--out/boot-<i>) and report each case's spread; "
+                         "a case passes only when it passed in every boot (default 1)")
     args = ap.parse_args(argv)
+    if args.boots < 1:
+        die(f"--boots {args.boots}: want >= 1")
+    if args.boots > 1:
+        if args.evaluate_only:
+            die("--boots with --evaluate-only: evaluate each boot-<i> folder on its own")
+        return run_boots(argv, args)
     W = core_warmup_s()
     allc = cases(W)
     if args.list:
@@ -904,6 +914,67 @@ def main(argv: list[str]) -> int:
     say(f"{len(results) - len(failed)}/{len(results)} passed in {wall:.0f} s wall")
     for r in failed:
         print(f"mrobs-faults: FAIL {r['name']}: {r['reason']}", file=sys.stderr)
+    return 1 if failed else 0
+
+
+# ----------------------------------------------------------------------------- several boots
+def spread(boots: list[dict]) -> list[dict]:
+    """Per case over the boots' result JSONs (same selection): how many boots it passed, its
+    recovered_ms and max error in each, the distinct failure reasons; pass = passed in every boot."""
+    names = [c["name"] for c in boots[0]["cases"]]
+    out = []
+    for name in names:
+        rs = [next(c for c in b["cases"] if c["name"] == name) for b in boots]
+        out.append({"name": name, "boots": len(rs), "passed": sum(1 for r in rs if r["pass"]),
+                    "recovered_ms": [r.get("recovered_ms") for r in rs],
+                    "max_err_degraded_mps": [r.get("max_err_degraded_mps") for r in rs],
+                    "err_bound_mps": [r.get("err_bound_mps") for r in rs],
+                    "reasons": sorted({r["reason"] for r in rs if not r["pass"]}),
+                    "pass": all(r["pass"] for r in rs)})
+    return out
+
+
+def run_boots(argv: list[str], args) -> int:
+    """--boots N: this command N times (each its own guest boot, so the real-time cases meet N
+    different phases between the ECU's and host_sim's timers), then the spread table."""
+    out = Path(args.out).resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    rest, skip = [], False
+    for a in argv:   # drop --boots/--out/--json (and their values): set per boot below
+        if skip:
+            skip = False
+            continue
+        if a in ("--boots", "--out", "--json"):
+            skip = True
+            continue
+        if a.startswith(("--boots=", "--out=", "--json=")):
+            continue
+        rest.append(a)
+    t0 = time.monotonic()
+    boots = []
+    for i in range(1, args.boots + 1):
+        d = out / f"boot-{i}"
+        say(f"boot {i}/{args.boots}: {d}")
+        p = subprocess.run([sys.executable, str(Path(__file__).resolve()), *rest, "--out", str(d),
+                            "--json", str(d / "result.json")])
+        if p.returncode not in (0, 1):
+            die(f"boot {i}: the campaign could not run (exit {p.returncode}); see {d}")
+        boots.append(json.loads((d / "result.json").read_text()))
+    sp = spread(boots)
+    print(f"{'case':26s} {'passed':>7s}  {'recovered_ms per boot':28s} {'max err per boot [mm/s]'}")
+    for c in sp:
+        rec = ", ".join("-" if x is None else f"{x:.0f}" for x in c["recovered_ms"])
+        err = ", ".join(f"{1e3 * x:.2f}" for x in c["max_err_degraded_mps"] if x is not None)
+        print(f"{c['name']:26s} {c['passed']:>3d}/{c['boots']:<3d}  {rec:28s} {err}")
+    summary = {"boots": args.boots, "cases": sp, "wall_s": round(time.monotonic() - t0, 1)}
+    (out / "spread.json").write_text(json.dumps(summary, indent=1) + "\n")
+    if args.json:
+        Path(args.json).write_text(json.dumps(summary, indent=1) + "\n")
+    failed = [c for c in sp if not c["pass"]]
+    say(f"{len(sp) - len(failed)}/{len(sp)} passed in all {args.boots} boots, {summary['wall_s']:.0f} s wall")
+    for c in failed:
+        print(f"mrobs-faults: FAIL {c['name']}: passed in {c['passed']} of {c['boots']} boots: "
+              f"{' | '.join(c['reasons'])}", file=sys.stderr)
     return 1 if failed else 0
 
 
