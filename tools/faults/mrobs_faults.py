@@ -907,14 +907,19 @@ def main(argv: list[str]) -> int:
                                                  "j_max_mps3": n.j_max, "noise_sigma_mps2": n.noise_sigma}
                                              for m, n in noms.items()},
                "core_warmup_s": W, "guest_clock": QEMU_CLOCK, "transport": transport, "wall_s": round(wall, 1), "seed": args.seed}
-    (out / "results.json").write_text(json.dumps(summary, indent=1) + "\n")
-    if args.json:
-        Path(args.json).write_text(json.dumps(summary, indent=1) + "\n")
+    write_summary(summary, out / "results.json", args.json)
     failed = [r for r in results if not r["pass"]]
     say(f"{len(results) - len(failed)}/{len(results)} passed in {wall:.0f} s wall")
     for r in failed:
         print(f"mrobs-faults: FAIL {r['name']}: {r['reason']}", file=sys.stderr)
     return 1 if failed else 0
+
+
+def write_summary(summary: dict, *paths) -> None:
+    """The run's JSON to its --out file and to --json when given (None is skipped)."""
+    for p in paths:
+        if p:
+            Path(p).write_text(json.dumps(summary, indent=1) + "\n")
 
 
 # ----------------------------------------------------------------------------- several boots
@@ -967,9 +972,7 @@ def run_boots(argv: list[str], args) -> int:
         err = ", ".join(f"{1e3 * x:.2f}" for x in c["max_err_degraded_mps"] if x is not None)
         print(f"{c['name']:26s} {c['passed']:>3d}/{c['boots']:<3d}  {rec:28s} {err}")
     summary = {"boots": args.boots, "cases": sp, "wall_s": round(time.monotonic() - t0, 1)}
-    (out / "spread.json").write_text(json.dumps(summary, indent=1) + "\n")
-    if args.json:
-        Path(args.json).write_text(json.dumps(summary, indent=1) + "\n")
+    write_summary(summary, out / "spread.json", args.json)
     failed = [c for c in sp if not c["pass"]]
     say(f"{len(sp) - len(failed)}/{len(sp)} passed in all {args.boots} boots, {summary['wall_s']:.0f} s wall")
     for c in failed:
