@@ -65,8 +65,8 @@ int main(int argc, char **argv)
         printf("FAIL table crc32 0x%08X != %s\n", (unsigned)t->crc32, STR(MROBS_GAINS_CRC32));
         fails++;
     }
-    if (n != 392u || sizeof(mrobs_gain_table_t) != 396u) {
-        printf("FAIL layout: %u bytes before crc32, sizeof %u (contract schema 2: 392, 396)\n", (unsigned)n,
+    if (n != 396u || sizeof(mrobs_gain_table_t) != 400u) {
+        printf("FAIL layout: %u bytes before crc32, sizeof %u (contract schema 3: 396, 400)\n", (unsigned)n,
                (unsigned)sizeof(mrobs_gain_table_t));
         fails++;
     }

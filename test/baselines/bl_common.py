@@ -16,8 +16,9 @@ RUNNER = BUILD / "tools" / "bench" / "runner" / "mrobs-bench-run"
 SIM = BUILD / "host_sim" / "mrobs-sim"
 DESIGN = ROOT / "gains" / "default" / "design.json"
 
-# gain_table.h field order (schema 2): 6 uint32, 14 scalar floats, then the arrays, then crc32.
-U32_FIELDS = ["schema_version", "form", "n_states", "n_vertices", "invalid_after_samples", "acq_samples"]
+# gain_table.h field order (schema 3): 7 uint32, 14 scalar floats, then the arrays, then crc32.
+U32_FIELDS = ["schema_version", "form", "n_states", "n_vertices", "invalid_after_samples", "acq_samples",
+              "sprung_fill_max_samples"]
 F32_FIELDS = ["Ts_s", "m_s_kg", "k_s_N_per_m", "c0a_Ns_per_m", "c0b_Ns_per_mA", "k0_N_per_m",
               "alpha_a_N_per_m", "alpha_b_N_per_mA", "A", "beta_per_m2", "gamma_per_m2", "current_lag",
               "current_max_A", "accel_limit_mps2"]
@@ -29,14 +30,14 @@ def default_fields() -> dict:
 
 def pack_table(fields: dict) -> bytes:
     """Raw mrobs_gain_table_t bytes (little-endian, CRC-32/ISO-HDLC over the bytes before crc32)."""
-    b = struct.pack("<6I", *[int(fields[k]) for k in U32_FIELDS])
+    b = struct.pack("<7I", *[int(fields[k]) for k in U32_FIELDS])
     b += struct.pack("<14f", *[float(fields[k]) for k in F32_FIELDS])
     for k in ("premise_min", "premise_max", "state_min", "state_max"):
         b += struct.pack(f"<{len(fields[k])}f", *fields[k])
     for k in ("gain", "gain_acq"):
         for row in fields[k]:
             b += struct.pack("<4f", *row)
-    assert len(b) == 392, len(b)
+    assert len(b) == 396, len(b)
     return b + struct.pack("<I", zlib.crc32(b) & 0xFFFFFFFF)
 
 

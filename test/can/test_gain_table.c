@@ -18,6 +18,7 @@ void test_gain_table_make(mrobs_gain_table_t *t)
     t->n_states = 3u;
     t->n_vertices = MROBS_N_VERTICES;
     t->invalid_after_samples = 20u;
+    t->sprung_fill_max_samples = 20u;
     t->Ts_s = 0.001f;
     t->m_s_kg = 400.0f;
     t->k_s_N_per_m = 30000.0f;

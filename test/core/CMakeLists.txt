@@ -9,7 +9,7 @@ if(NOT MROBS_HOST AND TARGET mrobs_qemu_mps2)
   target_link_libraries(mrobs_test_tables PUBLIC mrobs_qemu_mps2)
 endif()
 
-set(_groups api tables samples status bounds fuzz prediction bias acquisition)
+set(_groups api tables samples status outage bounds fuzz prediction bias acquisition)
 if(MROBS_HOST)
   add_executable(mrobs_test_core test_core.c)
   target_link_libraries(mrobs_test_core PRIVATE mrobs_test_tables)

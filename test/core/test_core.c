@@ -125,8 +125,8 @@ static void test_api(void)
     CHECK(mrobs_crc32(NULL, 0u) == 0u, "crc of nothing");
     CHECK(mrobs_crc32(check_str, 0u) == 0u, "crc of nothing");
 
-    /* layout: 99 32-bit words (schema 2), no padding, crc last */
-    CHECK(sizeof(mrobs_gain_table_t) == 99u * 4u, "table size %u", (unsigned)sizeof(mrobs_gain_table_t));
+    /* layout: 100 32-bit words (schema 3), no padding, crc last */
+    CHECK(sizeof(mrobs_gain_table_t) == 100u * 4u, "table size %u", (unsigned)sizeof(mrobs_gain_table_t));
     CHECK(CRC_OFF == sizeof(mrobs_gain_table_t) - 4u, "crc offset");
     CHECK(sizeof(mrobs_observer_t) <= 1024u, "state %u B > 1 KiB", (unsigned)sizeof(mrobs_observer_t));
     test_printf("sizeof(mrobs_observer_t) = %u B, sizeof(mrobs_gain_table_t) = %u B\n",
@@ -297,6 +297,14 @@ static void test_tables(void)
         t.invalid_after_samples = 0u;
         test_table_seal(&t);
         expect(&t, MROBS_ERR_RANGE, FOFF(invalid_after_samples), "invalid_after 0");
+        t = good;
+        t.sprung_fill_max_samples = t.invalid_after_samples - 1u; /* shorter than the hard limit */
+        test_table_seal(&t);
+        expect(&t, MROBS_ERR_RANGE, FOFF(sprung_fill_max_samples), "sprung_fill < invalid_after");
+        t = good;
+        t.sprung_fill_max_samples = 1000001u;
+        test_table_seal(&t);
+        expect(&t, MROBS_ERR_RANGE, FOFF(sprung_fill_max_samples), "sprung_fill > 1e6");
 
         /* sane ranges */
         range_case(&good, FOFF(Ts_s), 0.0f, "Ts 0");
@@ -612,6 +620,99 @@ static void test_status(void)
         (void)mrobs_observer_step(&obs, &in, &out);
     }
     CHECK(out.status == MROBS_STATUS_INVALID, "INVALID after exactly invalid_after_samples");
+}
+
+/* Outage limits (gain_table.h, schema 3): a gap of the sprung accel alone runs on the model fill
+ * for sprung_fill_max_samples; the unsprung accel or the command keeps invalid_after_samples. */
+static void run_clean(mrobs_observer_t *obs, uint32_t k0, uint32_t count, mrobs_output_t *out)
+{
+    uint32_t k;
+    for (k = 0; k < count; ++k) {
+        mrobs_input_t in = drive(k0 + k);
+        (void)mrobs_observer_step(obs, &in, out);
+    }
+}
+
+static void test_outage_limits(void)
+{
+    mrobs_gain_table_t t;
+    mrobs_observer_t obs;
+    mrobs_output_t out;
+    mrobs_input_t in;
+    uint32_t k, n, ns, pass, invalid_at;
+    const mrobs_health_t *hl;
+    test_table_make(&t, 4u);
+    n = t.invalid_after_samples;
+    t.sprung_fill_max_samples = n + 70u;
+    test_table_seal(&t);
+    ns = t.sprung_fill_max_samples;
+    CHECK(mrobs_table_check(&t, NULL) == MROBS_OK, "table with a longer sprung limit refused");
+
+    /* pass 0: sprung only, one sample short of its limit; pass 1: exactly its limit;
+     * pass 2: unsprung only (hard limit n although ns is longer); pass 3: the command only */
+    for (pass = 0u; pass < 4u; ++pass) {
+        const uint32_t len = (pass == 0u) ? (ns - 1u) : ((pass == 1u) ? ns : n + 10u);
+        (void)mrobs_observer_init(&obs, &t);
+        run_clean(&obs, 0u, obs.warmup_samples + 500u, &out);
+        CHECK(out.status == MROBS_STATUS_VALID, "pass %u: running", (unsigned)pass);
+        invalid_at = 0u;
+        for (k = 1; k <= len; ++k) {
+            in = drive(3000u + k);
+            in.valid_flags &= (pass <= 1u)   ? ~MROBS_IN_SPRUNG_OK
+                              : (pass == 2u) ? ~MROBS_IN_UNSPRUNG_OK
+                                             : ~MROBS_IN_CMD_OK;
+            (void)mrobs_observer_step(&obs, &in, &out);
+            check_out_sane(&t, &out, "outage limits");
+            if ((out.status == MROBS_STATUS_INVALID) && (invalid_at == 0u)) {
+                invalid_at = k;
+            }
+        }
+        hl = mrobs_observer_health(&obs);
+        if (pass == 0u) {
+            CHECK(invalid_at == 0u && out.status == MROBS_STATUS_DEGRADED,
+                  "sprung gap of %u < %u samples: INVALID at %u", (unsigned)len, (unsigned)ns, (unsigned)invalid_at);
+            CHECK(hl->consecutive_rejected == len && hl->consecutive_rejected_unsprung_cmd == 0u,
+                  "runs %u %u", (unsigned)hl->consecutive_rejected, (unsigned)hl->consecutive_rejected_unsprung_cmd);
+            /* data returns: no re-initialisation, VALID at once, the estimate carried on */
+            in = drive(3000u + len + 1u);
+            (void)mrobs_observer_step(&obs, &in, &out);
+            CHECK(out.status == MROBS_STATUS_VALID && (out.flags & MROBS_F_REINIT) == 0u && hl->reinits == 0u,
+                  "after the sprung gap: status %u flags %x", (unsigned)out.status, (unsigned)out.flags);
+            CHECK(fabsf(out.v_rel_mps) > 0.0f, "estimate carried over the gap");
+        } else if (pass == 1u) {
+            CHECK(invalid_at == ns, "sprung gap: INVALID at %u, want %u", (unsigned)invalid_at, (unsigned)ns);
+        } else {
+            CHECK(invalid_at == n, "pass %u: INVALID at %u, want %u", (unsigned)pass, (unsigned)invalid_at,
+                  (unsigned)n);
+            CHECK(hl->consecutive_rejected_unsprung_cmd == len, "unsprung/cmd run %u",
+                  (unsigned)hl->consecutive_rejected_unsprung_cmd);
+        }
+    }
+
+    /* a sprung gap with an unsprung gap of n - 1 inside it: neither limit is reached */
+    (void)mrobs_observer_init(&obs, &t);
+    run_clean(&obs, 0u, obs.warmup_samples + 500u, &out);
+    for (k = 1; k < ns; ++k) {
+        in = drive(3000u + k);
+        in.valid_flags &= ~MROBS_IN_SPRUNG_OK;
+        if ((k > 20u) && (k < 20u + n)) {
+            in.valid_flags &= ~MROBS_IN_UNSPRUNG_OK;
+        }
+        (void)mrobs_observer_step(&obs, &in, &out);
+        CHECK(out.status == MROBS_STATUS_DEGRADED, "mixed gap k %u: status %u", (unsigned)k, (unsigned)out.status);
+    }
+    /* equal limits are the schema-2 behaviour: a sprung gap goes INVALID at n */
+    test_table_make(&t, 4u);
+    CHECK(t.sprung_fill_max_samples == t.invalid_after_samples, "test table limits equal");
+    (void)mrobs_observer_init(&obs, &t);
+    run_clean(&obs, 0u, obs.warmup_samples + 500u, &out);
+    for (k = 1; k <= n; ++k) {
+        in = drive(3000u + k);
+        in.valid_flags &= ~MROBS_IN_SPRUNG_OK;
+        (void)mrobs_observer_step(&obs, &in, &out);
+        CHECK((out.status == MROBS_STATUS_INVALID) == (k == n), "equal limits k %u: status %u", (unsigned)k,
+              (unsigned)out.status);
+    }
 }
 
 /* ------------------------------------------------------------------------------- bounds */
@@ -937,6 +1038,7 @@ static int run(int argc, const char **argv)
     if (all || strcmp(g, "tables") == 0) { test_tables(); ran = 1; }
     if (all || strcmp(g, "samples") == 0) { test_samples(); ran = 1; }
     if (all || strcmp(g, "status") == 0) { test_status(); ran = 1; }
+    if (all || strcmp(g, "outage") == 0) { test_outage_limits(); ran = 1; }
     if (all || strcmp(g, "bounds") == 0) { test_bounds(); ran = 1; }
     if (all || strcmp(g, "fuzz") == 0) {
         test_fuzz((argc > 2) ? (uint32_t)strtoul(argv[2], NULL, 10) : 2000000u);

@@ -158,6 +158,7 @@ void test_table_make(mrobs_gain_table_t *t, uint32_t n_states)
     t->n_states = n_states;
     t->n_vertices = MROBS_N_VERTICES;
     t->invalid_after_samples = 50u;
+    t->sprung_fill_max_samples = 50u; /* schema-2 behaviour; test_core sets its own to test the split */
     t->Ts_s = (float)Ts;
     t->m_s_kg = 400.0f;
     t->k_s_N_per_m = 30000.0f;

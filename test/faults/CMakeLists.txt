@@ -11,3 +11,9 @@ if(MROBS_TREE_INDEPENDENT_TESTS)
   mrobs_add_pytest(NAME faults.metrics PATH ${CMAKE_CURRENT_SOURCE_DIR}/test_faults_metrics.py
                    LABELS unit faults TIMEOUT 60)
 endif()
+# the vehicle file's sprung-only outage limit against the study that chose it (core over mrobs-replay)
+mrobs_add_test(NAME faults.outage_study
+  COMMAND ${CMAKE_COMMAND} -E env MROBS_BUILD_DIR=${CMAKE_BINARY_DIR}
+          ${MROBS_PYTHON} ${CMAKE_SOURCE_DIR}/tools/faults/outage_study.py --check-vehicle
+  LABELS faults python TIMEOUT 300
+  WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})

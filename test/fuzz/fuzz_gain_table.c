@@ -89,6 +89,9 @@ static void require_documented_ranges(const mrobs_gain_table_t *t)
 {
     const double imax = (double)t->current_max_A;
     FUZZ_REQUIRE(t->invalid_after_samples >= 1u, "invalid_after_samples 0 accepted");
+    FUZZ_REQUIRE(t->sprung_fill_max_samples >= t->invalid_after_samples && t->sprung_fill_max_samples <= 1000000u,
+                 "sprung_fill_max_samples %u accepted (invalid_after %u)", (unsigned)t->sprung_fill_max_samples,
+                 (unsigned)t->invalid_after_samples);
     /* the README's limits as binary32 literals (the table's own precision) */
     FUZZ_REQUIRE(t->Ts_s >= 1e-5f && t->Ts_s <= 0.1f, "Ts %a accepted", (double)t->Ts_s);
     FUZZ_REQUIRE(t->m_s_kg >= 1.0f && t->m_s_kg <= 1e4f, "m_s %a accepted", (double)t->m_s_kg);

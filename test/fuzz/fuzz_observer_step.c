@@ -17,6 +17,7 @@
  *   - rejection flags exactly as the input rules say (flag off / non-finite / |a| > limit;
  *     command non-finite; measured current outside [-0.5, 1.5] i_max), CMD_CLAMPED likewise;
  *   - the status exactly as documented: INVALID after invalid_after_samples consecutive samples
+ *     with the unsprung accel or the command rejected, or sprung_fill_max_samples with any (schema 3),
  *     with a rejected required input, REINIT on the first clean one, WARMUP for round(2 s / Ts)
  *     samples after (re)init, DEGRADED on any rejection or warm-up, VALID otherwise;
  *   - never NUMERIC_FAULT with a validated table (observer.h: "never expected");
@@ -37,7 +38,7 @@
 
 typedef struct model {
     uint32_t steps, rej_sprung, rej_unsprung, rej_cmd, rej_meas, cmd_clamped, invalid_samples, reinits;
-    uint32_t degraded, consecutive, since_init, invalid;
+    uint32_t degraded, consecutive, consecutive_uc, since_init, invalid;
 } model_t;
 
 static void require_all_zero(const mrobs_output_t *o, const char *why)
@@ -118,11 +119,13 @@ static void step_and_check(mrobs_observer_t *obs, const mrobs_gain_table_t *t, m
     m->rej_meas += (meas_flag && !meas_ok);
     m->cmd_clamped += cmd_clamped;
     m->consecutive = rejected ? m->consecutive + 1u : 0u;
+    m->consecutive_uc = (!au_ok || !cmd_ok) ? m->consecutive_uc + 1u : 0u; /* schema 3 outage limits */
     uint32_t want;
     int reinit = 0;
     if (m->invalid && rejected) {
         want = MROBS_STATUS_INVALID;
-    } else if (!m->invalid && m->consecutive >= t->invalid_after_samples) {
+    } else if (!m->invalid && (m->consecutive_uc >= t->invalid_after_samples ||
+                               m->consecutive >= t->sprung_fill_max_samples)) {
         m->invalid = 1u;
         m->since_init = 0u;
         want = MROBS_STATUS_INVALID;
@@ -204,10 +207,11 @@ static void step_and_check(mrobs_observer_t *obs, const mrobs_gain_table_t *t, m
                  (unsigned)h->rejected_unsprung, (unsigned)h->rejected_cmd, (unsigned)h->rejected_meas,
                  (unsigned)h->cmd_clamped);
     FUZZ_REQUIRE(h->invalid_samples == m->invalid_samples && h->degraded_samples == m->degraded &&
-                     h->reinits == m->reinits && h->consecutive_rejected == m->consecutive,
-                 "status counters invalid %u degraded %u reinits %u consecutive %u",
+                     h->reinits == m->reinits && h->consecutive_rejected == m->consecutive &&
+                     h->consecutive_rejected_unsprung_cmd == m->consecutive_uc,
+                 "status counters invalid %u degraded %u reinits %u consecutive %u unsprung/cmd %u",
                  (unsigned)h->invalid_samples, (unsigned)h->degraded_samples, (unsigned)h->reinits,
-                 (unsigned)h->consecutive_rejected);
+                 (unsigned)h->consecutive_rejected, (unsigned)h->consecutive_rejected_unsprung_cmd);
     FUZZ_REQUIRE(h->numeric_faults == 0u, "numeric_faults %u", (unsigned)h->numeric_faults);
 }
 

@@ -46,6 +46,7 @@ Observer::Observer(const mrobs_gain_table_t &t)
     acq_ = static_cast<long>(t.acq_samples);
     accel_limit_ = t.accel_limit_mps2;
     invalid_after_ = t.invalid_after_samples;
+    sprung_fill_max_ = t.sprung_fill_max_samples;
     for (int p = 0; p < 3; ++p) {
         pmin_(p) = t.premise_min[p];
         pmax_(p) = t.premise_max[p];
@@ -96,13 +97,15 @@ Output Observer::step(double as, double au, double u)
 
     const bool rejected = !as_ok || !au_ok || !cmd_ok;
     consecutive_ = rejected ? consecutive_ + 1 : 0;
+    // schema 3: a sprung-only gap has its own, longer limit (it runs on the model fill)
+    consecutive_uc_ = (!au_ok || !cmd_ok) ? consecutive_uc_ + 1 : 0;
     if (invalid_) {
         if (rejected) {
             return Output{Vec4::Zero(), i_, Vec3::Zero(), Vec8::Zero(), 0.0};
         }
         invalid_ = false;
         restart();
-    } else if (consecutive_ >= invalid_after_) {
+    } else if (consecutive_uc_ >= invalid_after_ || consecutive_ >= sprung_fill_max_) {
         invalid_ = true;
         restart();
         return Output{Vec4::Zero(), i_, Vec3::Zero(), Vec8::Zero(), 0.0};

@@ -54,6 +54,7 @@ STATUS = {0: "INIT", 1: "VALID", 2: "DEGRADED", 3: "INVALID", 4: "CONFIG_FAULT"}
 F_SPRUNG_INV, F_UNSPRUNG_INV, F_CURRENT_INV = 1, 2, 4
 F_SPRUNG_E2E, F_UNSPRUNG_E2E, F_CURRENT_E2E, F_SENSOR, F_CLIPPED = 8, 16, 32, 64, 128
 INVALID_AFTER = 50        # gains/default invalid_after_samples (checked against design.json below)
+SPRUNG_FILL_MAX = 175     # gains/default sprung_fill_max_samples: a sprung-only gap's limit (checked too)
 BIAS_AFTER_S = 3.5        # bias_step_sprung and its still-car reference run this long after the step
 STUCK_AFTER = 20          # firmware/app mrobs_app_default_config() stuck_after_samples (the ECU's default)
 E2E_TIMEOUT_ACCEL_MS, E2E_TIMEOUT_CMD_MS, E2E_TIMEOUT_OUT_MS = 5, 10, 5   # firmware/can/mrobs.dbc
@@ -151,19 +152,24 @@ def cases(warmup_s: float | None = None) -> list[dict]:
     L.append(C("loss_random_1pct", LS, f"drop,ch=accel,p=0.01,t0={_s(ls)},dur=0.5", t0=ls, dur=0.5, quick=True,
                expect=E(True, ["DEGRADED"], F_SPRUNG_INV | F_UNSPRUNG_INV, 0,
                         why="a step without a fresh frame marks the channel invalid in that same output")))
-    for ch, bit in (("sprung", F_SPRUNG_INV), ("unsprung", F_UNSPRUNG_INV)):
+    for ch, bit, lim in (("sprung", F_SPRUNG_INV, SPRUNG_FILL_MAX), ("unsprung", F_UNSPRUNG_INV, INVALID_AFTER)):
         for ms in (5, 20, 100):
             L.append(C(f"loss_burst_{ms}ms_{ch}", LS, f"drop,ch={ch},t0={_s(ls)},dur={ms / 1000:g}", t0=ls,
                        dur=ms / 1000,
                        # in --quick; with the dyno-fit gains (small certified gains, ~6 s time
                        # constant) even a 5 ms gap misses the 200 ms recovery bar (README, results)
                        quick=(ms == 5 and ch == "sprung"),
-                       # INVALID beyond 50 samples: a re-init, whose warm-up W must fit in the run too
-                       duration=round(ls + W + 1.5, 3) if ms > INVALID_AFTER else None,   # 6.0 s at W = 2 s
-                       expect=E(True, ["DEGRADED", "INVALID"] if ms > INVALID_AFTER else ["DEGRADED"], bit, 0,
+                       # INVALID beyond the channel's limit (gain_table.h, outage limits: a sprung-only
+                       # gap runs on the model fill for SPRUNG_FILL_MAX samples): a re-init, whose
+                       # warm-up W must fit in the run too
+                       duration=round(ls + W + 1.5, 3) if ms > lim else None,   # 6.0 s at W = 2 s
+                       expect=E(True, ["DEGRADED", "INVALID"] if ms > lim else ["DEGRADED"], bit, 0,
+                                limit_samples=lim,
                                 why="missing frame: the same step's output flags it; INVALID after "
-                                    f"{INVALID_AFTER} consecutive rejected samples" if ms > INVALID_AFTER else
-                                    "missing frame: the same step's output flags it")))
+                                    f"{lim} consecutive rejected samples" if ms > lim else
+                                    "missing frame: the same step's output flags it" +
+                                    (f"; a sprung-only gap runs on the model fill up to {lim} samples"
+                                     if ch == "sprung" and ms > INVALID_AFTER else ""))))
     L.append(C("loss_cmd_50ms", LS, f"drop,ch=cmd,t0={_s(ls)},dur=0.05", t0=ls, dur=0.05, quick=True,
                expect=E(True, ["DEGRADED"], F_CURRENT_INV, E2E_TIMEOUT_CMD_MS + 1, err="cmd",
                         why="a command is a held value: invalid only after its 10 ms E2E timeout (DBC)")))
@@ -185,10 +191,12 @@ def cases(warmup_s: float | None = None) -> list[dict]:
     L.append(C("stuck_sprung_200ms", LS, f"stuck,ch=sprung,t0={_s(ls)},dur=0.2", t0=ls, dur=0.2,
                duration=round(ls + W + 1.5, 3),   # a re-init: as loss_burst_100ms (6.0 s at W = 2 s)
                expect=E(True, ["DEGRADED", "INVALID"], F_SPRUNG_INV | F_SENSOR, STUCK_AFTER,
+                        limit_samples=SPRUNG_FILL_MAX,
                         why=f"the ECU's stuck monitor (app.h stuck_after_samples = {STUCK_AFTER}): valid frames "
                             f"(good CRC, counter, SensorStatus OK) whose value is bit-identical "
                             f"{STUCK_AFTER} times in a row; from the {STUCK_AFTER}th on SensorFault + "
-                            f"SprungInvalid, INVALID after {INVALID_AFTER} rejected samples")))
+                            f"SprungInvalid, INVALID after {SPRUNG_FILL_MAX} rejected samples (sprung-only "
+                            f"limit: {200 - STUCK_AFTER + 1} are rejected)")))
     L.append(C("saturation_unsprung_20ms", LS, f"sat,ch=unsprung,t0={_s(ls)},dur=0.02", t0=ls, dur=0.02,
                expect=E(True, ["DEGRADED"], F_UNSPRUNG_INV | F_SENSOR, 0,
                         why="the raw saturation code (+-32767) is decoded as SensorStatus SATURATED in the "
@@ -433,7 +441,7 @@ def error_bound(case: dict, nom: Nominal, gap_ms: float, design: dict) -> tuple[
     T = gap_ms / 1000.0
     base = nom.e_max
     if m in ("hold", "linkdown"):
-        T = min(T, INVALID_AFTER / 1000.0)
+        T = min(T, ex.get("limit_samples", INVALID_AFTER) * DT_MS / 1000.0)
         b = 1.5 * (base + 0.5 * nom.j_max * T * T + 4 * nom.noise_sigma * T)
         return b, (f"1.5 x (nominal max {base * 1e3:.2f} + jerk {nom.j_max:.0f} m/s^3 x T^2/2 + 4 sigma "
                    f"{nom.noise_sigma:.3f} m/s^2 x T), T = {T * 1e3:.0f} ms held input")
@@ -824,6 +832,9 @@ def main(argv: list[str]) -> int:
     design = json.loads(DESIGN.read_text())["table"]["fields"]
     if design["invalid_after_samples"] != INVALID_AFTER:
         die(f"{DESIGN}: invalid_after_samples {design['invalid_after_samples']} != {INVALID_AFTER} assumed here")
+    if design.get("sprung_fill_max_samples") != SPRUNG_FILL_MAX:
+        die(f"{DESIGN}: sprung_fill_max_samples {design.get('sprung_fill_max_samples')} != {SPRUNG_FILL_MAX} "
+            "assumed here")
     app_c = ROOT / "firmware" / "app" / "src" / "app.c"
     m = re.search(r"#define DEFAULT_STUCK_AFTER_SAMPLES (\d+)u", app_c.read_text())
     if m is None or int(m.group(1)) != STUCK_AFTER:

@@ -39,13 +39,14 @@ BUILD = Path(os.environ.get("MROBS_BUILD_DIR", ROOT / "build" / "host-release"))
 
 # gain_table.h field order: (name, struct code, count)
 LAYOUT = [("schema_version", "I", 1), ("form", "I", 1), ("n_states", "I", 1), ("n_vertices", "I", 1),
-          ("invalid_after_samples", "I", 1), ("acq_samples", "I", 1), ("Ts_s", "f", 1), ("m_s_kg", "f", 1), ("k_s_N_per_m", "f", 1),
+          ("invalid_after_samples", "I", 1), ("acq_samples", "I", 1), ("sprung_fill_max_samples", "I", 1),
+          ("Ts_s", "f", 1), ("m_s_kg", "f", 1), ("k_s_N_per_m", "f", 1),
           ("c0a_Ns_per_m", "f", 1), ("c0b_Ns_per_mA", "f", 1), ("k0_N_per_m", "f", 1),
           ("alpha_a_N_per_m", "f", 1), ("alpha_b_N_per_mA", "f", 1), ("A", "f", 1), ("beta_per_m2", "f", 1),
           ("gamma_per_m2", "f", 1), ("current_lag", "f", 1), ("current_max_A", "f", 1),
           ("accel_limit_mps2", "f", 1), ("premise_min", "f", 3), ("premise_max", "f", 3),
           ("state_min", "f", 4), ("state_max", "f", 4), ("gain", "f", 32), ("gain_acq", "f", 32)]
-TABLE_BYTES = 396   # schema 2
+TABLE_BYTES = 400   # schema 3
 
 
 def die(msg: str, code: int = 2) -> "NoReturn":  # noqa: F821

@@ -267,6 +267,10 @@ int32_t mrobs_table_check(const mrobs_gain_table_t *t, uint32_t *bad_offset_byte
     if (t->acq_samples > MROBS_INVALID_AFTER_MAX) {
         return fail(bad_offset_bytes, OFF(acq_samples), MROBS_ERR_RANGE);
     }
+    if ((t->sprung_fill_max_samples < t->invalid_after_samples) ||
+        (t->sprung_fill_max_samples > MROBS_INVALID_AFTER_MAX)) {
+        return fail(bad_offset_bytes, OFF(sprung_fill_max_samples), MROBS_ERR_RANGE);
+    }
     /* acquisition-phase gains: same rules as gain; all 0 when the phase is off */
     for (j = 0u; j < MROBS_N_VERTICES; ++j) {
         for (s = 0u; s < MROBS_MAX_STATES; ++s) {
@@ -479,6 +483,12 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
     } else {
         hl->consecutive_rejected = 0u;
     }
+    /* gain_table.h, outage limits: a sprung-only gap runs on the model fill up to its own limit */
+    if ((!au_ok) || (!cmd_ok)) {
+        sat_inc(&hl->consecutive_rejected_unsprung_cmd);
+    } else {
+        hl->consecutive_rejected_unsprung_cmd = 0u;
+    }
     if (obs->invalid != 0u) {
         if (required_rejected) {
             sat_inc(&hl->invalid_samples);
@@ -489,7 +499,8 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
         reset_estimate(obs);
         flags |= MROBS_F_REINIT;
         sat_inc(&hl->reinits);
-    } else if (hl->consecutive_rejected >= t->invalid_after_samples) {
+    } else if ((hl->consecutive_rejected_unsprung_cmd >= t->invalid_after_samples) ||
+               (hl->consecutive_rejected >= t->sprung_fill_max_samples)) {
         obs->invalid = 1u;
         reset_estimate(obs);
         sat_inc(&hl->invalid_samples);

@@ -41,7 +41,7 @@ def test_bench_report(tmp_path):
     ins = fig["insns_per_step"]
     assert ins["calls"] == 30000 and ins["median"] <= 1000 and ins["max"] <= 1500 and ins["min"] > 100
     assert fig["flash_bytes"]["total"] <= 8192 and fig["flash_bytes"]["default_gains"] >= 264
-    assert fig["state_bytes"] <= 1024 and fig["table_bytes"] == 396   # gain_table.h schema 2: 99 32-bit words
+    assert fig["state_bytes"] <= 1024 and fig["table_bytes"] == 400   # gain_table.h schema 3: 100 32-bit words
     assert 0 < fig["stack_measured_bytes"] <= fig["stack_su_bytes"]["mrobs_observer_step"] + 64
     assert fig["stack_su_bytes"]["qualifier"] == "static"
     assert not [s for s in fig["core_external_symbols"] if s not in ("memcpy", "memset")]

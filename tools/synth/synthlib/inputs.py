@@ -39,6 +39,7 @@ class Vehicle:
     bias_max_mps2: float
     accel_limit_mps2: float
     invalid_after_samples: int
+    sprung_fill_max_samples: int
 
     @property
     def Ts_s(self) -> float:
@@ -122,9 +123,15 @@ def load_vehicle(path: Path) -> Vehicle:
     inv = _num(w, sen, "invalid_after_samples", positive=True)
     if inv != int(inv) or inv > 1e6:
         raise InputError(f"{w}: field 'invalid_after_samples' must be an integer 1..1000000, got {inv:g}")
+    # optional (gain_table.h, outage limits): without it a sprung-only gap has the same limit
+    sfill = _num(w, sen, "sprung_fill_max_samples", positive=True) if "sprung_fill_max_samples" in sen else inv
+    if sfill != int(sfill) or sfill > 1e6 or sfill < inv:
+        raise InputError(f"{w}: field 'sprung_fill_max_samples' must be an integer "
+                         f"invalid_after_samples ({int(inv)})..1000000, got {sfill:g}")
     return Vehicle(name=str(doc.get("name", path.stem)), provenance=str(doc.get("provenance", "")),
                    v_max_mps=v_max, x1_max_m=x1_max, sample_rate_Hz=fs, noise_rms_mps2=noise,
-                   bias_max_mps2=bias, accel_limit_mps2=alim, invalid_after_samples=int(inv), **masses)
+                   bias_max_mps2=bias, accel_limit_mps2=alim, invalid_after_samples=int(inv),
+                   sprung_fill_max_samples=int(sfill), **masses)
 
 
 def load_fit(path: Path) -> FitInput:

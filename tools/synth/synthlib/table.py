@@ -7,7 +7,7 @@ import zlib
 
 import numpy as np
 
-SCHEMA_VERSION = 2   # 2: acquisition-phase gains (acq_samples, gain_acq)
+SCHEMA_VERSION = 3   # 2: acquisition-phase gains (acq_samples, gain_acq); 3: sprung_fill_max_samples
 FORM_DMVT_BLENDED = 1
 # form 1 with the exact implicit-Euler z step (gain_table.h), see model.phi_implicit
 FORM_DMVT_BLENDED_IMPLICIT_Z = 2
@@ -18,7 +18,7 @@ MAX_STATES = 4
 # (name, kind, count) in declaration order of mrobs_gain_table_t; kind 'u' = uint32, 'f' = float32
 LAYOUT = [
     ("schema_version", "u", 1), ("form", "u", 1), ("n_states", "u", 1), ("n_vertices", "u", 1),
-    ("invalid_after_samples", "u", 1), ("acq_samples", "u", 1),
+    ("invalid_after_samples", "u", 1), ("acq_samples", "u", 1), ("sprung_fill_max_samples", "u", 1),
     ("Ts_s", "f", 1), ("m_s_kg", "f", 1), ("k_s_N_per_m", "f", 1), ("c0a_Ns_per_m", "f", 1),
     ("c0b_Ns_per_mA", "f", 1), ("k0_N_per_m", "f", 1), ("alpha_a_N_per_m", "f", 1),
     ("alpha_b_N_per_mA", "f", 1), ("A", "f", 1), ("beta_per_m2", "f", 1), ("gamma_per_m2", "f", 1),

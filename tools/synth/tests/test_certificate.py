@@ -76,7 +76,7 @@ def test_c_table_bytes_and_crc():
         assert float.fromhex(lit) == x and float(np.float32(x)) == x
     # CRC-32/ISO-HDLC over the little-endian packed struct, independent packing here
     buf = b"".join(struct.pack("<I", int(x)) if k == "u" else struct.pack("<f", x) for k, x in T.flat_values(fields))
-    assert len(buf) == 392   # schema 2: 98 32-bit words before crc32 (gain_table.h)
+    assert len(buf) == 396   # schema 3: 99 32-bit words before crc32 (gain_table.h)
     crc = zlib.crc32(buf) & 0xFFFFFFFF
     assert f"0x{crc:08X}" == rec["table"]["crc32"]
     assert f".crc32 = 0x{crc:08X}u" in src

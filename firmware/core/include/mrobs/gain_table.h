@@ -73,6 +73,12 @@
  *     fill follows the model's dynamics over the gap (error = change of the model residual,
  *     not the change of the acceleration); the unsprung one is a zero-order hold (its force
  *     balance needs the unknown road).
+ *   - Outage limits (schema 3, 2026-12-21): the core goes INVALID (and re-initialises when data
+ *     returns) after invalid_after_samples consecutive samples with accel_unsprung or the command
+ *     rejected, or after sprung_fill_max_samples consecutive samples with any of the three
+ *     rejected. A gap of accel_sprung alone runs on the model fill above, whose error grows far
+ *     more slowly than the unsprung hold's, so its limit may be longer; equal limits give the
+ *     schema-2 behaviour (one count over all three inputs).
  *
  * Byte layout: every field is 32 bits (uint32_t or IEEE-754 binary32), no padding; the uint32_t
  * fields come first, every field from Ts_s up to crc32 is a binary32;
@@ -89,10 +95,12 @@
 extern "C" {
 #endif
 
-#define MROBS_GAIN_SCHEMA_VERSION 2u /* 2: acquisition-phase gains (acq_samples, gain_acq) */
-#define MROBS_MAX_STATES 4u          /* x1, v, z, b */
-#define MROBS_N_PREMISES 3u          /* current_A, J1, J2 */
-#define MROBS_N_VERTICES 8u          /* 2^MROBS_N_PREMISES */
+#define MROBS_GAIN_SCHEMA_VERSION                                                                            \
+    3u                      /* 2: acquisition-phase gains (acq_samples, gain_acq);                           \
+                               3: sprung_fill_max_samples */
+#define MROBS_MAX_STATES 4u /* x1, v, z, b */
+#define MROBS_N_PREMISES 3u /* current_A, J1, J2 */
+#define MROBS_N_VERTICES 8u /* 2^MROBS_N_PREMISES */
 
 /* Observer forms (they differ only in step 2's z update). The core refuses any other form. */
 #define MROBS_FORM_DMVT_BLENDED 1u            /* linearly implicit Euler z step */
@@ -110,26 +118,31 @@ extern "C" {
 #define MROBS_P_J2 2u      /* dg/dz [1/s] */
 
 typedef struct mrobs_gain_table {
-    uint32_t schema_version;        /* == MROBS_GAIN_SCHEMA_VERSION */
-    uint32_t form;                  /* MROBS_FORM_* */
-    uint32_t n_states;              /* 3 (x1, v, z) or 4 (+ b) */
-    uint32_t n_vertices;            /* == MROBS_N_VERTICES */
-    uint32_t invalid_after_samples; /* consecutive rejected samples before status INVALID */
-    uint32_t acq_samples;           /* samples after (re)initialisation that use gain_acq (0: none) */
-    float Ts_s;                     /* observer step [s] (0.001) */
-    float m_s_kg;                   /* quarter-car sprung mass [kg] */
-    float k_s_N_per_m;              /* suspension spring [N/m] */
-    float c0a_Ns_per_m;             /* eq. 4 */
-    float c0b_Ns_per_mA;            /* eq. 4, per ampere */
-    float k0_N_per_m;               /* eq. 1 */
-    float alpha_a_N_per_m;          /* eq. 3 */
-    float alpha_b_N_per_mA;         /* eq. 3, per ampere */
-    float A;                        /* eq. 2 [-] */
-    float beta_per_m2;              /* eq. 2, n = 2 [1/m^2] */
-    float gamma_per_m2;             /* eq. 2, n = 2 [1/m^2] */
-    float current_lag;              /* 1 - exp(-eta Ts) [-], eq. 5 discretised */
-    float current_max_A;            /* command/measured current range [0, max] */
-    float accel_limit_mps2;         /* |accel| above this is rejected as out of sensor range */
+    uint32_t schema_version;          /* == MROBS_GAIN_SCHEMA_VERSION */
+    uint32_t form;                    /* MROBS_FORM_* */
+    uint32_t n_states;                /* 3 (x1, v, z) or 4 (+ b) */
+    uint32_t n_vertices;              /* == MROBS_N_VERTICES */
+    uint32_t invalid_after_samples;   /* consecutive samples with accel_unsprung or the command
+                                         rejected before status INVALID */
+    uint32_t acq_samples;             /* samples after (re)initialisation that use gain_acq (0: none) */
+    uint32_t sprung_fill_max_samples; /* consecutive samples with any required input rejected before
+                                         status INVALID: a gap of accel_sprung alone is bridged by
+                                         the model fill (step 2) this long; in
+                                         [invalid_after_samples, 1e6] */
+    float Ts_s;                       /* observer step [s] (0.001) */
+    float m_s_kg;                     /* quarter-car sprung mass [kg] */
+    float k_s_N_per_m;                /* suspension spring [N/m] */
+    float c0a_Ns_per_m;               /* eq. 4 */
+    float c0b_Ns_per_mA;              /* eq. 4, per ampere */
+    float k0_N_per_m;                 /* eq. 1 */
+    float alpha_a_N_per_m;            /* eq. 3 */
+    float alpha_b_N_per_mA;           /* eq. 3, per ampere */
+    float A;                          /* eq. 2 [-] */
+    float beta_per_m2;                /* eq. 2, n = 2 [1/m^2] */
+    float gamma_per_m2;               /* eq. 2, n = 2 [1/m^2] */
+    float current_lag;                /* 1 - exp(-eta Ts) [-], eq. 5 discretised */
+    float current_max_A;              /* command/measured current range [0, max] */
+    float accel_limit_mps2;           /* |accel| above this is rejected as out of sensor range */
     float premise_min[MROBS_N_PREMISES];
     float premise_max[MROBS_N_PREMISES];
     float state_min[MROBS_MAX_STATES]; /* physical/sector clamps; unused rows 0 */

@@ -47,8 +47,11 @@ extern "C" {
 /* VALID: every required input of this sample was accepted and the warm-up is over.
  * DEGRADED: some input was rejected (prediction with what is trusted), or the estimate is still
  *   converging after (re)initialisation (MROBS_F_WARMUP).
- * INVALID: no usable estimate (not initialised, bad table, or table.invalid_after_samples
- *   consecutive samples with a rejected required input); outputs are 0. */
+ * INVALID: no usable estimate (not initialised, bad table, table.invalid_after_samples
+ *   consecutive samples with accel_unsprung or the command rejected, or
+ *   table.sprung_fill_max_samples consecutive samples with any required input rejected: a gap of
+ *   accel_sprung alone runs on the model fill that long, gain_table.h "Outage limits");
+ *   outputs are 0. */
 #define MROBS_STATUS_VALID 0u
 #define MROBS_STATUS_DEGRADED 1u
 #define MROBS_STATUS_INVALID 2u
@@ -97,19 +100,22 @@ typedef struct mrobs_input {
 
 /* Health counters. Every counter saturates at UINT32_MAX (never wraps). */
 typedef struct mrobs_health {
-    uint32_t samples;              /* steps run since init */
-    uint32_t rejected_sprung;      /* samples with accel_sprung rejected */
-    uint32_t rejected_unsprung;    /* samples with accel_unsprung rejected */
-    uint32_t rejected_cmd;         /* samples with the current command rejected */
-    uint32_t rejected_meas;        /* samples with a flagged measured current rejected */
-    uint32_t cmd_clamped;          /* samples with the command clamped to its range */
-    uint32_t premise_clamped;      /* samples with a premise clamped to its sector */
-    uint32_t state_clamped;        /* samples with a state clamped to its bound */
-    uint32_t numeric_faults;       /* non-finite intermediates (state reset) */
-    uint32_t degraded_samples;     /* samples reported DEGRADED */
-    uint32_t invalid_samples;      /* samples reported INVALID */
-    uint32_t reinits;              /* re-initialisations after INVALID */
-    uint32_t consecutive_rejected; /* current run of samples with a required input rejected */
+    uint32_t samples;                           /* steps run since init */
+    uint32_t rejected_sprung;                   /* samples with accel_sprung rejected */
+    uint32_t rejected_unsprung;                 /* samples with accel_unsprung rejected */
+    uint32_t rejected_cmd;                      /* samples with the current command rejected */
+    uint32_t rejected_meas;                     /* samples with a flagged measured current rejected */
+    uint32_t cmd_clamped;                       /* samples with the command clamped to its range */
+    uint32_t premise_clamped;                   /* samples with a premise clamped to its sector */
+    uint32_t state_clamped;                     /* samples with a state clamped to its bound */
+    uint32_t numeric_faults;                    /* non-finite intermediates (state reset) */
+    uint32_t degraded_samples;                  /* samples reported DEGRADED */
+    uint32_t invalid_samples;                   /* samples reported INVALID */
+    uint32_t reinits;                           /* re-initialisations after INVALID */
+    uint32_t consecutive_rejected;              /* current run of samples with a required input rejected */
+    uint32_t consecutive_rejected_unsprung_cmd; /* current run of samples with accel_unsprung or
+                                                   the command rejected (the sprung fill cannot
+                                                   bridge those) */
 } mrobs_health_t;
 
 /* Outputs of one step. All values finite. While INVALID: v_rel_mps and x are 0. */

@@ -1,0 +1,202 @@
+#!/usr/bin/env python3
+"""tools/mrobs outage-study: how long may a gap of the sprung accelerometer alone run on the core's
+model fill before the observer must report INVALID? (gain_table.h, "Outage limits".)
+
+The core fills a rejected sprung sample with the model's sprung acceleration plus the last trusted
+residual, and a rejected unsprung sample with the last trusted one (gain_table.h, "Gap fill").
+The unsprung hold is accepted today for invalid_after_samples - 1 samples. This study measures,
+with the core itself (mrobs-replay on a table copy with no sprung limit), the largest velocity
+error a consumer sees during and up to 200 ms after
+
+  - the reference: an unsprung-only gap of invalid_after_samples - 1 samples (the longest the
+    core accepts), and
+  - candidates: sprung-only gaps of L samples, L on a grid,
+
+on two plants (bouc-wen = the observer's own model, spencer = phenomenological truth, i.e. model
+mismatch) and four roads, with the gap started at several phases of the road. It recommends the
+largest L whose worst error is no larger than the reference's on EVERY (plant, road): a sprung gap
+of that length is then never worse than what the core already accepts for the unsprung channel.
+
+  tools/mrobs outage-study                      # the full grid (~1-2 min), table + recommendation
+  tools/mrobs outage-study --json out/outage_study.json
+  tools/mrobs outage-study --check-vehicle      # also fail (exit 1) unless the vehicle file's
+                                                # sprung_fill_max_samples meets the criterion
+
+Exit: 0 ok, 1 --check-vehicle failed, 2 could not run (one line naming the file or tool).
+"""
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "tools" / "synth"))
+from synthlib import table as T  # noqa: E402  (pins the BLAS first; only the packer is used)
+from synthlib import inputs as I  # noqa: E402
+
+BUILD = Path(os.environ.get("MROBS_BUILD_DIR", ROOT / "build" / "host-release"))
+if not BUILD.is_absolute():
+    BUILD = (Path.cwd() / BUILD).resolve()
+SIM = BUILD / "host_sim" / "mrobs-sim"
+REPLAY = BUILD / "tools" / "replay" / "mrobs-replay"
+DESIGN = ROOT / "gains" / "default" / "design.json"
+SPENCER_FIT = ROOT / "gains" / "fit" / "damper_fit.json"
+VEHICLE = ROOT / "gains" / "vehicles" / "default.toml"
+
+PLANTS = ("bouc-wen", "spencer")
+ROADS = ("paper-2hz-low", "paper-4hz-high", "iso-B-15", "iso-C-25")
+GRID = tuple(range(50, 301, 25))          # candidate sprung limits [samples]
+PHASES_S = tuple(3.0 + 0.0625 * i for i in range(8))   # gap starts: one 2 Hz period in 8 steps
+AFTER_S = 0.2                             # the error counted up to 200 ms after the gap (issue 7)
+DURATION_S = 6.0
+
+
+def die(msg: str) -> "NoReturn":  # noqa: F821
+    print(f"mrobs outage-study: error: {msg}", file=sys.stderr, flush=True)
+    sys.exit(2)
+
+
+def table_bytes(fields: dict) -> bytes:
+    tab = T.round_table(fields)
+    return T.pack(tab) + T.crc32(tab).to_bytes(4, "little")
+
+
+def simulate(road: str, plant: str, out: Path) -> np.ndarray:
+    cmd = [str(SIM), road, "--plant", plant, "--design", str(DESIGN), "--spencer-fit", str(SPENCER_FIT),
+           "--duration", str(DURATION_S), "--out", str(out), "--quiet"]
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    if r.returncode != 0:
+        die(f"{SIM}: {road} {plant}: exit {r.returncode}: {r.stderr.strip().splitlines()[-1:]}")
+    with open(out) as f:
+        head = f.readline().strip().split(",")
+    data = np.loadtxt(out, delimiter=",", skiprows=1)
+    cols = {k: data[:, head.index(k)] for k in ("t_s", "accel_sprung_mps2", "accel_unsprung_mps2",
+                                                "current_cmd_A", "v_rel_true_mps")}
+    return np.column_stack([cols["t_s"], cols["accel_sprung_mps2"], cols["accel_unsprung_mps2"],
+                            cols["current_cmd_A"], cols["v_rel_true_mps"]])
+
+
+def replay(rec: np.ndarray, ch: int, k0: int, n: int, tbl: Path, work: Path) -> tuple[np.ndarray, list]:
+    """The core over rec with channel ch (1 sprung, 2 unsprung) NaN for n samples from k0."""
+    x = rec[:, :4].copy()
+    x[k0:k0 + n, ch] = np.nan
+    inp, out = work / "in.csv", work / "out.csv"
+    np.savetxt(inp, x, delimiter=",", fmt="%.10g", comments="",
+               header="t_s,accel_sprung_mps2,accel_unsprung_mps2,current_cmd_A")
+    r = subprocess.run([str(REPLAY), "--in", str(inp), "--out", str(out), "--table", str(tbl)],
+                       capture_output=True, text=True)
+    if r.returncode != 0:
+        die(f"{REPLAY}: exit {r.returncode}: {r.stderr.strip()}")
+    v, st = [], []
+    with open(out) as f:
+        f.readline()
+        for line in f:
+            p = line.rstrip("\n").split(",")
+            v.append(float(p[1]))
+            st.append(p[2])
+    return np.array(v), st
+
+
+def worst_error(rec, ch, n, tbl, work, ts) -> tuple[float, bool]:
+    """Largest |v_hat - v| over [gap start, gap end + 200 ms] over all phases [m/s]; any INVALID."""
+    worst, invalid = 0.0, False
+    after = int(round(AFTER_S / ts))
+    for t0 in PHASES_S:
+        k0 = int(round(t0 / ts))
+        v, st = replay(rec, ch, k0, n, tbl, work)
+        e = np.abs(v - rec[:, 4])[k0:k0 + n + after]
+        worst = max(worst, float(np.max(e)))
+        invalid |= "INVALID" in st[k0:k0 + n + after]
+    return worst, invalid
+
+
+def main(argv: list[str]) -> int:
+    ap = argparse.ArgumentParser(prog="tools/mrobs outage-study", description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--json", type=Path, help="write the figures and the recommendation here")
+    ap.add_argument("--check-vehicle", action="store_true",
+                    help=f"exit 1 unless {VEHICLE.relative_to(ROOT)}'s sprung_fill_max_samples meets the criterion")
+    ap.add_argument("--quick", action="store_true", help="one plant pair and two roads (a smoke run)")
+    a = ap.parse_args(argv)
+    for p in (SIM, REPLAY):
+        if not p.exists():
+            die(f"{p}: not built (tools/mrobs build)")
+    try:
+        fields = json.loads(DESIGN.read_text())["table"]["fields"]
+        ts = float(fields["Ts_s"])
+        n_inv = int(fields["invalid_after_samples"])
+    except (OSError, KeyError, ValueError, TypeError) as e:
+        die(f"{DESIGN}: table.fields unreadable ({type(e).__name__}: {e})")
+    roads = ROADS[:2] if a.quick else ROADS
+    t_start = time.monotonic()
+    with tempfile.TemporaryDirectory(prefix="mrobs-outage-") as tmp:
+        work = Path(tmp)
+        nolimit = dict(copy.deepcopy(fields), sprung_fill_max_samples=1000000)
+        tbl = work / "nolimit.bin"
+        tbl.write_bytes(table_bytes(nolimit))
+        rows = []
+        total = len(PLANTS) * len(roads)
+        for i, (plant, road) in enumerate([(p, r) for p in PLANTS for r in roads]):
+            rec = simulate(road, plant, work / "sim.csv")
+            ref, ref_inv = worst_error(rec, 2, n_inv - 1, tbl, work, ts)
+            cand = {}
+            for L in GRID:
+                err, inv = worst_error(rec, 1, L, tbl, work, ts)
+                cand[L] = {"max_err_mps": err, "invalid": inv}
+            rows.append({"plant": plant, "road": road, "unsprung_ref_samples": n_inv - 1,
+                         "unsprung_ref_max_err_mps": ref, "unsprung_ref_invalid": ref_inv,
+                         "sprung": {str(L): c for L, c in cand.items()}})
+            print(f"[{i + 1}/{total}] {plant:8s} {road:14s} unsprung {n_inv - 1} samples: "
+                  f"{1e3 * ref:6.1f} mm/s | sprung " +
+                  " ".join(f"{L}:{1e3 * c['max_err_mps']:.1f}" for L, c in cand.items()),
+                  file=sys.stderr, flush=True)
+    ok = [L for L in GRID if all(r["sprung"][str(L)]["max_err_mps"] <= r["unsprung_ref_max_err_mps"] and
+                                 not r["sprung"][str(L)]["invalid"] for r in rows)]
+    # the largest L with every shorter grid length also passing (monotone prefix)
+    rec_L = n_inv
+    for L in GRID:
+        if L not in ok:
+            break
+        rec_L = L
+    print(f"\nworst |v_hat - v| over the gap and {int(AFTER_S * 1e3)} ms after it, {len(PHASES_S)} gap phases "
+          f"at {PHASES_S[0]:.3f}-{PHASES_S[-1]:.3f} s, sim noise default [mm/s]:")
+    hdr = f"{'plant':8s} {'road':14s} {'unsprung ' + str(n_inv - 1):>12s} " + " ".join(f"{'s' + str(L):>7s}" for L in GRID)
+    print(hdr)
+    for r in rows:
+        print(f"{r['plant']:8s} {r['road']:14s} {1e3 * r['unsprung_ref_max_err_mps']:12.1f} " +
+              " ".join(f"{1e3 * r['sprung'][str(L)]['max_err_mps']:7.1f}" for L in GRID))
+    print(f"\nrecommended sprung_fill_max_samples = {rec_L} (the longest grid gap never worse than the "
+          f"unsprung hold of {n_inv - 1} samples on any plant and road; grid {GRID[0]}-{GRID[-1]} step "
+          f"{GRID[1] - GRID[0]}); {time.monotonic() - t_start:.0f} s")
+    result = {"schema": "mrobs.outage_study/1", "design": str(DESIGN.relative_to(ROOT)),
+              "invalid_after_samples": n_inv, "grid_samples": list(GRID), "phases_s": list(PHASES_S),
+              "after_s": AFTER_S, "duration_s": DURATION_S, "rows": rows,
+              "recommended_sprung_fill_max_samples": rec_L, "quick": a.quick}
+    if a.json:
+        a.json.parent.mkdir(parents=True, exist_ok=True)
+        a.json.write_text(json.dumps(result, indent=2) + "\n")
+    if a.check_vehicle:
+        try:
+            veh = I.load_vehicle(VEHICLE)
+        except I.InputError as e:
+            die(str(e))
+        have = veh.sprung_fill_max_samples
+        if have > rec_L:
+            print(f"mrobs outage-study: FAIL {VEHICLE.relative_to(ROOT)}: sprung_fill_max_samples {have} > "
+                  f"recommended {rec_L}", file=sys.stderr)
+            return 1
+        print(f"{VEHICLE.relative_to(ROOT)}: sprung_fill_max_samples {have} <= {rec_L}: ok")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
