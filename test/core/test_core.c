@@ -715,6 +715,68 @@ static void test_outage_limits(void)
     }
 }
 
+/* Gap closure (gain_table.h): with all gains 0 the step is pure integration of the relative
+ * acceleration, so after an unsprung gap in a signal that is LINEAR over the gap the state must be
+ * what it is without the gap (the interpolation is then exact), and the hold alone must be off by
+ * the analytic trapezoid error Ts d n / 2 (velocity) of the held ramp. */
+static void test_gap_closure(void)
+{
+    mrobs_gain_table_t t;
+    mrobs_observer_t ga, ref;
+    mrobs_output_t oa, orf;
+    uint32_t k, gi, s;
+    const uint32_t gaps[4] = {1u, 2u, 7u, 40u};
+    test_table_make(&t, 4u);
+    for (k = 0; k < MROBS_N_VERTICES; ++k) {
+        for (s = 0; s < MROBS_MAX_STATES; ++s) {
+            t.gain[k][s] = 0.0f;
+        }
+    }
+    test_table_seal(&t);
+    CHECK(mrobs_table_check(&t, NULL) == MROBS_OK, "zero-gain table refused");
+    for (gi = 0u; gi < 4u; ++gi) {
+        const uint32_t n = gaps[gi];
+        const uint32_t k0 = 300u; /* the gap is samples k0 .. k0 + n - 1 */
+        float dv_max = 0.0f;
+        float dx_max = 0.0f;
+        (void)mrobs_observer_init(&ga, &t);
+        (void)mrobs_observer_init(&ref, &t);
+        for (k = 0; k < k0 + n + 50u; ++k) {
+            /* unsprung: 0, then a ramp of 0.5 m/s^2 per sample from k0 - 10 to k0 + n + 1 (linear
+             * through the gap and its two neighbours), then 0 again; sprung: smooth. The states
+             * stay inside their clamps (|v| < 0.7 m/s, |x1| < 0.05 m). */
+            const float au = ((k + 10u >= k0) && (k <= k0 + n + 1u)) ? 0.5f * (float)(k + 10u - k0) : 0.0f;
+            mrobs_input_t in = clean((float)(0.8 * sin(0.01 * (double)k)), au, 0.0f);
+            (void)mrobs_observer_step(&ref, &in, &orf);
+            if ((k >= k0) && (k < k0 + n)) {
+                in.valid_flags &= ~MROBS_IN_UNSPRUNG_OK;
+            }
+            (void)mrobs_observer_step(&ga, &in, &oa);
+            if (k >= k0 + n) {
+                dv_max = fmaxf(dv_max, fabsf(oa.x[MROBS_X_V] - orf.x[MROBS_X_V]));
+                dx_max = fmaxf(dx_max, fabsf(oa.x[MROBS_X_X1] - orf.x[MROBS_X_X1]));
+            }
+        }
+        /* float32 rounding of the two orders of evaluation, states < 0.7 m/s and 0.05 m: ~10 ulp.
+         * The hold alone is off by Ts d n / 2 = 2.5e-4 n (n + 1) m/s (d = 0.5 (n + 1) m/s^2), i.e.
+         * 5e-4 m/s at n = 1, 500 times the tolerance. */
+        CHECK(dv_max < 1e-6f, "gap %u: |dv| %g after the gap", (unsigned)n, (double)dv_max);
+        CHECK(dx_max < 1e-7f, "gap %u: |dx1| %g after the gap", (unsigned)n, (double)dx_max);
+        CHECK(ga.unsprung_gap_samples == 0u && ga.unsprung_hold_ok == 1u, "gap %u: closure state", (unsigned)n);
+    }
+    /* a gap right after (re)initialisation has no trusted sample before it: nothing to close */
+    (void)mrobs_observer_init(&ga, &t);
+    {
+        mrobs_input_t in = clean(0.0f, 5.0f, 0.0f);
+        in.valid_flags &= ~MROBS_IN_UNSPRUNG_OK;
+        (void)mrobs_observer_step(&ga, &in, &oa);
+        CHECK(ga.unsprung_hold_ok == 0u && ga.unsprung_gap_samples == 1u, "gap at init counted, no hold");
+        in.valid_flags |= MROBS_IN_UNSPRUNG_OK;
+        (void)mrobs_observer_step(&ga, &in, &oa);
+        CHECK(isfinite(oa.x[MROBS_X_V]) && ga.unsprung_gap_samples == 0u, "first trusted sample after init");
+    }
+}
+
 /* ------------------------------------------------------------------------------- bounds */
 static uint32_t xs32(uint32_t *s)
 {
@@ -1038,7 +1100,7 @@ static int run(int argc, const char **argv)
     if (all || strcmp(g, "tables") == 0) { test_tables(); ran = 1; }
     if (all || strcmp(g, "samples") == 0) { test_samples(); ran = 1; }
     if (all || strcmp(g, "status") == 0) { test_status(); ran = 1; }
-    if (all || strcmp(g, "outage") == 0) { test_outage_limits(); ran = 1; }
+    if (all || strcmp(g, "outage") == 0) { test_outage_limits(); test_gap_closure(); ran = 1; }
     if (all || strcmp(g, "bounds") == 0) { test_bounds(); ran = 1; }
     if (all || strcmp(g, "fuzz") == 0) {
         test_fuzz((argc > 2) ? (uint32_t)strtoul(argv[2], NULL, 10) : 2000000u);

@@ -82,6 +82,8 @@ void Observer::restart()
     k_ = 0;
     have_prev_ = false;
     am_prev_ = res_hold_ = au_hold_ = 0.0;
+    au_gap_ = 0;
+    au_hold_ok_ = false;
 }
 
 Output Observer::step(double as, double au, double u)
@@ -114,6 +116,26 @@ Output Observer::step(double as, double au, double u)
     // the measured relative acceleration is the model input (v' = zs'' - zu''), bias-corrected.
     // Gap fill: the model's sprung acceleration (eq. 6) at the previous estimate plus the residual
     // of the last trusted sprung sample; the last trusted unsprung sample.
+    // Gap closure (gain_table.h): back after n rejected unsprung samples, the held values are
+    // replaced by the line to this sample. Written here as the sums the trapezoids would have
+    // integrated (not the core's closed forms): e_j = d j / (n + 1) for j = 1..n.
+    if (au_ok && au_gap_ > 0 && au_hold_ok_) {
+        const double d = au - au_hold_;
+        double dv = 0.0, dx1 = 0.0, e_prev = 0.0;
+        for (unsigned j = 1; j <= au_gap_; ++j) {
+            const double e = d * j / (au_gap_ + 1.0);
+            const double dv_next = dv + Ts_ * 0.5 * (e_prev + e);
+            dx1 += Ts_ * 0.5 * (dv + dv_next);
+            dv = dv_next;
+            e_prev = e;
+        }
+        x_(1) -= dv;
+        x_(0) -= dx1;
+        am_prev_ -= e_prev;
+    }
+    au_gap_ = au_ok ? 0 : au_gap_ + 1;
+    au_hold_ok_ = au_hold_ok_ || au_ok;
+
     Eigen::RowVector4d C;
     C << -(k_s_ + k0_), -(c0a_ + c0b_ * i_), -(aa_ + ab_ * i_), 0.0;
     C /= m_s_;

@@ -68,6 +68,8 @@ private:
     bool have_prev_ = false;
     double accel_limit_, u_hold_ = 0.0, res_hold_ = 0.0, au_hold_ = 0.0;
     unsigned invalid_after_, consecutive_ = 0;
+    unsigned au_gap_ = 0;      // rejected unsprung samples since the last trusted one
+    bool au_hold_ok_ = false;  // au_hold_ is a trusted sample since (re)init
     unsigned sprung_fill_max_, consecutive_uc_ = 0; // schema 3: sprung-only outage limit, its own run
     bool invalid_ = false;
     void restart();

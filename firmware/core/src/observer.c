@@ -307,6 +307,19 @@ int32_t mrobs_table_check(const mrobs_gain_table_t *t, uint32_t *bad_offset_byte
 
 /* ---- init / state handling ------------------------------------------------------------- */
 
+/* Gap closure (gain_table.h): replace the held unsprung samples of the gap just ended by the line
+ * from the last trusted sample to this one, d_mps2 = this - held. Only the previous step's v, x1
+ * and relative acceleration change; n >= 1 (the caller checks). */
+static void close_unsprung_gap(mrobs_observer_t *obs, float d_mps2)
+{
+    const float n = (float)obs->unsprung_gap_samples; /* <= invalid_after_samples (1e6): exact */
+    const float ts = obs->table->Ts_s;
+    const float n1 = n + 1.0f;
+    obs->x[MROBS_X_V] -= ts * d_mps2 * n * n / (2.0f * n1);
+    obs->x[MROBS_X_X1] -= ts * ts * d_mps2 * ((n * n1 * (2.0f * n + 1.0f) / 3.0f) - (n * n)) / (4.0f * n1);
+    obs->am_prev_mps2 -= d_mps2 * n / n1;
+}
+
 static void reset_estimate(mrobs_observer_t *obs)
 {
     uint32_t s;
@@ -317,6 +330,8 @@ static void reset_estimate(mrobs_observer_t *obs)
     obs->am_prev_mps2 = 0.0f;
     obs->sprung_residual_hold_mps2 = 0.0f;
     obs->unsprung_hold_mps2 = 0.0f;
+    obs->unsprung_hold_ok = 0u;
+    obs->unsprung_gap_samples = 0u;
     obs->samples_since_init = 0u;
 }
 
@@ -518,7 +533,12 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
      * sprung acceleration (eq. 6 with eq. 1, 3, 4) at the previous estimate and this step's
      * current, plus the model residual of the last trusted sprung sample (so the fill starts
      * where the sensor left off and then follows the model's dynamics instead of staying flat);
-     * a rejected unsprung sample by the last trusted one. Both rejected: both fills. */
+     * a rejected unsprung sample by the last trusted one. Both rejected: both fills. When the
+     * unsprung sample is back after a gap, the gap's held samples are first replaced by the line
+     * to this one (gain_table.h, "Gap closure"). */
+    if (au_ok && (obs->unsprung_gap_samples > 0u) && (obs->unsprung_hold_ok != 0u)) {
+        close_unsprung_gap(obs, au - obs->unsprung_hold_mps2);
+    }
     {
         const float y_prev = -(obs->k_total_N_per_m * obs->x[MROBS_X_X1] + c0 * obs->x[MROBS_X_V] +
                                alpha * obs->x[MROBS_X_Z]) /
@@ -530,8 +550,12 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
             as_used = as;
         }
         if (au_ok) {
+            obs->unsprung_gap_samples = 0u;
+            obs->unsprung_hold_ok = 1u;
             obs->unsprung_hold_mps2 = au;
             au_used = au;
+        } else {
+            sat_inc(&obs->unsprung_gap_samples);
         }
         am = as_used - au_used;
     }

@@ -73,6 +73,17 @@
  *     fill follows the model's dynamics over the gap (error = change of the model residual,
  *     not the change of the acceleration); the unsprung one is a zero-order hold (its force
  *     balance needs the unknown road).
+ *   - Gap closure (2026-12-21): when accel_unsprung is trusted again after n >= 1 rejected samples
+ *     that followed a trusted one h (since (re)initialisation), the held samples are replaced, in
+ *     the state, by the linear interpolation between h and this sample a (d = a - h), before step 2:
+ *       v_{k-1}  -= Ts d n^2 / (2 (n + 1))
+ *       x1_{k-1} -= Ts^2 d (n (n + 1) (2 n + 1) / 3 - n^2) / (4 (n + 1))
+ *       am_{k-1} -= d n / (n + 1)
+ *     i.e. exactly what the trapezoids of step 2 would have integrated from the interpolated values
+ *     (the corrections of step 4 made during the gap are kept). A road-driven unsprung
+ *     acceleration is close to a random walk at 1 kHz, whose best estimate between two known
+ *     samples is that straight line (Brownian bridge): the integrated hold error is halved in
+ *     expectation, and removed for a signal that is linear over the gap.
  *   - Outage limits (schema 3, 2026-12-21): the core goes INVALID (and re-initialises when data
  *     returns) after invalid_after_samples consecutive samples with accel_unsprung or the command
  *     rejected, or after sprung_fill_max_samples consecutive samples with any of the three

@@ -144,6 +144,8 @@ typedef struct mrobs_observer {
     float half_Ts_s;                 /* Ts/2 */
     float k_total_N_per_m;           /* k_s + k0 */
     uint32_t have_prev;              /* am_prev_mps2 holds a sample since (re)init */
+    uint32_t unsprung_hold_ok;       /* unsprung_hold_mps2 is a trusted sample since (re)init */
+    uint32_t unsprung_gap_samples;   /* rejected unsprung samples since the last trusted one */
     uint32_t invalid;                /* 1 while in INVALID after consecutive rejections */
     uint32_t samples_since_init;
     uint32_t warmup_samples; /* max(round(MROBS_WARMUP_S / Ts), table acq_samples) */
