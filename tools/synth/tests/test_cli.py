@@ -107,6 +107,14 @@ def test_nan_in_vehicle(tmp_path, run):
     assert "'k_t_N_per_m' is not finite" in msg
 
 
+def test_sprung_fill_shorter_than_invalid_after(tmp_path, run):
+    # gain_table.h outage limits: the sprung-only limit may not be below the hard one (the core
+    # would refuse the table; synth must say which field first)
+    msg = _bad(run, tmp_path, vehicle=_vehicle(tmp_path, "sprung_fill_max_samples = 175",
+                                               "sprung_fill_max_samples = 49"))
+    assert "'sprung_fill_max_samples' must be an integer invalid_after_samples (50)" in msg and "vehicle.toml" in msg
+
+
 def test_missing_fit_field(tmp_path, run):
     msg = _bad(run, tmp_path, fit=_fit(tmp_path, lambda p: p.pop("alpha_b_N_per_mA")))
     assert "missing field 'alpha_b_N_per_mA'" in msg and "bouc_wen.params" in msg
