@@ -21,6 +21,9 @@ of that length is then never worse than what the core already accepts for the un
   tools/mrobs outage-study --json out/outage_study.json
   tools/mrobs outage-study --check-vehicle      # also fail (exit 1) unless the vehicle file's
                                                 # sprung_fill_max_samples meets the criterion
+  tools/mrobs outage-study --after-unsprung-gap   # instead: the error left AFTER unsprung gaps of
+                                                # 10 and 45 samples (gain_table.h "Gap closure"),
+                                                # 24 phases, mean and worst per plant and road
 
 Exit: 0 ok, 1 --check-vehicle failed, 2 could not run (one line naming the file or tool).
 """
@@ -119,6 +122,31 @@ def worst_error(rec, ch, n, tbl, work, ts) -> tuple[float, bool]:
     return worst, invalid
 
 
+AFTER_GAPS = (10, 45)                       # unsprung gap lengths of --after-unsprung-gap [samples]
+AFTER_PHASES_S = tuple(3.0 + 0.0371 * i for i in range(24))
+
+
+def after_unsprung_gap(tbl: Path, work: Path, ts: float, roads) -> list[dict]:
+    """Largest |v_hat - v| in the 200 ms after an unsprung gap ends, per gap phase: mean and worst."""
+    rows = []
+    after = int(round(AFTER_S / ts))
+    for plant, road in [(p, r) for p in PLANTS for r in roads]:
+        rec = simulate(road, plant, work / "sim.csv")
+        row = {"plant": plant, "road": road}
+        for n in AFTER_GAPS:
+            errs = []
+            for t0 in AFTER_PHASES_S:
+                k1 = int(round(t0 / ts)) + n
+                v, _ = replay(rec, 2, k1 - n, n, tbl, work)
+                errs.append(float(np.max(np.abs(v - rec[:, 4])[k1:k1 + after])))
+            row[str(n)] = {"mean_mps": float(np.mean(errs)), "worst_mps": float(np.max(errs))}
+        rows.append(row)
+        print(f"{plant:8s} {road:14s} " + "  ".join(
+            f"gap {n}: mean {1e3 * row[str(n)]['mean_mps']:6.1f} worst {1e3 * row[str(n)]['worst_mps']:6.1f} mm/s"
+            for n in AFTER_GAPS), flush=True)
+    return rows
+
+
 def main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(prog="tools/mrobs outage-study", description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -126,6 +154,10 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--check-vehicle", action="store_true",
                     help=f"exit 1 unless {VEHICLE.relative_to(ROOT)}'s sprung_fill_max_samples meets the criterion")
     ap.add_argument("--quick", action="store_true", help="one plant pair and two roads (a smoke run)")
+    ap.add_argument("--after-unsprung-gap", action="store_true",
+                    help=f"instead of the study: the largest error in the {int(AFTER_S * 1e3)} ms after unsprung gaps "
+                         f"of {' and '.join(map(str, AFTER_GAPS))} samples, {len(AFTER_PHASES_S)} phases, with the "
+                         "linked gains/default table (~1 min)")
     a = ap.parse_args(argv)
     for p in (SIM, REPLAY):
         if not p.exists():
@@ -138,6 +170,21 @@ def main(argv: list[str]) -> int:
         die(f"{DESIGN}: table.fields unreadable ({type(e).__name__}: {e})")
     roads = ROADS[:2] if a.quick else ROADS
     t_start = time.monotonic()
+    if a.after_unsprung_gap:
+        with tempfile.TemporaryDirectory(prefix="mrobs-outage-") as tmp:
+            work = Path(tmp)
+            tbl = work / "default.bin"
+            tbl.write_bytes(table_bytes(fields))
+            print(f"largest |v_hat - v| within {int(AFTER_S * 1e3)} ms after an unsprung gap, {len(AFTER_PHASES_S)} "
+                  f"phases at {AFTER_PHASES_S[0]:.3f}-{AFTER_PHASES_S[-1]:.3f} s:")
+            rows = after_unsprung_gap(tbl, work, ts, roads)
+        if a.json:
+            a.json.parent.mkdir(parents=True, exist_ok=True)
+            a.json.write_text(json.dumps({"schema": "mrobs.outage_study.after_gap/1", "gaps_samples": list(AFTER_GAPS),
+                                          "phases_s": list(AFTER_PHASES_S), "after_s": AFTER_S, "rows": rows},
+                                         indent=2) + "\n")
+        print(f"{time.monotonic() - t_start:.0f} s")
+        return 0
     with tempfile.TemporaryDirectory(prefix="mrobs-outage-") as tmp:
         work = Path(tmp)
         nolimit = dict(copy.deepcopy(fields), sprung_fill_max_samples=1000000)
