@@ -345,9 +345,16 @@ static void test_inputs_gone(void)
         }
         CHECK(got_diag == 1u);
     }
-    /* inputs back: the core re-initialised, so INIT (warm-up again), then VALID */
+    /* inputs back: the core re-initialised after an outage of a running estimate, so INIT for the
+     * outage restart's warm-up (observer.h "Restart after an outage": the bias is held), then VALID */
     CHECK(r.o.status == MROBS_APP_STATUS_INIT);
-    for (uint32_t k = 0; k < app.obs.warmup_samples; ++k) {
+    CHECK(app.obs.warmup_now_samples == app.obs.restart_hold_samples &&
+          app.obs.restart_hold_samples > app.obs.warmup_samples);
+    for (uint32_t k = 0; k < app.obs.warmup_now_samples - 100u; ++k) {
+        r = run_sample(&b, &app, IN_ALL, 0.0f, 0.0f, 0.5f);
+    }
+    CHECK(r.o.status == MROBS_APP_STATUS_INIT);
+    for (uint32_t k = 0; k < 100u; ++k) {
         r = run_sample(&b, &app, IN_ALL, 0.0f, 0.0f, 0.5f);
     }
     CHECK(r.o.status == MROBS_APP_STATUS_VALID);

@@ -5,8 +5,12 @@
 #include <stdio.h>
 #include <stdlib.h>
 
+#include <string.h>
+
 #include "latency.h"
 #include "lockstep.h"
+#include "mrobs/observer.h"
+#include "retain.h"
 
 static int g_fail;
 #define CHECK(cond)                                                                                \
@@ -99,10 +103,61 @@ static void test_latency(void)
     CHECK(mrobs_latency_max_us(&h) == 1.0e7);
 }
 
+/* retain.h: a record round-trips bit for bit; the layout is the documented one (checked with an
+ * independent CRC of the 12 bytes written by hand); every corruption, another gain table, a zeroed
+ * (clean-stop) record and a non-finite bias decode as "no record". */
+static void test_retain(void)
+{
+    uint8_t rec[MROBS_RETAIN_BYTES], hand[12];
+    float b = 0.0f;
+    const float want = -0.0371f;
+    uint32_t bits;
+    mrobs_retain_encode(rec, 0x152E7084u, want);
+    CHECK(mrobs_retain_decode(rec, 0x152E7084u, &b) == 1);
+    CHECK(memcmp(&b, &want, sizeof b) == 0);
+    memcpy(&bits, &want, sizeof bits);
+    {
+        const uint32_t words[3] = {0x5242524Du, 0x152E7084u, bits};
+        for (int w = 0; w < 3; ++w) {
+            for (int k = 0; k < 4; ++k) {
+                hand[4 * w + k] = (uint8_t)(words[w] >> (8 * k));
+            }
+        }
+        CHECK(memcmp(rec, hand, 12u) == 0);
+        {
+            const uint32_t crc = mrobs_crc32(hand, 12u);
+            CHECK(rec[12] == (uint8_t)crc && rec[15] == (uint8_t)(crc >> 24));
+        }
+    }
+    CHECK(mrobs_retain_decode(rec, 0x152E7085u, &b) == 0); /* learnt with another table */
+    for (unsigned i = 0; i < MROBS_RETAIN_BYTES; ++i) {
+        uint8_t bad[MROBS_RETAIN_BYTES];
+        memcpy(bad, rec, sizeof bad);
+        bad[i] ^= 0x10u;
+        CHECK(mrobs_retain_decode(bad, 0x152E7084u, &b) == 0);
+    }
+    {
+        static const uint8_t zero[MROBS_RETAIN_BYTES];
+        CHECK(mrobs_retain_decode(zero, 0u, &b) == 0);
+    }
+    {
+        uint32_t nan_bits = 0x7FC00000u, inf_bits = 0x7F800000u;
+        float nan_f, inf_f;
+        memcpy(&nan_f, &nan_bits, sizeof nan_f);
+        memcpy(&inf_f, &inf_bits, sizeof inf_f);
+        mrobs_retain_encode(rec, 1u, nan_f);
+        CHECK(mrobs_retain_decode(rec, 1u, &b) == 0);
+        mrobs_retain_encode(rec, 1u, inf_f);
+        CHECK(mrobs_retain_decode(rec, 1u, &b) == 0);
+    }
+    CHECK(memcmp(&b, &want, sizeof b) == 0); /* untouched by the refused records */
+}
+
 int main(void)
 {
     test_lockstep();
     test_latency();
+    test_retain();
     if (g_fail != 0) {
         printf("test_can_ecu_logic: %d check(s) failed\n", g_fail);
         return 1;

@@ -526,6 +526,126 @@ static void test_samples(void)
     CHECK((out.flags & MROBS_F_CMD_CLAMPED) != 0u, "negative command clamped");
 }
 
+/* Restart after an outage (observer.h): the learnt bias survives the re-initialisation and is held
+ * for MROBS_RESTART_HOLD_S, bit for bit, while x1, v, z start again from 0; after the hold b is
+ * corrected again. Init starts with b = 0 and no hold. */
+static void test_restart_keeps_bias(void)
+{
+    mrobs_gain_table_t t;
+    mrobs_observer_t obs;
+    mrobs_output_t out;
+    mrobs_input_t in;
+    uint32_t k, moved = 0u, held_ok = 1u;
+    float b_before, b_last;
+    test_table_make(&t, 4u);
+    /* the wait for the first data after init (INVALID before any clean sample) ends like an init */
+    (void)mrobs_observer_init(&obs, &t);
+    for (k = 0; k < t.invalid_after_samples + 10u; ++k) {
+        in = drive(k);
+        in.valid_flags &= ~MROBS_IN_UNSPRUNG_OK;
+        (void)mrobs_observer_step(&obs, &in, &out);
+    }
+    CHECK(out.status == MROBS_STATUS_INVALID, "INVALID while waiting for data");
+    for (k = 0; k <= obs.warmup_samples; ++k) {
+        in = drive(100u + k);
+        (void)mrobs_observer_step(&obs, &in, &out);
+        CHECK((out.flags & MROBS_F_BIAS_HELD) == 0u, "k %u: no hold after the first data", (unsigned)k);
+        CHECK((out.status == MROBS_STATUS_DEGRADED) == (k + 1u <= obs.warmup_samples), "k %u: init warm-up",
+              (unsigned)k);
+    }
+    (void)mrobs_observer_init(&obs, &t);
+    CHECK(obs.x[MROBS_X_B] == 0.0f, "b = 0 after init");
+    for (k = 0; k < obs.warmup_samples + 3000u; ++k) {
+        in = drive(k);
+        in.accel_sprung_mps2 += 0.3f; /* a sensor bias for b to learn */
+        (void)mrobs_observer_step(&obs, &in, &out);
+        CHECK((out.flags & MROBS_F_BIAS_HELD) == 0u, "k %u: no hold after init", (unsigned)k);
+    }
+    b_before = obs.x[MROBS_X_B];
+    CHECK(fabsf(b_before) > 1e-6f, "b learnt something: %g", (double)b_before);
+    for (k = 0; k < t.invalid_after_samples + 10u; ++k) { /* unsprung outage: INVALID */
+        in = drive(6000u + k);
+        in.valid_flags &= ~MROBS_IN_UNSPRUNG_OK;
+        in.accel_sprung_mps2 += 0.3f;
+        (void)mrobs_observer_step(&obs, &in, &out);
+        if (out.status != MROBS_STATUS_INVALID) {
+            b_before = out.x[MROBS_X_B]; /* b still corrected while DEGRADED (sprung accepted) */
+        }
+    }
+    CHECK(out.status == MROBS_STATUS_INVALID, "INVALID after the outage");
+    b_last = b_before;
+    for (k = 0; k < obs.restart_hold_samples + 2000u; ++k) {
+        in = drive(7000u + k);
+        in.accel_sprung_mps2 += 0.3f;
+        (void)mrobs_observer_step(&obs, &in, &out);
+        if (k == 0u) {
+            CHECK((out.flags & MROBS_F_REINIT) != 0u, "re-init");
+            CHECK(out.x[MROBS_X_B] == b_before, "b kept over the re-init: %g vs %g", (double)out.x[MROBS_X_B],
+                  (double)b_before);
+        }
+        if (k < obs.restart_hold_samples) {
+            held_ok &= (uint32_t)((out.x[MROBS_X_B] == b_before) && ((out.flags & MROBS_F_BIAS_HELD) != 0u) &&
+                                  (out.status == MROBS_STATUS_DEGRADED));
+        } else {
+            moved |= (uint32_t)(out.x[MROBS_X_B] != b_last);
+            CHECK((out.flags & MROBS_F_BIAS_HELD) == 0u, "k %u: hold over", (unsigned)k);
+        }
+        b_last = out.x[MROBS_X_B];
+    }
+    CHECK(held_ok == 1u, "b bit-identical, BIAS_HELD and DEGRADED throughout the hold");
+    CHECK(moved == 1u, "b corrected again after the hold");
+    CHECK(out.status == MROBS_STATUS_VALID, "VALID after the hold");
+}
+
+/* mrobs_observer_warm_start (observer.h): refused (obs unchanged) unless right after init of a
+ * 4-state table with a finite b inside its bounds; accepted, the start is an outage restart: b as
+ * given, held bit for bit, the long warm-up; an INVALID before the first data keeps it. */
+static void test_warm_start(void)
+{
+    mrobs_gain_table_t t, t3;
+    mrobs_observer_t obs, ref;
+    mrobs_output_t out;
+    mrobs_input_t in;
+    uint32_t k, held_ok = 1u;
+    const float b0 = 0.0123f;
+    test_table_make(&t, 4u);
+    test_table_make(&t3, 3u);
+    CHECK(mrobs_observer_warm_start(NULL, b0) == MROBS_ERR_NULL, "NULL");
+    (void)memset(&obs, 0, sizeof obs);
+    CHECK(mrobs_observer_warm_start(&obs, b0) == MROBS_ERR_NULL, "not initialised");
+    (void)mrobs_observer_init(&obs, &t3);
+    CHECK(mrobs_observer_warm_start(&obs, b0) == MROBS_ERR_RANGE, "3-state table has no b");
+    (void)mrobs_observer_init(&obs, &t);
+    (void)memcpy(&ref, &obs, sizeof obs);
+    CHECK(mrobs_observer_warm_start(&obs, float_of(0x7FC00000u)) == MROBS_ERR_RANGE, "NaN");
+    CHECK(mrobs_observer_warm_start(&obs, float_of(0x7F800000u)) == MROBS_ERR_RANGE, "Inf");
+    CHECK(mrobs_observer_warm_start(&obs, t.state_max[MROBS_X_B] * 1.01f) == MROBS_ERR_RANGE, "above b's bound");
+    CHECK(memcmp(&obs, &ref, sizeof obs) == 0, "refused: obs unchanged");
+    in = drive(0u);
+    (void)mrobs_observer_step(&obs, &in, &out);
+    CHECK(mrobs_observer_warm_start(&obs, b0) == MROBS_ERR_RANGE, "after a step");
+    (void)mrobs_observer_init(&obs, &t);
+    CHECK(mrobs_observer_warm_start(&obs, b0) == MROBS_OK && obs.x[MROBS_X_B] == b0, "accepted");
+    /* the wait for the first frames (INVALID) does not lose it */
+    for (k = 0; k < t.invalid_after_samples + 10u; ++k) {
+        in = drive(k);
+        in.valid_flags = 0u;
+        (void)mrobs_observer_step(&obs, &in, &out);
+    }
+    CHECK(out.status == MROBS_STATUS_INVALID, "INVALID while waiting");
+    for (k = 0; k <= obs.restart_hold_samples; ++k) {
+        in = drive(100u + k);
+        in.accel_sprung_mps2 += 0.3f;
+        (void)mrobs_observer_step(&obs, &in, &out);
+        if (k < obs.restart_hold_samples) {
+            held_ok &= (uint32_t)((out.x[MROBS_X_B] == b0) && ((out.flags & MROBS_F_BIAS_HELD) != 0u) &&
+                                  (out.status == MROBS_STATUS_DEGRADED));
+        }
+    }
+    CHECK(held_ok == 1u, "warm start: b held, DEGRADED for the hold");
+    CHECK(out.status == MROBS_STATUS_VALID && (out.flags & MROBS_F_BIAS_HELD) == 0u, "VALID after the hold");
+}
+
 /* ------------------------------------------------------------------------------- status */
 static void test_status(void)
 {
@@ -576,23 +696,30 @@ static void test_status(void)
         CHECK(mrobs_observer_health(&obs)->invalid_samples == 21u, "invalid count %u",
               (unsigned)mrobs_observer_health(&obs)->invalid_samples);
         CHECK(mrobs_observer_health(&obs)->degraded_samples == deg0 + n - 1u, "degraded count");
-        /* data returns: clean re-initialisation, identical to a fresh observer from here on
-         * (the command was 0 A throughout, so the current model agrees too) */
+        /* data returns: clean re-initialisation. With this 3-state table (no b) the states are
+         * identical to a fresh observer's from here on (the command was 0 A throughout, so the
+         * current model agrees too); the warm-up is the outage restart's, max(warm-up, hold) */
         (void)mrobs_observer_init(&fresh, &t);
-        for (k = 0; k < obs.warmup_samples + 500u; ++k) {
+        CHECK(obs.restart_hold_samples == (uint32_t)(1000.0f * MROBS_RESTART_HOLD_S + 0.5f), "hold %u samples",
+              (unsigned)obs.restart_hold_samples);
+        for (k = 0; k < obs.restart_hold_samples + 500u; ++k) {
+            const uint32_t warm = (obs.restart_hold_samples > obs.warmup_samples) ? obs.restart_hold_samples
+                                                                                  : obs.warmup_samples;
             in = drive(4000u + k);
             in.current_cmd_A = 0.0f;
             (void)mrobs_observer_step(&obs, &in, &out);
             (void)mrobs_observer_step(&fresh, &in, &fo);
             if (k == 0u) {
-                CHECK(out.status == MROBS_STATUS_DEGRADED && out.flags == (MROBS_F_REINIT | MROBS_F_WARMUP) &&
+                CHECK(out.status == MROBS_STATUS_DEGRADED &&
+                          out.flags == (MROBS_F_REINIT | MROBS_F_WARMUP | MROBS_F_BIAS_HELD) &&
                           out.samples_since_init == 1u,
                       "re-init on return: status %u flags %x", (unsigned)out.status, (unsigned)out.flags);
             }
-            /* warm-up after the re-init, exactly obs.warmup_samples long, like after init */
-            CHECK((out.status == MROBS_STATUS_VALID) == (k >= obs.warmup_samples) &&
-                      out.status == fo.status,
-                  "warm-up after re-init: k %u status %u", (unsigned)k, (unsigned)out.status);
+            CHECK((out.status == MROBS_STATUS_VALID) == (k >= warm), "warm-up after re-init: k %u status %u",
+                  (unsigned)k, (unsigned)out.status);
+            CHECK(((out.flags & MROBS_F_BIAS_HELD) != 0u) == (k < obs.restart_hold_samples),
+                  "BIAS_HELD after re-init: k %u flags %x", (unsigned)k, (unsigned)out.flags);
+            CHECK((fo.flags & MROBS_F_BIAS_HELD) == 0u, "no hold after init");
             same &= (uint32_t)(memcmp(out.x, fo.x, sizeof out.x) == 0);
         }
         CHECK(same == 1u, "re-initialised observer == fresh observer");
@@ -1099,7 +1226,7 @@ static int run(int argc, const char **argv)
     if (all || strcmp(g, "api") == 0) { test_api(); ran = 1; }
     if (all || strcmp(g, "tables") == 0) { test_tables(); ran = 1; }
     if (all || strcmp(g, "samples") == 0) { test_samples(); ran = 1; }
-    if (all || strcmp(g, "status") == 0) { test_status(); ran = 1; }
+    if (all || strcmp(g, "status") == 0) { test_status(); test_restart_keeps_bias(); test_warm_start(); ran = 1; }
     if (all || strcmp(g, "outage") == 0) { test_outage_limits(); test_gap_closure(); ran = 1; }
     if (all || strcmp(g, "bounds") == 0) { test_bounds(); ran = 1; }
     if (all || strcmp(g, "fuzz") == 0) {

@@ -19,7 +19,11 @@
  *   - the status exactly as documented: INVALID after invalid_after_samples consecutive samples
  *     with the unsprung accel or the command rejected, or sprung_fill_max_samples with any (schema 3),
  *     with a rejected required input, REINIT on the first clean one, WARMUP for round(2 s / Ts)
- *     samples after (re)init, DEGRADED on any rejection or warm-up, VALID otherwise;
+ *     samples after init and max(that, round(5 s / Ts)) after an outage re-init (observer.h,
+ *     "Restart after an outage"), DEGRADED on any rejection or warm-up, VALID otherwise;
+ *   - BIAS_HELD exactly on the updated samples (sprung accel accepted) within round(5 s / Ts) of
+ *     an outage re-init (an INVALID after a sample with every required input accepted, or within a hold),
+ *     and then x[B] unchanged from the step before;
  *   - never NUMERIC_FAULT with a validated table (observer.h: "never expected");
  *   - INVALID: all estimates 0; otherwise states inside [state_min, state_max], premises inside
  *     their sectors, memberships in [0, 1] summing to 1, v_rel == x[V], innovation 0 without the
@@ -38,6 +42,10 @@
 
 typedef struct model {
     uint32_t steps, rej_sprung, rej_unsprung, rej_cmd, rej_meas, cmd_clamped, invalid_samples, reinits;
+    uint32_t outage_restart; /* the current (re)initialisation is an outage re-init (bias held) */
+    uint32_t clean;          /* a sample with every required input accepted since (re)init */
+    uint32_t hold_on_return; /* the current INVALID interrupted a running estimate */
+    float b_prev;            /* x[B] of the previous output */
     uint32_t degraded, consecutive, consecutive_uc, since_init, invalid;
 } model_t;
 
@@ -128,13 +136,20 @@ static void step_and_check(mrobs_observer_t *obs, const mrobs_gain_table_t *t, m
                                m->consecutive >= t->sprung_fill_max_samples)) {
         m->invalid = 1u;
         m->since_init = 0u;
+        /* observer.h: an outage of a running estimate or of a hold, not the wait for the first data */
+        m->hold_on_return = (m->clean || m->outage_restart) ? 1u : 0u;
+        m->clean = 0u;
         want = MROBS_STATUS_INVALID;
     } else {
         if (m->invalid) {
             m->invalid = 0u;
             m->since_init = 0u;
             m->reinits++;
+            m->outage_restart = m->hold_on_return;
             reinit = 1;
+        }
+        if (!rejected) {
+            m->clean = 1u;
         }
         m->since_init++;
         uint32_t warm = (uint32_t)(2.0 / (double)t->Ts_s + 0.5); /* round(MROBS_WARMUP_S / Ts) */
@@ -142,6 +157,15 @@ static void step_and_check(mrobs_observer_t *obs, const mrobs_gain_table_t *t, m
         /* schema 2: the warm-up lasts at least the acquisition phase (observer.h) */
         warm = (t->acq_samples > warm) ? t->acq_samples : warm;
 #endif
+        const uint32_t hold = (uint32_t)(5.0 / (double)t->Ts_s + 0.5); /* round(MROBS_RESTART_HOLD_S / Ts) */
+        if (m->outage_restart) {
+            warm = (hold > warm) ? hold : warm;
+        }
+        const int held = m->outage_restart && as_ok && (m->since_init <= hold);
+        FUZZ_REQUIRE(((o.flags & MROBS_F_BIAS_HELD) != 0u) == held, "BIAS_HELD flags 0x%x since %u", o.flags,
+                     (unsigned)m->since_init);
+        FUZZ_REQUIRE(!held || (o.x[3] == m->b_prev) || reinit, "b moved while held: %a -> %a", (double)m->b_prev,
+                     (double)o.x[3]);
         const int warmup = m->since_init <= warm;
         FUZZ_REQUIRE(((o.flags & MROBS_F_WARMUP) != 0u) == warmup, "WARMUP flags 0x%x since %u", o.flags,
                      (unsigned)m->since_init);
@@ -213,6 +237,7 @@ static void step_and_check(mrobs_observer_t *obs, const mrobs_gain_table_t *t, m
                  (unsigned)h->invalid_samples, (unsigned)h->degraded_samples, (unsigned)h->reinits,
                  (unsigned)h->consecutive_rejected, (unsigned)h->consecutive_rejected_unsprung_cmd);
     FUZZ_REQUIRE(h->numeric_faults == 0u, "numeric_faults %u", (unsigned)h->numeric_faults);
+    m->b_prev = o.x[3];
 }
 
 static mrobs_gain_table_t corrupted;

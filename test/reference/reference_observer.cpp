@@ -1,5 +1,7 @@
 #include "reference_observer.hpp"
 
+#include "mrobs/observer.h" // MROBS_RESTART_HOLD_S only (a documented constant, no code)
+
 #include <algorithm>
 #include <cmath>
 
@@ -44,6 +46,7 @@ Observer::Observer(const mrobs_gain_table_t &t)
       lag_(t.current_lag), i_max_(t.current_max_A), bw_{t.A, t.beta_per_m2, t.gamma_per_m2}
 {
     acq_ = static_cast<long>(t.acq_samples);
+    hold_steps_ = std::lround(double(MROBS_RESTART_HOLD_S) / Ts_); // the documented constant of observer.h
     accel_limit_ = t.accel_limit_mps2;
     invalid_after_ = t.invalid_after_samples;
     sprung_fill_max_ = t.sprung_fill_max_samples;
@@ -76,9 +79,16 @@ Vec8 Observer::memberships(const Vec3 &theta) const
     return h;
 }
 
-void Observer::restart()
+void Observer::restart(bool keep_bias)
 {
+    // observer.h "Restart after an outage": b survives an outage re-initialisation and is held
+    const double b = x_(3);
     x_.setZero();
+    if (keep_bias) {
+        x_(3) = b;
+    }
+    bias_hold_ = keep_bias ? hold_steps_ : 0;
+    clean_ = false;
     k_ = 0;
     have_prev_ = false;
     am_prev_ = res_hold_ = au_hold_ = 0.0;
@@ -106,12 +116,16 @@ Output Observer::step(double as, double au, double u)
             return Output{Vec4::Zero(), i_, Vec3::Zero(), Vec8::Zero(), 0.0};
         }
         invalid_ = false;
-        restart();
+        restart(hold_on_return_);
     } else if (consecutive_uc_ >= invalid_after_ || consecutive_ >= sprung_fill_max_) {
         invalid_ = true;
-        restart();
+        // an outage of a running estimate or of a hold, not the wait for the first data after init
+        hold_on_return_ = clean_ || bias_hold_ > 0;
+        restart(hold_on_return_);
         return Output{Vec4::Zero(), i_, Vec3::Zero(), Vec8::Zero(), 0.0};
     }
+
+    clean_ = clean_ || !rejected;
 
     // the measured relative acceleration is the model input (v' = zs'' - zu''), bias-corrected.
     // Gap fill: the model's sprung acceleration (eq. 6) at the previous estimate plus the residual
@@ -178,8 +192,12 @@ Output Observer::step(double as, double au, double u)
 
     // blended gain K(h) = sum_j h_j K_j
     const Eigen::Matrix<double, 4, 8> &K = (k_ < acq_) ? Kacq_ : K_;
+    Vec4 dx = (K * h) * r;
+    if (k_ < bias_hold_) {
+        dx(3) = 0.0; // bias held after an outage re-initialisation
+    }
     ++k_;
-    x_ = (xp + (K * h) * r).cwiseMax(smin_).cwiseMin(smax_);
+    x_ = (xp + dx).cwiseMax(smin_).cwiseMin(smax_);
     return Output{x_, i_, theta, h, r};
 }
 

@@ -42,7 +42,8 @@ public:
     // rejected as gain_table.h's clarifications say: command held, sprung sample replaced by the
     // model plus the last trusted residual, unsprung sample held, no correction without the
     // sprung sample; invalid_after consecutive rejections give zero outputs and, on the next clean
-    // sample, a restart from x = 0 (the golden fault trace exercises every one of these paths).
+    // sample, a restart from x = 0 with the bias state kept and held for MROBS_RESTART_HOLD_S
+    // (the golden fault trace exercises every one of these paths).
     Output step(double accel_sprung, double accel_unsprung, double current_cmd);
 
     // Memberships of a premise vector: h = [lo2 hi2] (x) [lo1 hi1] (x) [lo0 hi0], so that vertex j
@@ -72,7 +73,11 @@ private:
     bool au_hold_ok_ = false;  // au_hold_ is a trusted sample since (re)init
     unsigned sprung_fill_max_, consecutive_uc_ = 0; // schema 3: sprung-only outage limit, its own run
     bool invalid_ = false;
-    void restart();
+    long hold_steps_ = 0; // round(MROBS_RESTART_HOLD_S / Ts): b held this long after an outage re-init
+    long bias_hold_ = 0;  // hold of the current (re)initialisation (0 after init)
+    bool clean_ = false;  // a sample with every input accepted since (re)init
+    bool hold_on_return_ = false;
+    void restart(bool keep_bias);
 };
 
 } // namespace mrobs_ref

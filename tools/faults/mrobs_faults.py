@@ -103,6 +103,20 @@ def core_warmup_samples() -> int:
     return max(round(float(m.group(1)) / ts), acq)
 
 
+def core_restart_hold_s() -> float:
+    """MROBS_RESTART_HOLD_S of observer.h: after an outage of a running estimate (INVALID, then data
+    back) the core re-initialises with b kept and held this long, and its warm-up (INIT) lasts
+    max(W, hold) ("Restart after an outage"). A missing value ends the campaign (exit 2)."""
+    try:
+        text = OBSERVER_H.read_text()
+    except OSError as e:
+        die(f"{OBSERVER_H}: unreadable ({e.strerror or e})")
+    m = re.search(r"#define MROBS_RESTART_HOLD_S ([0-9.]+)f", text)
+    if not m:
+        die(f"{OBSERVER_H}: MROBS_RESTART_HOLD_S not found")
+    return float(m.group(1))
+
+
 def core_warmup_s() -> float:
     """W [s]: the core's warm-up, max(MROBS_WARMUP_S, acq_samples Ts); every case time below derives from it."""
     return core_warmup_samples() * DT_MS / 1000.0
@@ -147,6 +161,7 @@ def E(detect, status=None, flags=0, detect_ms=None, err="hold", recover=True, wh
 
 def cases(warmup_s: float | None = None) -> list[dict]:
     W = core_warmup_s() if warmup_s is None else warmup_s
+    WR = max(W, core_restart_hold_s())            # the warm-up after an outage re-initialisation (5 s)
     ls, rt = fault_t0(LS, W), fault_t0(RT, W)   # 2.5 s, 3.0 s at W = 2 s
     L = []
     L.append(C("loss_random_1pct", LS, f"drop,ch=accel,p=0.01,t0={_s(ls)},dur=0.5", t0=ls, dur=0.5, quick=True,
@@ -161,8 +176,8 @@ def cases(warmup_s: float | None = None) -> list[dict]:
                        quick=(ms == 5 and ch == "sprung"),
                        # INVALID beyond the channel's limit (gain_table.h, outage limits: a sprung-only
                        # gap runs on the model fill for SPRUNG_FILL_MAX samples): a re-init, whose
-                       # warm-up W must fit in the run too
-                       duration=round(ls + W + 1.5, 3) if ms > lim else None,   # 6.0 s at W = 2 s
+                       # warm-up WR (the outage restart's, observer.h) must fit in the run too
+                       duration=round(ls + WR + 1.5, 3) if ms > lim else None,   # 9.0 s at WR = 5 s
                        expect=E(True, ["DEGRADED", "INVALID"] if ms > lim else ["DEGRADED"], bit, 0,
                                 limit_samples=lim,
                                 why="missing frame: the same step's output flags it; INVALID after "
@@ -189,7 +204,7 @@ def cases(warmup_s: float | None = None) -> list[dict]:
                         why="the DataID is in the CRC, not on the wire: a frame protected with another "
                             "message's DataID fails the CRC check at once")))
     L.append(C("stuck_sprung_200ms", LS, f"stuck,ch=sprung,t0={_s(ls)},dur=0.2", t0=ls, dur=0.2,
-               duration=round(ls + W + 1.5, 3),   # a re-init: as loss_burst_100ms (6.0 s at W = 2 s)
+               duration=round(ls + WR + 1.5, 3),   # a re-init: as loss_burst_100ms (9.0 s at WR = 5 s)
                expect=E(True, ["DEGRADED", "INVALID"], F_SPRUNG_INV | F_SENSOR, STUCK_AFTER,
                         limit_samples=SPRUNG_FILL_MAX,
                         why=f"the ECU's stuck monitor (app.h stuck_after_samples = {STUCK_AFTER}): valid frames "
@@ -229,8 +244,8 @@ def cases(warmup_s: float | None = None) -> list[dict]:
                             "arriving after its successor it is a counter jump back (WRONG_SEQUENCE)")))
     for ms in (5, 20, 100):
         L.append(C(f"vcan_down_{ms}ms", RT, f"linkdown,t0={_s(rt)},dur={ms / 1000:g}", t0=rt, dur=ms / 1000,
-                   # 100 ms: a re-init, whose warm-up W must fit in the run too (7.0 s at W = 2 s)
-                   quick=(ms == 5), duration=round(rt + W + 2.0, 3) if ms > INVALID_AFTER else None,
+                   # 100 ms: a re-init, whose warm-up WR must fit in the run too (10.0 s at WR = 5 s)
+                   quick=(ms == 5), duration=round(rt + WR + 2.0, 3) if ms > INVALID_AFTER else None,
                    expect=E(True, ["INIT"] if ms > INVALID_AFTER else [], 0, E2E_TIMEOUT_OUT_MS + 1, err="linkdown",
                             consumer=True,
                             why="no frame reaches anyone: the damper controller (host_sim) sees ObserverOutput "
@@ -239,10 +254,11 @@ def cases(warmup_s: float | None = None) -> list[dict]:
     # the new process is usable after its own warm-up W: the run ends RESTART_USABLE_S after
     # kill + 50 ms + W (7.0 s at W = 2 s)
     L.append(C("ecu_restart", RT, None, t0=rt, dur=0.0, restart={"at_s": rt, "down_s": RESTART_DOWN_S},
-               duration=round(rt + RESTART_DOWN_S + W + RESTART_USABLE_S, 3),
+               duration=round(rt + RESTART_DOWN_S + WR + RESTART_USABLE_S, 3),
                expect=E(True, ["INIT"], 0, E2E_TIMEOUT_OUT_MS + 1, err="restart", consumer=True,
                         why="the killed ECU sends nothing: ObserverOutput times out at the consumer (5 ms); "
-                            f"the new process starts in INIT ({W:g} s warm-up from x = 0)")))
+                            "the new process warm-starts from the retained bias record (--retain, "
+                            f"retain.h): x = 0 with b held, INIT for its {WR:g} s warm-up")))
     L.append(C("gain_table_crc", LS, None, duration=0.5, t0=0.0, gains="crc", quick=True,
                expect=E(True, ["CONFIG_FAULT"], 0, 0, err="config", recover=False,
                         why="the table's CRC-32 is checked at init: every output is CONFIG_FAULT with 0 "
@@ -770,6 +786,9 @@ def plan_cases(selected: list[dict], seed: int, out: Path) -> dict:
             e["hostsim_args"] = hostsim_args(c, c["duration"], seed)
         if c.get("restart"):
             e["restart"] = c["restart"]
+            # the retained bias record (firmware/port/linux/src/retain.h), in the case's own work
+            # directory (the ECU's cwd): the killed process leaves it valid, the new one warm-starts
+            e["ecu_args"] = e.get("ecu_args", []) + ["--retain", "retain.bin"]
         plan["cases"].append(e)
     return plan
 

@@ -24,6 +24,11 @@ of that length is then never worse than what the core already accepts for the un
   tools/mrobs outage-study --after-unsprung-gap   # instead: the error left AFTER unsprung gaps of
                                                 # 10 and 45 samples (gain_table.h "Gap closure"),
                                                 # 24 phases, mean and worst per plant and road
+  tools/mrobs outage-study --after-reinit       # instead: the error after the re-initialisation
+                                                # that follows a 100 ms unsprung outage (observer.h
+                                                # "Restart after an outage"), nominal and harsh
+                                                # sensors, 4 phases: largest |error| once VALID again,
+                                                # RMS 5-10 s after
 
 Exit: 0 ok, 1 --check-vehicle failed, 2 could not run (one line naming the file or tool).
 """
@@ -73,9 +78,9 @@ def table_bytes(fields: dict) -> bytes:
     return T.pack(tab) + T.crc32(tab).to_bytes(4, "little")
 
 
-def simulate(road: str, plant: str, out: Path) -> np.ndarray:
+def simulate(road: str, plant: str, out: Path, duration_s: float = DURATION_S, sensors=()) -> np.ndarray:
     cmd = [str(SIM), road, "--plant", plant, "--design", str(DESIGN), "--spencer-fit", str(SPENCER_FIT),
-           "--duration", str(DURATION_S), "--out", str(out), "--quiet"]
+           "--duration", str(duration_s), "--out", str(out), "--quiet", *sensors]
     r = subprocess.run(cmd, capture_output=True, text=True)
     if r.returncode != 0:
         die(f"{SIM}: {road} {plant}: exit {r.returncode}: {r.stderr.strip().splitlines()[-1:]}")
@@ -147,6 +152,40 @@ def after_unsprung_gap(tbl: Path, work: Path, ts: float, roads) -> list[dict]:
     return rows
 
 
+REINIT_GAP = 100                            # samples of the unsprung outage of --after-reinit (> 50: INVALID)
+REINIT_PHASES_S = tuple(10.0 + 0.125 * i for i in range(4))   # outage starts: 4 phases of the 2 Hz road
+REINIT_DURATION_S = 21.0
+SENSORS = {"nominal": (), "harsh": ("--noise-mps2", "0.03", "--bias-mps2", "0.05")}   # as tools/bench
+
+
+def after_reinit(tbl: Path, work: Path, ts: float, roads) -> list[dict]:
+    """Per plant, road and sensor set, over the outage phases: the largest |v_hat - v| from the first
+    VALID output after the re-initialisation to 9 s after it, and the RMS error 5-10 s after it."""
+    rows = []
+    for plant, road, sens in [(p, r, s) for p in PLANTS for r in roads for s in SENSORS]:
+        rec = simulate(road, plant, work / "sim.csv", REINIT_DURATION_S, SENSORS[sens])
+        worst, rms, valid_ms = [], [], []
+        for t0 in REINIT_PHASES_S:
+            k0 = int(round(t0 / ts))
+            kc = k0 + REINIT_GAP                       # first sample back: the re-initialisation
+            v, st = replay(rec, 2, k0, REINIT_GAP, tbl, work)
+            e = v - rec[:, 4]
+            kv = next((k for k in range(kc, len(st)) if st[k] == "VALID"), None)
+            if kv is None:
+                die(f"{plant} {road} {sens}: never VALID after the re-initialisation at {kc * ts:.3f} s")
+            k9, k5, k10 = kc + int(round(9.0 / ts)), kc + int(round(5.0 / ts)), kc + int(round(10.0 / ts))
+            worst.append(float(np.max(np.abs(e[kv:k9]))))
+            rms.append(float(np.sqrt(np.mean(e[k5:k10] ** 2))))
+            valid_ms.append((kv - kc) * ts * 1e3)
+        row = {"plant": plant, "road": road, "sensors": sens, "worst_valid_mps": max(worst),
+               "rms_5_10_s_median_mps": float(np.median(rms)), "valid_after_ms": max(valid_ms)}
+        rows.append(row)
+        print(f"{plant:8s} {road:14s} {sens:7s}  VALID after {row['valid_after_ms']:6.0f} ms   largest |error| "
+              f"while VALID {1e3 * row['worst_valid_mps']:6.1f} mm/s   RMS 5-10 s "
+              f"{1e3 * row['rms_5_10_s_median_mps']:6.2f} mm/s", flush=True)
+    return rows
+
+
 def main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(prog="tools/mrobs outage-study", description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -158,6 +197,9 @@ def main(argv: list[str]) -> int:
                     help=f"instead of the study: the largest error in the {int(AFTER_S * 1e3)} ms after unsprung gaps "
                          f"of {' and '.join(map(str, AFTER_GAPS))} samples, {len(AFTER_PHASES_S)} phases, with the "
                          "linked gains/default table (~1 min)")
+    ap.add_argument("--after-reinit", action="store_true",
+                    help=f"instead of the study: the error after the re-initialisation that follows a "
+                         f"{REINIT_GAP}-sample unsprung outage, both sensor sets, {len(REINIT_PHASES_S)} phases (~1 min)")
     a = ap.parse_args(argv)
     for p in (SIM, REPLAY):
         if not p.exists():
@@ -170,6 +212,21 @@ def main(argv: list[str]) -> int:
         die(f"{DESIGN}: table.fields unreadable ({type(e).__name__}: {e})")
     roads = ROADS[:2] if a.quick else ROADS
     t_start = time.monotonic()
+    if a.after_reinit:
+        with tempfile.TemporaryDirectory(prefix="mrobs-outage-") as tmp:
+            work = Path(tmp)
+            tbl = work / "default.bin"
+            tbl.write_bytes(table_bytes(fields))
+            print(f"after a {REINIT_GAP}-sample unsprung outage (INVALID, re-initialisation when it ends) at "
+                  f"{REINIT_PHASES_S[0]:g}-{REINIT_PHASES_S[-1]:g} s, worst over {len(REINIT_PHASES_S)} phases "
+                  f"(RMS: median):")
+            rows = after_reinit(tbl, work, ts, roads)
+        if a.json:
+            a.json.parent.mkdir(parents=True, exist_ok=True)
+            a.json.write_text(json.dumps({"schema": "mrobs.outage_study.after_reinit/1", "gap_samples": REINIT_GAP,
+                                          "phases_s": list(REINIT_PHASES_S), "rows": rows}, indent=2) + "\n")
+        print(f"{time.monotonic() - t_start:.0f} s")
+        return 0
     if a.after_unsprung_gap:
         with tempfile.TemporaryDirectory(prefix="mrobs-outage-") as tmp:
             work = Path(tmp)

@@ -320,12 +320,25 @@ static void close_unsprung_gap(mrobs_observer_t *obs, float d_mps2)
     obs->am_prev_mps2 -= d_mps2 * n / n1;
 }
 
-static void reset_estimate(mrobs_observer_t *obs)
+/* x = 0 and a new warm-up (observer.h). keep_bias (the re-initialisation after an input outage,
+ * observer.h "Restart after an outage"): b keeps its value and is held for the hold period. */
+static void reset_estimate(mrobs_observer_t *obs, bool keep_bias)
 {
     uint32_t s;
+    const float b = obs->x[MROBS_X_B];
     for (s = 0u; s < MROBS_MAX_STATES; ++s) {
         obs->x[s] = 0.0f;
     }
+    obs->bias_hold_samples = 0u;
+    obs->warmup_now_samples = obs->warmup_samples;
+    if (keep_bias) {
+        obs->x[MROBS_X_B] = b;
+        obs->bias_hold_samples = obs->restart_hold_samples;
+        if (obs->restart_hold_samples > obs->warmup_now_samples) {
+            obs->warmup_now_samples = obs->restart_hold_samples;
+        }
+    }
+    obs->clean_since_init = 0u;
     obs->have_prev = 0u;
     obs->am_prev_mps2 = 0.0f;
     obs->sprung_residual_hold_mps2 = 0.0f;
@@ -348,7 +361,6 @@ int32_t mrobs_observer_init(mrobs_observer_t *obs, const mrobs_gain_table_t *tab
         return err; /* obs->table stays NULL: step reports INVALID */
     }
     obs->table = table;
-    reset_estimate(obs);
     obs->i_A = 0.0f;
     obs->u_hold_A = 0.0f;
     obs->invalid = 0u;
@@ -361,6 +373,11 @@ int32_t mrobs_observer_init(mrobs_observer_t *obs, const mrobs_gain_table_t *tab
     if (table->acq_samples > obs->warmup_samples) {
         obs->warmup_samples = table->acq_samples; /* DEGRADED for the whole acquisition phase */
     }
+    {
+        const float hold_f = MROBS_RESTART_HOLD_S / table->Ts_s + 0.5f; /* 50 .. 500000 samples */
+        obs->restart_hold_samples = (uint32_t)hold_f;
+    }
+    reset_estimate(obs, false);
     obs->k_total_N_per_m = table->k_s_N_per_m + table->k0_N_per_m;
     return MROBS_OK;
 }
@@ -376,6 +393,22 @@ int32_t mrobs_observer_recheck(mrobs_observer_t *obs)
         obs->table = NULL;
     }
     return err;
+}
+
+int32_t mrobs_observer_warm_start(mrobs_observer_t *obs, float bias_mps2)
+{
+    const mrobs_gain_table_t *t;
+    if ((obs == NULL) || (obs->table == NULL)) {
+        return MROBS_ERR_NULL;
+    }
+    t = obs->table;
+    if ((t->n_states != MROBS_MAX_STATES) || (obs->health.samples != 0u) ||
+        !in_range(bias_mps2, t->state_min[MROBS_X_B], t->state_max[MROBS_X_B])) {
+        return MROBS_ERR_RANGE;
+    }
+    obs->x[MROBS_X_B] = bias_mps2;
+    reset_estimate(obs, true);
+    return MROBS_OK;
 }
 
 const mrobs_health_t *mrobs_observer_health(const mrobs_observer_t *obs)
@@ -509,19 +542,29 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
             sat_inc(&hl->invalid_samples);
             return write_invalid(out, i_k, flags, 0u);
         }
-        /* data is back: start again from the initial state, as after init */
+        /* data is back: start again from x = 0 with the learnt bias held (observer.h) */
         obs->invalid = 0u;
-        reset_estimate(obs);
+        reset_estimate(obs, obs->hold_on_return != 0u);
         flags |= MROBS_F_REINIT;
         sat_inc(&hl->reinits);
     } else if ((hl->consecutive_rejected_unsprung_cmd >= t->invalid_after_samples) ||
                (hl->consecutive_rejected >= t->sprung_fill_max_samples)) {
         obs->invalid = 1u;
-        reset_estimate(obs);
+        /* an outage of a running estimate, or of a hold (outage restart, warm start); not the
+         * wait for the first data after init */
+        obs->hold_on_return = 0u;
+        if ((obs->clean_since_init != 0u) || (obs->bias_hold_samples != 0u)) {
+            obs->hold_on_return = 1u;
+        }
+        reset_estimate(obs, obs->hold_on_return != 0u);
         sat_inc(&hl->invalid_samples);
         return write_invalid(out, i_k, flags, 0u);
     } else {
         /* valid and not yet INVALID: go on */
+    }
+
+    if (!required_rejected) {
+        obs->clean_since_init = 1u;
     }
 
     /* eq. 4 and eq. 3 at this step's current: the gap fill (step 2) and the output (step 4) */
@@ -644,7 +687,12 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
             xp[0] = xp[0] + k0 * r;
             xp[1] = xp[1] + k1 * r;
             xp[2] = xp[2] + k2 * r;
-            xp[3] = xp[3] + k3 * r;
+            /* restart after an outage: b held while the pull-in of x1, v, z lasts (observer.h) */
+            if (obs->samples_since_init >= obs->bias_hold_samples) {
+                xp[3] = xp[3] + k3 * r;
+            } else {
+                flags |= MROBS_F_BIAS_HELD;
+            }
         }
     }
 
@@ -664,7 +712,7 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
     clamped = 0u;
     if ((flags & MROBS_F_NUMERIC_FAULT) != 0u) {
         sat_inc(&hl->numeric_faults);
-        reset_estimate(obs);
+        reset_estimate(obs, false); /* nothing of a non-finite state is kept */
         r = 0.0f;
         for (j = 0u; j < MROBS_N_VERTICES; ++j) {
             h[j] = is_finite_f32(h[j]) ? h[j] : 0.0f;
@@ -683,7 +731,7 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
         sat_inc(&hl->state_clamped);
     }
     sat_inc(&obs->samples_since_init);
-    if (obs->samples_since_init <= obs->warmup_samples) {
+    if (obs->samples_since_init <= obs->warmup_now_samples) {
         flags |= MROBS_F_WARMUP;
     }
 

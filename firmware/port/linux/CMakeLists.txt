@@ -4,7 +4,8 @@ if(NOT MROBS_HOST OR NOT CMAKE_SYSTEM_NAME STREQUAL "Linux")
 endif()
 
 # Pure-logic parts, unit-tested on the host without kernel CAN (test/can).
-add_library(mrobs_ecu_linux_logic STATIC src/lockstep.c src/latency.c)
+add_library(mrobs_ecu_linux_logic STATIC src/lockstep.c src/latency.c src/retain.c)
+target_link_libraries(mrobs_ecu_linux_logic PUBLIC mrobs_core) # retain.c: mrobs_crc32
 target_include_directories(mrobs_ecu_linux_logic PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
 mrobs_firmware_target(mrobs_ecu_linux_logic)
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import struct
 import subprocess
@@ -27,6 +28,11 @@ HEADER = "t_s,accel_sprung_mps2,accel_unsprung_mps2,current_cmd_A"
 # phase acq_samples) (firmware/core/include/mrobs/observer.h, gain_table.h step 4)
 WARMUP = max(2000, int(json.loads((ROOT / "gains" / "default" / "design.json").read_text())
                        ["table"]["fields"]["acq_samples"]))
+# after an outage of a running estimate: max(WARMUP, MROBS_RESTART_HOLD_S at 1 kHz) (observer.h,
+# "Restart after an outage")
+_HOLD = re.search(r"#define MROBS_RESTART_HOLD_S ([0-9.]+)f",
+                  (ROOT / "firmware" / "core" / "include" / "mrobs" / "observer.h").read_text())
+RESTART_WARMUP = max(WARMUP, round(float(_HOLD.group(1)) * 1000.0))
 
 
 def read_trace(name: Path, n: int | None = None):
@@ -91,7 +97,7 @@ def test_round_trip_reproduces_golden_outputs(tmp_path, trace):
 
 def test_nan_rows_are_passed_as_invalid_samples(tmp_path, trace):
     _, rows = trace
-    n = 2 * WARMUP + 2000
+    n = WARMUP + 1080 + RESTART_WARMUP + 500
     rows = [list(r) for r in rows[:n]]
     a = WARMUP + 500                      # short dropout of the body accelerometer
     for k in range(a, a + 10):
@@ -112,9 +118,9 @@ def test_nan_rows_are_passed_as_invalid_samples(tmp_path, trace):
     assert first_invalid == b + 50 - 1         # invalid_after_samples = 50 (gains/default)
     assert status[first_invalid:b + 80] == ["INVALID"] * (b + 80 - first_invalid)
     assert all(float(o[1]) == 0.0 for o in out[first_invalid:b + 80])
-    # clean re-initialisation when data returns, then the warm-up (DEGRADED) as after init
+    # clean re-initialisation when data returns, then the outage restart's warm-up (DEGRADED)
     c = b + 80
-    assert status[c:c + WARMUP] == ["DEGRADED"] * WARMUP and status[c + WARMUP] == "VALID"
+    assert status[c:c + RESTART_WARMUP] == ["DEGRADED"] * RESTART_WARMUP and status[c + RESTART_WARMUP] == "VALID"
     assert all(o[1] not in ("nan", "inf", "-inf") for o in out)
 
 

@@ -258,6 +258,7 @@ def build_dmvt(veh: Vehicle, fit: FitInput, cfg: DesignConfig, root: Path, veh_p
         if not ca["passed"]:
             raise DesignError(f"variant '{cfg.name}': acquisition-phase certificate failed at gain vertex "
                               f"{ca['strict_worst_block']} (lambda_max {ca['strict_lambda_max']:.3g} >= 0)")
+    hold = bias_hold_certificate(prob, fit, veh, sec, cfg, tab, res, log) if n_states == 4 else None
     det = certify.detectability(prob, sec)
     log(f"synth[{cfg.name}]: certificate (numpy, float32 gains): P eig in [{cert['P_min_eig']:.6g}, "
         f"{cert['P_max_eig']:.6g}] (scaled), {cert['n_strict_blocks']} strict blocks, worst "
@@ -419,6 +420,9 @@ def build_dmvt(veh: Vehicle, fit: FitInput, cfg: DesignConfig, root: Path, veh_p
                              "which the steady certificate applies"),
         }
         rec["certificate"]["passed"] = bool(cert["passed"] and ca["passed"])
+    if hold is not None:
+        rec["bias_hold"] = hold
+        rec["certificate"]["passed"] = bool(rec["certificate"]["passed"] and hold["certificate"]["passed"])
     if profile is not None:
         rec["profile"] = profile.record()
         rec["design"]["performance_channels"] = performance_channels(prob, cfg, sec, veh)
@@ -427,6 +431,47 @@ def build_dmvt(veh: Vehicle, fit: FitInput, cfg: DesignConfig, root: Path, veh_p
     log(f"synth[{cfg.name}]: wrote {_rel(outdir, root)}/ ({', '.join(f.name for f in files)}, design.json), "
         f"CRC-32 0x{crc:08X}, {time.monotonic() - t0:.1f} s")
     return rec
+
+
+def bias_hold_certificate(prob, fit, veh, sec, cfg, tab, res, log) -> dict:
+    """The core's restart after an outage (observer.h "Restart after an outage") runs the steady
+    gains with b's correction skipped for MROBS_RESTART_HOLD_S: with the bias gain 0 the error
+    dynamics are [[M, m], [0, 1]] (the b row of A_d is [0 0 0 1] and y has no b entry), e_b is a
+    constant and M the 3-state closed loop of the steady float32 gains' first three columns. The
+    table is only emitted if that block has a certificate too: P from the analysis LMI with the
+    gains fixed, every block recomputed with numpy (certify.check), and the jump bound of the one
+    switch back to the steady set."""
+    prob_h = build_problem(fit.damper, veh, sec, replace(cfg, bias_state=False))
+    prob_h.corner_cut = prob.corner_cut
+    K3 = [np.array(row[:3], dtype=float) for row in tab["gain"]]
+    ra = analyse_fixed_gains(prob_h, K3, log=log)
+    ch = certify.check(prob_h, K3, ra["P_scaled"])
+    Ps = np.asarray(res["P_scaled"])
+    Pa = np.asarray(ra["P_scaled"])
+    Pa = np.block([[Pa, np.zeros((Pa.shape[0], 1))], [np.zeros((1, Pa.shape[0])), Ps[-1:, -1:]]])
+    Li = np.linalg.inv(np.linalg.cholesky(Pa))
+    kappa = float(np.max(np.linalg.eigvalsh(Li @ Ps @ Li.T)))
+    log(f"synth[{cfg.name}]: bias-hold certificate (numpy, float32 gains, (x1, v, z) block): worst lambda_max = "
+        f"{ch['strict_lambda_max']:.6g} at {ch['strict_worst_block']}, rho = {prob_h.rho:.9f}/step, spectral radii "
+        + " ".join(f"{r:.6f}" for r in ch["vertex_spectral_radius"]) + f"; back to the steady gains: "
+        f"V_steady <= {kappa:.4g} (V_hold + P_bb e_b^2)")
+    if not ch["passed"]:
+        raise DesignError(f"variant '{cfg.name}': bias-hold certificate ((x1, v, z) block of the steady gains) "
+                          f"failed at gain vertex {ch['strict_worst_block']} (lambda_max "
+                          f"{ch['strict_lambda_max']:.3g} >= 0)")
+    return {"seconds": simcheck.CORE_RESTART_HOLD_S,
+            "what": "after the re-initialisation that ends an outage of a running estimate the core keeps b and "
+                    "skips its correction for MROBS_RESTART_HOLD_S (observer.h, 'Restart after an outage'); the "
+                    "error splits into the constant e_b and the (x1, v, z) block, whose closed loop is the "
+                    "3-state one with the steady gains' first three columns; the certificate is over that block "
+                    "(P from an analysis LMI with the gains fixed, checked with numpy like the steady one)",
+            "error_state": ["x1", "v", "z"], "rho_per_step": prob_h.rho, "solver": ra["solver"],
+            "solver_status": ra["status"], "P_scaled": ra["P_scaled"], "P_physical": ra["P"],
+            "certificate": {k: v for k, v in ch.items() if k != "blocks"},
+            "switch_to_steady_kappa": kappa,
+            "switch_bound": "V_steady(e) <= kappa (V_hold(e_xvz) + P_bb e_b^2) when the hold ends (kappa = largest "
+                            "eigenvalue of Ph^-1/2 P_steady Ph^-1/2 with Ph = blockdiag(P_hold, P_steady[b, b]), "
+                            "scaled states): a single bounded jump, after which the steady certificate applies"}
 
 
 def build_paper(veh: Vehicle, fit: FitInput, root: Path, veh_path: Path, fit_path: Path, outdir: Path,

@@ -40,6 +40,9 @@ class Scenario:
 # firmware/core/include/mrobs/observer.h MROBS_WARMUP_S: the core reports its warm-up for
 # max(MROBS_WARMUP_S, acq_samples Ts) after every (re)initialisation (tests check the two agree)
 CORE_WARMUP_S = 2.0
+# observer.h MROBS_RESTART_HOLD_S: after an outage of a running estimate the core re-initialises with
+# the learnt b kept and held this long (synth certifies that phase; tests check the two agree)
+CORE_RESTART_HOLD_S = 5.0
 
 
 def warmup_s(tab: dict) -> float:

@@ -34,6 +34,26 @@ def test_simcheck_warmup_is_the_cores():
     assert simcheck.warmup_s({"Ts_s": 1e-3, "acq_samples": 0}) == simcheck.CORE_WARMUP_S
 
 
+def test_restart_hold_is_the_cores_and_certified(committed_default):
+    """The core's bias hold after an outage (observer.h MROBS_RESTART_HOLD_S) is simcheck's constant,
+    and every committed 4-state set records a passing certificate of it (design.json bias_hold)."""
+    h = (ROOT / "firmware" / "core" / "include" / "mrobs" / "observer.h").read_text()
+    m = re.search(r"#define MROBS_RESTART_HOLD_S ([0-9.]+)f", h)
+    assert m and float(m.group(1)) == simcheck.CORE_RESTART_HOLD_S
+    n4 = 0
+    for p in sorted((ROOT / "gains").glob("*/design.json")):
+        rec = json.loads(p.read_text())
+        if rec.get("n_states") != 4:
+            assert "bias_hold" not in rec, p
+            continue
+        n4 += 1
+        bh = rec["bias_hold"]
+        assert bh["seconds"] == simcheck.CORE_RESTART_HOLD_S and bh["error_state"] == ["x1", "v", "z"], p
+        assert bh["certificate"]["passed"] and bh["certificate"]["strict_lambda_max"] < 0, p
+        assert rec["certificate"]["passed"] and bh["switch_to_steady_kappa"] >= 1.0, p
+    assert n4 >= 1
+
+
 def test_frozen_bias_error_dynamics_are_block_triangular(committed_default):
     """With the bias gain 0 the 4-state closed loop is [[M, m], [0, 1]] with M the 3-state closed
     loop of the same first three gain columns: e_b stays constant and the certificate of the

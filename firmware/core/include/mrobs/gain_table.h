@@ -62,6 +62,10 @@
  *   - Validation requires gamma >= |beta| (the bounded/passive Bouc-Wen class, Ikhouane &
  *     Rodellar): then J2 <= 0 everywhere and the implicit-Euler denominator 1 - Ts J2 >= 1.
  *   - Initial (and re-initialised) state x = 0, i = 0; state_min <= 0 <= state_max is required.
+ *     Exception (2026-12-21): the re-initialisation after an outage of a running estimate keeps
+ *     b and skips its step-4 correction for MROBS_RESTART_HOLD_S (observer.h, "Restart after an
+ *     outage"; with b's gain 0 the error dynamics are block-triangular, and synth certifies the
+ *     (x1, v, z) block of the steady gains).
  *   - A valid measured current, when the caller supplies one, replaces step 1's model value:
  *     i_k = measured current clamped to [0, current_max_A] (the lag model continues from it).
  *   - While accel_sprung is rejected, step 4 is skipped (x+ = x-).

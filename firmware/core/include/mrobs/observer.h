@@ -68,6 +68,7 @@ extern "C" {
 #define MROBS_F_NUMERIC_FAULT ((uint32_t)1u << 7)   /* non-finite intermediate: state reset (not expected) */
 #define MROBS_F_REINIT ((uint32_t)1u << 8)          /* state (re)initialised on this sample */
 #define MROBS_F_WARMUP ((uint32_t)1u << 9)          /* within the warm-up after (re)init: DEGRADED */
+#define MROBS_F_BIAS_HELD ((uint32_t)1u << 10)      /* bias state held after an outage re-init (see below) */
 
 /* Warm-up after init and after every re-initialisation: the estimate starts from x = 0 and is
  * reported DEGRADED for max(round(MROBS_WARMUP_S / Ts), table acq_samples) samples, i.e. at least
@@ -76,6 +77,24 @@ extern "C" {
  * dropout, RMS error of v against the time since the re-init: 97 mm/s at 0-0.2 s, 37 mm/s at
  * 0.2-0.5 s, 5.1 mm/s at 0.5-1 s, 4.0 mm/s at 1-2 s (2.1 % of RMS v), 0.55 mm/s after 2 s. */
 #define MROBS_WARMUP_S 2.0f
+
+/* Restart after an outage: the re-initialisation when data returns after INVALID starts again
+ * from x = 0 but keeps the bias state b (a sensor property: an outage does not change it) and
+ * holds it, i.e. skips b's correction, for MROBS_RESTART_HOLD_S; the warm-up then lasts
+ * max(its usual length, MROBS_RESTART_HOLD_S). Only for an outage of a running estimate: an
+ * INVALID reached before any sample with all required inputs accepted since init (the wait for
+ * the first frames after power-up) ends like an init, b = 0 and no hold. Why: the car is moving, so x = 0 is
+ * off by the car's motion (0.1-0.2 m/s), and an updated b absorbs part of that pull-in transient and gives it
+ * back at its own ~0.1 /s rate: without the hold b reached 0.02 m/s^2 with no sensor bias and left
+ * 11-19 mm/s of error 12 s later; with b held for 2, 3 and 5 s the largest error after the hold
+ * was 21-38, 8-16 and 1.7-2.9 mm/s (tools/synth/README.md, "Restart in the middle of a drive",
+ * gains/default, paper 2 Hz run, four start phases). The hold is certified: with b's gain 0 the
+ * error dynamics are block-triangular and synth certifies the (x1, v, z) block of the steady
+ * gains (design.json bias_hold, tools/synth). Init and a numeric-fault reset start with b = 0 and
+ * no hold: a power-up is normally at rest, where b must learn the sensor bias at once; a reset in
+ * the middle of a drive can start like an outage with mrobs_observer_warm_start(). An INVALID that
+ * interrupts a hold (before its first clean sample too) keeps b and the hold for the return. */
+#define MROBS_RESTART_HOLD_S 5.0f
 
 /* One sample of input. Accelerations: vertical, gravity removed, positive up, [m/s^2]; a value is
  * accepted only with its flag set, finite, and |a| <= table.accel_limit_mps2. current_cmd_A: the
@@ -148,7 +167,13 @@ typedef struct mrobs_observer {
     uint32_t unsprung_gap_samples;   /* rejected unsprung samples since the last trusted one */
     uint32_t invalid;                /* 1 while in INVALID after consecutive rejections */
     uint32_t samples_since_init;
-    uint32_t warmup_samples; /* max(round(MROBS_WARMUP_S / Ts), table acq_samples) */
+    uint32_t warmup_samples;       /* max(round(MROBS_WARMUP_S / Ts), table acq_samples) */
+    uint32_t restart_hold_samples; /* round(MROBS_RESTART_HOLD_S / Ts) */
+    uint32_t warmup_now_samples;   /* this (re)initialisation's warm-up: warmup_samples, or
+                                      max(warmup_samples, restart_hold_samples) after an outage */
+    uint32_t bias_hold_samples;    /* b held while samples_since_init is below this (0: no hold) */
+    uint32_t clean_since_init;     /* a sample with all required inputs accepted since (re)init */
+    uint32_t hold_on_return;       /* the current INVALID interrupted a running estimate */
     mrobs_health_t health;
 } mrobs_observer_t;
 
@@ -175,6 +200,16 @@ const mrobs_health_t *mrobs_observer_health(const mrobs_observer_t *obs);
 /* Re-run the table check on the table obs uses (e.g. a periodic flash-integrity diagnostic); on
  * failure obs becomes unusable like a failed init. Returns MROBS_OK or the MROBS_ERR_* code. */
 int32_t mrobs_observer_recheck(mrobs_observer_t *obs);
+
+/* Warm start after a reset in the middle of a drive (a watchdog or process restart), with the bias
+ * estimate b [m/s^2] the caller kept from before it (retained RAM, or out.x[MROBS_X_B] of a
+ * recent step stored by the application): call after a successful mrobs_observer_init and before
+ * the first step. The observer then starts as after an outage ("Restart after an outage"): x1, v,
+ * z = 0, b = bias_mps2 held for MROBS_RESTART_HOLD_S, warm-up max(MROBS_WARMUP_S, that).
+ * Returns MROBS_OK, or leaves obs unchanged (a cold start) and returns MROBS_ERR_NULL (obs NULL
+ * or not initialised) or MROBS_ERR_RANGE (no bias state in the table, a step already run, or
+ * bias_mps2 not finite or outside the table's [state_min, state_max] of b). */
+int32_t mrobs_observer_warm_start(mrobs_observer_t *obs, float bias_mps2);
 
 /* Short constant name of an error code ("MROBS_ERR_CRC", ...; "unknown" otherwise). */
 const char *mrobs_error_name(int32_t err);

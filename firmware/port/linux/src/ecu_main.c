@@ -2,7 +2,8 @@
  * mrobs-ecu: the mrobs ECU application as a Linux process on SocketCAN.
  *
  *   mrobs-ecu --can vcan0 [--lockstep [--lockstep-wait-ms 100]] [--duration-s S] [--max-steps N]
- *             [--stats-json FILE] [--rcvbuf BYTES] [--rt-priority N] [--gains-file FILE] [--quiet]
+ *             [--stats-json FILE] [--rcvbuf BYTES] [--rt-priority N] [--gains-file FILE]
+ *             [--retain FILE] [--quiet]
  *
  * Real-time mode (default): a 1 kHz absolute-deadline loop on a timerfd (CLOCK_MONOTONIC,
  * TFD_TIMER_ABSTIME); expirations > 1 per read are deadline misses. Frames are drained before
@@ -12,6 +13,7 @@
  * Exit: 0 after a clean stop, 2 usage, 3 CAN interface problem, 4 other runtime failure.
  */
 #include <errno.h>
+#include <fcntl.h>
 #include <inttypes.h>
 #include <poll.h>
 #include <sched.h>
@@ -20,6 +22,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/mman.h>
+#include <sys/stat.h>
 #include <sys/timerfd.h>
 #include <time.h>
 #include <unistd.h>
@@ -29,6 +32,7 @@
 #include "mrobs/app.h"
 #include "mrobs/can_msgs.h"
 #include "privilege.h"
+#include "retain.h"
 #include "socketcan.h"
 
 #ifdef MROBS_ECU_HAVE_DEFAULT_GAINS
@@ -42,6 +46,7 @@
 
 #define PERIOD_NS 1000000LL
 #define MAX_RX_PER_WAKEUP 64u
+#define RETAIN_EVERY_STEPS 100u /* --retain: the record is rewritten every 100 ms while VALID */
 
 static volatile sig_atomic_t g_stop;
 static mrobs_app_t g_app;
@@ -59,6 +64,7 @@ typedef struct {
     int rt_priority;        /* 0: normal scheduling */
     const char *gains_file; /* raw mrobs_gain_table_t bytes instead of the linked table */
     const char *run_as;     /* --run-as UID[:GID]: drop root after the socket is open */
+    const char *retain;     /* --retain FILE: retained bias record (retain.h) */
 } options_t;
 
 typedef struct {
@@ -77,6 +83,9 @@ typedef struct {
     uint64_t gap_max_end_step; /* app step count at the end of the longest gap */
     uint64_t start_ns;
     uint32_t virtual_us; /* lock-step clock */
+    int retain_fd;       /* --retain: open before the privilege drop; -1 without */
+    uint32_t gains_crc32;
+    uint32_t retain_write_errors;
 } ecu_t;
 
 static void on_signal(int sig)
@@ -99,24 +108,28 @@ static int64_t ts_ns(const struct timespec *t)
 
 static void usage(FILE *f)
 {
-    fprintf(f,
-            "usage: mrobs-ecu --can IFACE [--lockstep [--lockstep-wait-ms MS]] [--duration-s S]\n"
-            "                 [--max-steps N] [--stats-json FILE] [--rcvbuf BYTES] [--rt-priority N]\n"
-            "                 [--quiet]\n"
-            "  --can IFACE          SocketCAN interface with MTU 72 (CAN FD), e.g. vcan0\n"
-            "  --lockstep           step when both accelerometer frames of a sample arrived\n"
-            "                       (deterministic CI runs; protocol in firmware/port/linux/README.md)\n"
-            "  --lockstep-wait-ms   step a half-complete sample after this wait (default 100)\n"
-            "  --duration-s S       stop after S seconds of wall time (default: run until SIGINT/SIGTERM)\n"
-            "  --max-steps N        stop after N observer steps\n"
-            "  --stats-json FILE    also write the final statistics as JSON\n"
-            "  --rcvbuf BYTES       socket receive buffer (SO_RCVBUF; default: the system's)\n"
-            "  --rt-priority N      SCHED_FIFO priority 1..99 and mlockall (needs CAP_SYS_NICE)\n"
-            "  --gains-file FILE    gain table as raw mrobs_gain_table_t bytes (gain_table.h layout)\n"
-            "                       instead of the linked gains/default; a table the core rejects, or\n"
-            "                       a file of the wrong size, runs in CONFIG_FAULT (fault campaign)\n"
-            "  --run-as UID[:GID]   after opening the socket (and --rt-priority), drop to this uid/gid\n"
-            "                       with no capabilities and no-new-privs (when started as root)\n");
+    fprintf(
+        f, "usage: mrobs-ecu --can IFACE [--lockstep [--lockstep-wait-ms MS]] [--duration-s S]\n"
+           "                 [--max-steps N] [--stats-json FILE] [--rcvbuf BYTES] [--rt-priority N]\n"
+           "                 [--quiet]\n"
+           "  --can IFACE          SocketCAN interface with MTU 72 (CAN FD), e.g. vcan0\n"
+           "  --lockstep           step when both accelerometer frames of a sample arrived\n"
+           "                       (deterministic CI runs; protocol in firmware/port/linux/README.md)\n"
+           "  --lockstep-wait-ms   step a half-complete sample after this wait (default 100)\n"
+           "  --duration-s S       stop after S seconds of wall time (default: run until SIGINT/SIGTERM)\n"
+           "  --max-steps N        stop after N observer steps\n"
+           "  --stats-json FILE    also write the final statistics as JSON\n"
+           "  --rcvbuf BYTES       socket receive buffer (SO_RCVBUF; default: the system's)\n"
+           "  --rt-priority N      SCHED_FIFO priority 1..99 and mlockall (needs CAP_SYS_NICE)\n"
+           "  --gains-file FILE    gain table as raw mrobs_gain_table_t bytes (gain_table.h layout)\n"
+           "                       instead of the linked gains/default; a table the core rejects, or\n"
+           "                       a file of the wrong size, runs in CONFIG_FAULT (fault campaign)\n"
+           "  --run-as UID[:GID]   after opening the socket (and --rt-priority), drop to this uid/gid\n"
+           "                       with no capabilities and no-new-privs (when started as root)\n"
+           "  --retain FILE        retained bias record (the stand-in for retained RAM, put it on a tmpfs):\n"
+           "                       rewritten every 100 ms while VALID, zeroed on a clean stop; a valid\n"
+           "                       record at start (the process was killed mid-drive) warm-starts the core\n"
+           "                       with its bias held (observer.h, mrobs_observer_warm_start)\n");
 }
 
 static int parse_u64(const char *s, uint64_t *out)
@@ -198,6 +211,9 @@ static int parse_args(int argc, char **argv, options_t *o)
             ++i;
         } else if (strcmp(a, "--gains-file") == 0 && v != NULL) {
             o->gains_file = v;
+            ++i;
+        } else if (strcmp(a, "--retain") == 0 && v != NULL) {
+            o->retain = v;
             ++i;
         } else if (strcmp(a, "--quiet") == 0) {
             o->quiet = 1;
@@ -289,6 +305,13 @@ static void do_step(ecu_t *e, uint32_t now_us)
     }
     if (g_app.last.status == MROBS_APP_STATUS_VALID) {
         e->seen_valid = 1u;
+        if ((e->retain_fd >= 0) && ((g_app.stats.steps % RETAIN_EVERY_STEPS) == 0u)) {
+            uint8_t rec[MROBS_RETAIN_BYTES];
+            mrobs_retain_encode(rec, e->gains_crc32, g_app.out.x[MROBS_X_B]);
+            if (pwrite(e->retain_fd, rec, sizeof(rec), 0) != (ssize_t)sizeof(rec)) {
+                e->retain_write_errors++;
+            }
+        }
     }
     /* latency: the later accelerometer frame's kernel receive stamp -> output frame sent */
     if (((g_app.last.fresh_mask & 3u) == 3u) && (e->ts_have == 3u)) {
@@ -529,6 +552,16 @@ int main(int argc, char **argv)
             return 4;
         }
     }
+    e.retain_fd = -1;
+    if (o.retain != NULL) {
+        /* opened before the privilege drop: the process needs no file access after it */
+        e.retain_fd = open(o.retain, O_RDWR | O_CREAT | O_CLOEXEC, S_IRUSR | S_IWUSR);
+        if (e.retain_fd < 0) {
+            fprintf(stderr, "mrobs-ecu: error: --retain %s: %s\n", o.retain, strerror(errno));
+            mrobs_socketcan_close(&e.can);
+            return 4;
+        }
+    }
     if (mrobs_privilege_drop(o.run_as, err, sizeof(err)) != 0) {
         fprintf(stderr, "mrobs-ecu: error: %s\n", err);
         mrobs_socketcan_close(&e.can);
@@ -552,7 +585,33 @@ int main(int argc, char **argv)
         fprintf(stderr, "mrobs-ecu: %s on %s (CAN FD), %s\n", o.lockstep ? "lock-step" : "real-time 1 kHz",
                 o.ifname, (init == MROBS_OK) ? "gain table OK" : "CONFIG_FAULT");
     }
+    if ((e.retain_fd >= 0) && (init == MROBS_OK)) {
+        uint8_t rec[MROBS_RETAIN_BYTES];
+        float b = 0.0f;
+        e.gains_crc32 = gains->crc32;
+        if ((pread(e.retain_fd, rec, sizeof(rec), 0) == (ssize_t)sizeof(rec)) &&
+            (mrobs_retain_decode(rec, e.gains_crc32, &b) != 0)) {
+            const int32_t w = mrobs_observer_warm_start(&g_app.obs, b);
+            fprintf(stderr, "mrobs-ecu: --retain %s: %s (b = %.6g m/s^2)\n", o.retain,
+                    (w == MROBS_OK) ? "warm start, bias held" : "record refused by the core, cold start",
+                    (double)b);
+        } else if (!o.quiet) {
+            fprintf(stderr, "mrobs-ecu: --retain %s: no valid record, cold start\n", o.retain);
+        }
+    }
     rc = o.lockstep ? run_lockstep(&o, &e) : run_realtime(&o, &e);
+    if (e.retain_fd >= 0) {
+        /* a clean stop (the ignition is off): the next start is at rest, a cold start */
+        static const uint8_t zero[MROBS_RETAIN_BYTES];
+        if (pwrite(e.retain_fd, zero, sizeof(zero), 0) != (ssize_t)sizeof(zero)) {
+            e.retain_write_errors++;
+        }
+        if (e.retain_write_errors != 0u) {
+            fprintf(stderr, "mrobs-ecu: warning: --retain %s: %" PRIu32 " write(s) failed\n", o.retain,
+                    e.retain_write_errors);
+        }
+        (void)close(e.retain_fd);
+    }
     report(&o, &e);
     mrobs_socketcan_close(&e.can);
     return rc;
