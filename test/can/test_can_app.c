@@ -346,10 +346,13 @@ static void test_inputs_gone(void)
         CHECK(got_diag == 1u);
     }
     /* inputs back: the core re-initialised after an outage of a running estimate, so INIT for the
-     * outage restart's warm-up (observer.h "Restart after an outage": the bias is held), then VALID */
+     * outage restart's warm-up (observer.h "Restart after an outage": with a bias state the bias is
+     * held and the warm-up is max(warm-up, hold); a 3-state table restarts as after init), then VALID */
     CHECK(r.o.status == MROBS_APP_STATUS_INIT);
-    CHECK(app.obs.warmup_now_samples == app.obs.restart_hold_samples &&
-          app.obs.restart_hold_samples > app.obs.warmup_samples);
+    {
+        const uint32_t hold = (g_table.n_states == 4u) ? app.obs.restart_hold_samples : 0u;
+        CHECK(app.obs.warmup_now_samples == ((hold > app.obs.warmup_samples) ? hold : app.obs.warmup_samples));
+    }
     for (uint32_t k = 0; k < app.obs.warmup_now_samples - 100u; ++k) {
         r = run_sample(&b, &app, IN_ALL, 0.0f, 0.0f, 0.5f);
     }

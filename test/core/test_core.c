@@ -696,30 +696,25 @@ static void test_status(void)
         CHECK(mrobs_observer_health(&obs)->invalid_samples == 21u, "invalid count %u",
               (unsigned)mrobs_observer_health(&obs)->invalid_samples);
         CHECK(mrobs_observer_health(&obs)->degraded_samples == deg0 + n - 1u, "degraded count");
-        /* data returns: clean re-initialisation. With this 3-state table (no b) the states are
-         * identical to a fresh observer's from here on (the command was 0 A throughout, so the
-         * current model agrees too); the warm-up is the outage restart's, max(warm-up, hold) */
+        /* data returns: clean re-initialisation. This 3-state table has no b, so nothing is held
+         * (observer.h "Restart after an outage"): identical to a fresh observer from here on, the
+         * warm-up included (the command was 0 A throughout, so the current model agrees too) */
         (void)mrobs_observer_init(&fresh, &t);
         CHECK(obs.restart_hold_samples == (uint32_t)(1000.0f * MROBS_RESTART_HOLD_S + 0.5f), "hold %u samples",
               (unsigned)obs.restart_hold_samples);
-        for (k = 0; k < obs.restart_hold_samples + 500u; ++k) {
-            const uint32_t warm = (obs.restart_hold_samples > obs.warmup_samples) ? obs.restart_hold_samples
-                                                                                  : obs.warmup_samples;
+        for (k = 0; k < obs.warmup_samples + 500u; ++k) {
             in = drive(4000u + k);
             in.current_cmd_A = 0.0f;
             (void)mrobs_observer_step(&obs, &in, &out);
             (void)mrobs_observer_step(&fresh, &in, &fo);
             if (k == 0u) {
-                CHECK(out.status == MROBS_STATUS_DEGRADED &&
-                          out.flags == (MROBS_F_REINIT | MROBS_F_WARMUP | MROBS_F_BIAS_HELD) &&
+                CHECK(out.status == MROBS_STATUS_DEGRADED && out.flags == (MROBS_F_REINIT | MROBS_F_WARMUP) &&
                           out.samples_since_init == 1u,
                       "re-init on return: status %u flags %x", (unsigned)out.status, (unsigned)out.flags);
             }
-            CHECK((out.status == MROBS_STATUS_VALID) == (k >= warm), "warm-up after re-init: k %u status %u",
-                  (unsigned)k, (unsigned)out.status);
-            CHECK(((out.flags & MROBS_F_BIAS_HELD) != 0u) == (k < obs.restart_hold_samples),
-                  "BIAS_HELD after re-init: k %u flags %x", (unsigned)k, (unsigned)out.flags);
-            CHECK((fo.flags & MROBS_F_BIAS_HELD) == 0u, "no hold after init");
+            CHECK((out.status == MROBS_STATUS_VALID) == (k >= obs.warmup_samples) && out.status == fo.status,
+                  "warm-up after re-init: k %u status %u", (unsigned)k, (unsigned)out.status);
+            CHECK((out.flags & MROBS_F_BIAS_HELD) == 0u, "k %u: no b, no hold", (unsigned)k);
             same &= (uint32_t)(memcmp(out.x, fo.x, sizeof out.x) == 0);
         }
         CHECK(same == 1u, "re-initialised observer == fresh observer");

@@ -145,7 +145,7 @@ static void step_and_check(mrobs_observer_t *obs, const mrobs_gain_table_t *t, m
             m->invalid = 0u;
             m->since_init = 0u;
             m->reinits++;
-            m->outage_restart = m->hold_on_return;
+            m->outage_restart = (m->hold_on_return && t->n_states == 4u) ? 1u : 0u; /* b only with 4 states */
             reinit = 1;
         }
         if (!rejected) {

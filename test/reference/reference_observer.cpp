@@ -84,6 +84,7 @@ void Observer::restart(bool keep_bias)
     // observer.h "Restart after an outage": b survives an outage re-initialisation and is held
     const double b = x_(3);
     x_.setZero();
+    keep_bias = keep_bias && n_ == 4; // a 3-state table has no b: nothing to hold
     if (keep_bias) {
         x_(3) = b;
     }

@@ -321,7 +321,8 @@ static void close_unsprung_gap(mrobs_observer_t *obs, float d_mps2)
 }
 
 /* x = 0 and a new warm-up (observer.h). keep_bias (the re-initialisation after an input outage,
- * observer.h "Restart after an outage"): b keeps its value and is held for the hold period. */
+ * observer.h "Restart after an outage"): with a bias state, b keeps its value and is held for the
+ * hold period; a 3-state table has no b, so nothing is held and the warm-up is the usual one. */
 static void reset_estimate(mrobs_observer_t *obs, bool keep_bias)
 {
     uint32_t s;
@@ -331,7 +332,7 @@ static void reset_estimate(mrobs_observer_t *obs, bool keep_bias)
     }
     obs->bias_hold_samples = 0u;
     obs->warmup_now_samples = obs->warmup_samples;
-    if (keep_bias) {
+    if (keep_bias && (obs->table->n_states == MROBS_MAX_STATES)) {
         obs->x[MROBS_X_B] = b;
         obs->bias_hold_samples = obs->restart_hold_samples;
         if (obs->restart_hold_samples > obs->warmup_now_samples) {

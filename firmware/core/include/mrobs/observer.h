@@ -81,7 +81,8 @@ extern "C" {
 /* Restart after an outage: the re-initialisation when data returns after INVALID starts again
  * from x = 0 but keeps the bias state b (a sensor property: an outage does not change it) and
  * holds it, i.e. skips b's correction, for MROBS_RESTART_HOLD_S; the warm-up then lasts
- * max(its usual length, MROBS_RESTART_HOLD_S). Only for an outage of a running estimate: an
+ * max(its usual length, MROBS_RESTART_HOLD_S) (tables with the bias state; a 3-state table has
+ * no b, and its re-initialisation is as after init). Only for an outage of a running estimate: an
  * INVALID reached before any sample with all required inputs accepted since init (the wait for
  * the first frames after power-up) ends like an init, b = 0 and no hold. Why: the car is moving, so x = 0 is
  * off by the car's motion (0.1-0.2 m/s), and an updated b absorbs part of that pull-in transient and gives it
