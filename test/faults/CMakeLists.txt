@@ -17,3 +17,12 @@ mrobs_add_test(NAME faults.outage_study
           ${MROBS_PYTHON} ${CMAKE_SOURCE_DIR}/tools/faults/outage_study.py --check-vehicle
   LABELS faults python TIMEOUT 300
   WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
+# the outage restart (observer.h): after a 100 ms unsprung outage on the observer's own plant the
+# largest error once VALID again stays below 10 mm/s (2.6-5.2 measured with the bias hold, 18.6-27.4
+# without it, 2026-12-21), two roads, both sensor sets
+mrobs_add_test(NAME faults.after_reinit
+  COMMAND ${CMAKE_COMMAND} -E env MROBS_BUILD_DIR=${CMAKE_BINARY_DIR}
+          ${MROBS_PYTHON} ${CMAKE_SOURCE_DIR}/tools/faults/outage_study.py --after-reinit --quick
+          --check-after-reinit 0.010
+  LABELS faults python TIMEOUT 300
+  WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})

@@ -155,16 +155,18 @@ def after_unsprung_gap(tbl: Path, work: Path, ts: float, roads) -> list[dict]:
 REINIT_GAP = 100                            # samples of the unsprung outage of --after-reinit (> 50: INVALID)
 REINIT_PHASES_S = tuple(10.0 + 0.125 * i for i in range(4))   # outage starts: 4 phases of the 2 Hz road
 REINIT_DURATION_S = 21.0
+REINIT_WINDOWS_S = ((0.0, 1.0), (1.0, 2.0), (2.0, 3.0), (3.0, 5.0), (5.0, 10.0))   # after the re-init
 SENSORS = {"nominal": (), "harsh": ("--noise-mps2", "0.03", "--bias-mps2", "0.05")}   # as tools/bench
 
 
 def after_reinit(tbl: Path, work: Path, ts: float, roads) -> list[dict]:
     """Per plant, road and sensor set, over the outage phases: the largest |v_hat - v| from the first
-    VALID output after the re-initialisation to 9 s after it, and the RMS error 5-10 s after it."""
+    VALID output after the re-initialisation to 9 s after it, and the RMS error in windows after it
+    (REINIT_WINDOWS_S; median over the phases; 5-10 s is rms_5_10_s_median_mps)."""
     rows = []
     for plant, road, sens in [(p, r, s) for p in PLANTS for r in roads for s in SENSORS]:
         rec = simulate(road, plant, work / "sim.csv", REINIT_DURATION_S, SENSORS[sens])
-        worst, rms, valid_ms = [], [], []
+        worst, rms, valid_ms, wins = [], [], [], []
         for t0 in REINIT_PHASES_S:
             k0 = int(round(t0 / ts))
             kc = k0 + REINIT_GAP                       # first sample back: the re-initialisation
@@ -176,13 +178,18 @@ def after_reinit(tbl: Path, work: Path, ts: float, roads) -> list[dict]:
             k9, k5, k10 = kc + int(round(9.0 / ts)), kc + int(round(5.0 / ts)), kc + int(round(10.0 / ts))
             worst.append(float(np.max(np.abs(e[kv:k9]))))
             rms.append(float(np.sqrt(np.mean(e[k5:k10] ** 2))))
+            wins.append([float(np.sqrt(np.mean(e[kc + int(round(a / ts)):kc + int(round(b / ts))] ** 2)))
+                         for a, b in REINIT_WINDOWS_S])
             valid_ms.append((kv - kc) * ts * 1e3)
         row = {"plant": plant, "road": road, "sensors": sens, "worst_valid_mps": max(worst),
-               "rms_5_10_s_median_mps": float(np.median(rms)), "valid_after_ms": max(valid_ms)}
+               "rms_5_10_s_median_mps": float(np.median(rms)), "valid_after_ms": max(valid_ms),
+               "rms_windows_median_mps": {f"{a:g}-{b:g} s": float(x) for (a, b), x in
+                                          zip(REINIT_WINDOWS_S, np.median(np.array(wins), axis=0))}}
         rows.append(row)
         print(f"{plant:8s} {road:14s} {sens:7s}  VALID after {row['valid_after_ms']:6.0f} ms   largest |error| "
               f"while VALID {1e3 * row['worst_valid_mps']:6.1f} mm/s   RMS 5-10 s "
-              f"{1e3 * row['rms_5_10_s_median_mps']:6.2f} mm/s", flush=True)
+              f"{1e3 * row['rms_5_10_s_median_mps']:6.2f} mm/s   RMS by window " +
+              " ".join(f"{k}: {1e3 * v:.1f}" for k, v in row["rms_windows_median_mps"].items()), flush=True)
     return rows
 
 
@@ -200,6 +207,10 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--after-reinit", action="store_true",
                     help=f"instead of the study: the error after the re-initialisation that follows a "
                          f"{REINIT_GAP}-sample unsprung outage, both sensor sets, {len(REINIT_PHASES_S)} phases (~1 min)")
+    ap.add_argument("--check-after-reinit", type=float, metavar="MPS",
+                    help="with --after-reinit: exit 1 if, on the bouc-wen plant (the observer's own model), the "
+                         "largest error once VALID again exceeds MPS on any road and sensor set (the test runs "
+                         "0.010: 2.6-5.2 mm/s measured with the bias hold, 18.6-27.4 without it, 2026-12-21)")
     a = ap.parse_args(argv)
     for p in (SIM, REPLAY):
         if not p.exists():
@@ -226,6 +237,13 @@ def main(argv: list[str]) -> int:
             a.json.write_text(json.dumps({"schema": "mrobs.outage_study.after_reinit/1", "gap_samples": REINIT_GAP,
                                           "phases_s": list(REINIT_PHASES_S), "rows": rows}, indent=2) + "\n")
         print(f"{time.monotonic() - t_start:.0f} s")
+        if a.check_after_reinit is not None:
+            bad = [r for r in rows if r["plant"] == "bouc-wen" and r["worst_valid_mps"] > a.check_after_reinit]
+            for r in bad:
+                print(f"mrobs outage-study: FAIL {r['plant']} {r['road']} {r['sensors']}: largest error once VALID "
+                      f"again {1e3 * r['worst_valid_mps']:.1f} mm/s > {1e3 * a.check_after_reinit:.1f} mm/s",
+                      file=sys.stderr)
+            return 1 if bad else 0
         return 0
     if a.after_unsprung_gap:
         with tempfile.TemporaryDirectory(prefix="mrobs-outage-") as tmp:
