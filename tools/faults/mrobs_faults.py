@@ -72,18 +72,24 @@ def say(msg: str) -> None:
 OBSERVER_H = ROOT / "firmware" / "core" / "include" / "mrobs" / "observer.h"
 
 
+def observer_h_seconds(name: str) -> float:
+    """A `#define NAME <float>f` constant [s] of observer.h; missing or unreadable: exit 2 naming it."""
+    try:
+        text = OBSERVER_H.read_text()
+    except OSError as e:
+        die(f"{OBSERVER_H}: unreadable ({e.strerror or e})")
+    m = re.search(rf"#define {name} ([0-9.]+)f", text)
+    if not m:
+        die(f"{OBSERVER_H}: {name} not found")
+    return float(m.group(1))
+
+
 def core_warmup_samples() -> int:
     """The observer core's warm-up after every (re)initialisation (INIT in ObserverOutput):
     max(round(MROBS_WARMUP_S / Ts) of observer.h, the default table's acquisition phase acq_samples,
     gain_table.h step 4), read as test/can/vcan_ecu_check.py core_warmup_samples() does. A missing
     or unreadable value ends the campaign (exit 2) naming the file and field."""
-    try:
-        text = OBSERVER_H.read_text()
-    except OSError as e:
-        die(f"{OBSERVER_H}: unreadable ({e.strerror or e})")
-    m = re.search(r"#define MROBS_WARMUP_S ([0-9.]+)f", text)
-    if not m:
-        die(f"{OBSERVER_H}: MROBS_WARMUP_S not found")
+    warmup_s = observer_h_seconds("MROBS_WARMUP_S")
     try:
         d = json.loads(DESIGN.read_text())
     except (OSError, ValueError) as e:
@@ -100,21 +106,14 @@ def core_warmup_samples() -> int:
         die(f"{DESIGN}: table.fields.acq_samples {acq} < 0")
     if abs(ts - DT_MS / 1000.0) > 1e-9:
         die(f"{DESIGN}: Ts_s {ts:g} != {DT_MS / 1000.0:g} s assumed here (the campaign indexes samples at 1 kHz)")
-    return max(round(float(m.group(1)) / ts), acq)
+    return max(round(warmup_s / ts), acq)
 
 
 def core_restart_hold_s() -> float:
     """MROBS_RESTART_HOLD_S of observer.h: after an outage of a running estimate (INVALID, then data
     back) the core re-initialises with b kept and held this long, and its warm-up (INIT) lasts
     max(W, hold) ("Restart after an outage"). A missing value ends the campaign (exit 2)."""
-    try:
-        text = OBSERVER_H.read_text()
-    except OSError as e:
-        die(f"{OBSERVER_H}: unreadable ({e.strerror or e})")
-    m = re.search(r"#define MROBS_RESTART_HOLD_S ([0-9.]+)f", text)
-    if not m:
-        die(f"{OBSERVER_H}: MROBS_RESTART_HOLD_S not found")
-    return float(m.group(1))
+    return observer_h_seconds("MROBS_RESTART_HOLD_S")
 
 
 def core_warmup_s() -> float:
