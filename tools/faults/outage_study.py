@@ -193,6 +193,22 @@ def after_reinit(tbl: Path, work: Path, ts: float, roads) -> list[dict]:
     return rows
 
 
+def on_default_table(fields: dict, title: str, study, ts: float, roads) -> list[dict]:
+    """Run study(tbl, work, ts, roads) on the linked gains/default table, written to a temporary folder."""
+    with tempfile.TemporaryDirectory(prefix="mrobs-outage-") as tmp:
+        work = Path(tmp)
+        tbl = work / "default.bin"
+        tbl.write_bytes(table_bytes(fields))
+        print(title, flush=True)
+        return study(tbl, work, ts, roads)
+
+
+def write_json(path: Path | None, obj: dict) -> None:
+    if path:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(obj, indent=2) + "\n")
+
+
 def main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(prog="tools/mrobs outage-study", description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -212,6 +228,11 @@ def main(argv: list[str]) -> int:
                          "largest error once VALID again exceeds MPS on any road and sensor set (the test runs "
                          "0.010: 2.6-5.2 mm/s measured with the bias hold, 18.6-27.4 without it, 2026-12-21)")
     a = ap.parse_args(argv)
+    if a.check_after_reinit is not None:
+        if not a.after_reinit:
+            ap.error("--check-after-reinit needs --after-reinit")
+        if not (0.0 < a.check_after_reinit < 10.0):
+            ap.error(f"--check-after-reinit: {a.check_after_reinit!r} m/s outside (0, 10)")
     for p in (SIM, REPLAY):
         if not p.exists():
             die(f"{p}: not built (tools/mrobs build)")
@@ -224,18 +245,12 @@ def main(argv: list[str]) -> int:
     roads = ROADS[:2] if a.quick else ROADS
     t_start = time.monotonic()
     if a.after_reinit:
-        with tempfile.TemporaryDirectory(prefix="mrobs-outage-") as tmp:
-            work = Path(tmp)
-            tbl = work / "default.bin"
-            tbl.write_bytes(table_bytes(fields))
-            print(f"after a {REINIT_GAP}-sample unsprung outage (INVALID, re-initialisation when it ends) at "
-                  f"{REINIT_PHASES_S[0]:g}-{REINIT_PHASES_S[-1]:g} s, worst over {len(REINIT_PHASES_S)} phases "
-                  f"(RMS: median):")
-            rows = after_reinit(tbl, work, ts, roads)
-        if a.json:
-            a.json.parent.mkdir(parents=True, exist_ok=True)
-            a.json.write_text(json.dumps({"schema": "mrobs.outage_study.after_reinit/1", "gap_samples": REINIT_GAP,
-                                          "phases_s": list(REINIT_PHASES_S), "rows": rows}, indent=2) + "\n")
+        rows = on_default_table(
+            fields, f"after a {REINIT_GAP}-sample unsprung outage (INVALID, re-initialisation when it ends) at "
+                    f"{REINIT_PHASES_S[0]:g}-{REINIT_PHASES_S[-1]:g} s, worst over {len(REINIT_PHASES_S)} phases "
+                    f"(RMS: median):", after_reinit, ts, roads)
+        write_json(a.json, {"schema": "mrobs.outage_study.after_reinit/1", "gap_samples": REINIT_GAP,
+                            "phases_s": list(REINIT_PHASES_S), "rows": rows})
         print(f"{time.monotonic() - t_start:.0f} s")
         if a.check_after_reinit is not None:
             bad = [r for r in rows if r["plant"] == "bouc-wen" and r["worst_valid_mps"] > a.check_after_reinit]
@@ -246,18 +261,12 @@ def main(argv: list[str]) -> int:
             return 1 if bad else 0
         return 0
     if a.after_unsprung_gap:
-        with tempfile.TemporaryDirectory(prefix="mrobs-outage-") as tmp:
-            work = Path(tmp)
-            tbl = work / "default.bin"
-            tbl.write_bytes(table_bytes(fields))
-            print(f"largest |v_hat - v| within {int(AFTER_S * 1e3)} ms after an unsprung gap, {len(AFTER_PHASES_S)} "
-                  f"phases at {AFTER_PHASES_S[0]:.3f}-{AFTER_PHASES_S[-1]:.3f} s:")
-            rows = after_unsprung_gap(tbl, work, ts, roads)
-        if a.json:
-            a.json.parent.mkdir(parents=True, exist_ok=True)
-            a.json.write_text(json.dumps({"schema": "mrobs.outage_study.after_gap/1", "gaps_samples": list(AFTER_GAPS),
-                                          "phases_s": list(AFTER_PHASES_S), "after_s": AFTER_S, "rows": rows},
-                                         indent=2) + "\n")
+        rows = on_default_table(
+            fields, f"largest |v_hat - v| within {int(AFTER_S * 1e3)} ms after an unsprung gap, "
+                    f"{len(AFTER_PHASES_S)} phases at {AFTER_PHASES_S[0]:.3f}-{AFTER_PHASES_S[-1]:.3f} s:",
+            after_unsprung_gap, ts, roads)
+        write_json(a.json, {"schema": "mrobs.outage_study.after_gap/1", "gaps_samples": list(AFTER_GAPS),
+                            "phases_s": list(AFTER_PHASES_S), "after_s": AFTER_S, "rows": rows})
         print(f"{time.monotonic() - t_start:.0f} s")
         return 0
     with tempfile.TemporaryDirectory(prefix="mrobs-outage-") as tmp:
@@ -303,9 +312,7 @@ def main(argv: list[str]) -> int:
               "invalid_after_samples": n_inv, "grid_samples": list(GRID), "phases_s": list(PHASES_S),
               "after_s": AFTER_S, "duration_s": DURATION_S, "rows": rows,
               "recommended_sprung_fill_max_samples": rec_L, "quick": a.quick}
-    if a.json:
-        a.json.parent.mkdir(parents=True, exist_ok=True)
-        a.json.write_text(json.dumps(result, indent=2) + "\n")
+    write_json(a.json, result)
     if a.check_vehicle:
         try:
             veh = I.load_vehicle(VEHICLE)
