@@ -150,7 +150,7 @@ static void test_api(void)
     /* clean samples right after init: DEGRADED only because of the warm-up */
     CHECK(mrobs_observer_step(&obs, &in, NULL) == MROBS_STATUS_DEGRADED, "out may be NULL");
     CHECK(mrobs_observer_step(&obs, &in, &out) == MROBS_STATUS_DEGRADED && out.status == 1u, "warm-up step");
-    CHECK(out.flags == MROBS_F_WARMUP, "flags %x", (unsigned)out.flags);
+    CHECK(out.flags == (MROBS_F_WARMUP | MROBS_F_ACQUIRING), "flags %x", (unsigned)out.flags);
     CHECK(mrobs_observer_health(&obs)->samples == 2u, "samples counted (NULL input not a sample)");
     CHECK(out.samples_since_init == 2u, "since init");
     CHECK(mrobs_observer_recheck(&obs) == MROBS_OK, "recheck ok");
@@ -661,11 +661,19 @@ static void test_status(void)
     (void)mrobs_observer_init(&obs, &t);
     CHECK(obs.warmup_samples == (uint32_t)(1000.0f * MROBS_WARMUP_S + 0.5f), "warm-up %u samples at Ts 1 ms",
           (unsigned)obs.warmup_samples);
+    CHECK(obs.acq_kf_samples == (uint32_t)(1000.0f * MROBS_ACQ_S + 0.5f) && obs.acq_kf_samples < obs.warmup_samples,
+          "acquisition %u samples at Ts 1 ms", (unsigned)obs.acq_kf_samples);
     for (k = 1; k <= obs.warmup_samples + 1u; ++k) {
         in = drive(k);
         (void)mrobs_observer_step(&obs, &in, &out);
         if (k <= obs.warmup_samples) {
-            CHECK(out.status == MROBS_STATUS_DEGRADED && out.flags == MROBS_F_WARMUP, "k %u", (unsigned)k);
+            /* the first round(MROBS_ACQ_S / Ts) of them with the Kalman acquisition. drive() is not
+             * the test model's motion: fitting the model to it, the acquisition may reach a state
+             * bound (STATE_CLAMPED, then only then) */
+            const uint32_t acq = (k <= obs.acq_kf_samples) ? MROBS_F_ACQUIRING : 0u;
+            const uint32_t ok_extra = (acq != 0u) ? MROBS_F_STATE_CLAMPED : 0u;
+            CHECK(out.status == MROBS_STATUS_DEGRADED && (out.flags & ~ok_extra) == (MROBS_F_WARMUP | acq),
+                  "k %u flags %x", (unsigned)k, (unsigned)out.flags);
         } else {
             CHECK(out.status == MROBS_STATUS_VALID && out.flags == 0u, "k %u after warm-up", (unsigned)k);
         }
@@ -708,7 +716,7 @@ static void test_status(void)
             (void)mrobs_observer_step(&obs, &in, &out);
             (void)mrobs_observer_step(&fresh, &in, &fo);
             if (k == 0u) {
-                CHECK(out.status == MROBS_STATUS_DEGRADED && out.flags == (MROBS_F_REINIT | MROBS_F_WARMUP) &&
+                CHECK(out.status == MROBS_STATUS_DEGRADED && out.flags == (MROBS_F_REINIT | MROBS_F_WARMUP | MROBS_F_ACQUIRING) &&
                           out.samples_since_init == 1u,
                       "re-init on return: status %u flags %x", (unsigned)out.status, (unsigned)out.flags);
             }
@@ -862,7 +870,9 @@ static void test_gap_closure(void)
         float dv_max = 0.0f;
         float dx_max = 0.0f;
         (void)mrobs_observer_init(&ga, &t);
+        CHECK(mrobs_observer_set_acquisition(&ga, 0.0f) == MROBS_OK, "acquisition off: the plain step");
         (void)mrobs_observer_init(&ref, &t);
+        CHECK(mrobs_observer_set_acquisition(&ref, 0.0f) == MROBS_OK, "acquisition off: the plain step");
         for (k = 0; k < k0 + n + 50u; ++k) {
             /* unsprung: 0, then a ramp of 0.5 m/s^2 per sample from k0 - 10 to k0 + n + 1 (linear
              * through the gap and its two neighbours), then 0 again; sprung: smooth. The states
@@ -888,6 +898,7 @@ static void test_gap_closure(void)
     }
     /* a gap right after (re)initialisation has no trusted sample before it: nothing to close */
     (void)mrobs_observer_init(&ga, &t);
+    CHECK(mrobs_observer_set_acquisition(&ga, 0.0f) == MROBS_OK, "acquisition off: the plain step");
     {
         mrobs_input_t in = clean(0.0f, 5.0f, 0.0f);
         in.valid_flags &= ~MROBS_IN_UNSPRUNG_OK;
@@ -1026,6 +1037,7 @@ static void test_prediction(void)
     }
     test_table_seal(&t);
     CHECK(mrobs_observer_init(&obs, &t) == MROBS_OK, "zero-gain table");
+    CHECK(mrobs_observer_set_acquisition(&obs, 0.0f) == MROBS_OK, "acquisition off: the plain step");
 
     /* constant relative acceleration a0: v = a0 t, x1 = a0 t^2 / 2 (trapezoid is exact here) */
     for (k = 1; k <= 200u; ++k) {
@@ -1043,6 +1055,7 @@ static void test_prediction(void)
      * dz/dt = A V (1 - z^2/zu^2), zu^2 = A / (2 gamma)  ->  z = zu tanh(A V (t - t0)/zu + atanh(z0/zu)).
      * Linearly implicit Euler is first order: global error <= ~Ts A V / 2 relative; tolerance 1 %. */
     (void)mrobs_observer_init(&obs, &t);
+    CHECK(mrobs_observer_set_acquisition(&obs, 0.0f) == MROBS_OK, "acquisition off: the plain step");
     {
         mrobs_input_t in = clean(0.0f, 0.0f, 0.0f);
         const double A = t.A, zu = sqrt(t.A / (2.0 * t.gamma_per_m2));
@@ -1073,6 +1086,7 @@ static void test_prediction(void)
     t.form = MROBS_FORM_DMVT_BLENDED_IMPLICIT_Z;
     test_table_seal(&t);
     CHECK(mrobs_observer_init(&obs, &t) == MROBS_OK, "form 2 table");
+    CHECK(mrobs_observer_set_acquisition(&obs, 0.0f) == MROBS_OK, "acquisition off: the plain step");
     {
         mrobs_input_t in = clean(0.0f, 0.0f, 0.0f);
         const double A = t.A, zu = sqrt(t.A / (2.0 * t.gamma_per_m2));
@@ -1111,6 +1125,7 @@ static void test_prediction(void)
         t.state_max[MROBS_X_Z] = 1e-3f;
         test_table_seal(&t);
         CHECK(mrobs_observer_init(&obs, &t) == MROBS_OK, "stiff form 2 table");
+        CHECK(mrobs_observer_set_acquisition(&obs, 0.0f) == MROBS_OK, "acquisition off: the plain step");
         for (k = 0; k < 400u; ++k) {
             /* v swings +-0.2 m/s: a_rel = +-100 m/s^2 in the pattern + + - - - - + + (8 ms) */
             const uint32_t ph = k % 8u;
@@ -1155,6 +1170,9 @@ static void test_acquisition(void)
     test_table_seal(&ta);
     CHECK(mrobs_observer_init(&oa, &ta) == MROBS_OK, "acquisition table");
     CHECK(mrobs_observer_init(&ob, &tb) == MROBS_OK, "steady table");
+    /* the table's phases alone (the Kalman acquisition is tested in test_kalman_acquisition) */
+    CHECK(mrobs_observer_set_acquisition(&oa, 0.0f) == MROBS_OK && mrobs_observer_set_acquisition(&ob, 0.0f) == MROBS_OK,
+          "Kalman acquisition off");
     for (k = 0; k < 3500u; ++k) {
         const float as = 0.8f * sinf(0.013f * (float)k) + 0.05f, au = -1.5f * sinf(0.021f * (float)k);
         mrobs_input_t in = clean(as, au, (k > 1500u) ? 0.6f : 0.0f);
@@ -1191,6 +1209,104 @@ static void test_acquisition(void)
         CHECK(fabsf(outa.x[MROBS_X_B]) > 0.0f, "acquisition gains act again after re-init");
     }
     test_printf("acquisition: phase %u samples, gains switch and warm-up checked\n", (unsigned)ta.acq_samples);
+}
+
+/* Kalman acquisition (observer.h): the first round(MROBS_ACQ_S / Ts) steps after a (re)init use
+ * the Kalman gain of the step. Reference: data generated by the test table's own model (gain_table.h
+ * step 2 in double, no noise, b = 0) from a moving state, x1 = 8 mm, v = 0.15 m/s, z = 0.4 z_max, the
+ * observer started at x = 0 like after an outage. This car is weakly damped (c0 / m_s = 2.5 /s) and
+ * its z spans metres (alpha z ~ 0.3 m/s^2 of output), so the start is slower than on gains/default's
+ * damper: measured largest |v error| 0.5-1.5 s after the start 0.38 mm/s with the acquisition (it
+ * ends at 0.4 s; 1.46 mm/s with the earlier prior P0_v = 0.1 m/s), 13.4 mm/s without it. Bars:
+ * 1 mm/s with it (the acquisition ends at 0.4 s, so this is what it handed over, still being
+ * pulled in by the test table's gains), more than five times that without it (the test sees the
+ * difference). */
+static double ka_run(const mrobs_gain_table_t *t, float acq_s, uint32_t n_steps, double *err_after_0_5s,
+                     uint32_t *flags_ok)
+{
+    mrobs_observer_t obs;
+    mrobs_output_t out;
+    double x1 = 0.008, v = 0.15, z = 0.4 * (double)t->state_max[MROBS_X_Z];
+    double worst = 0.0, a_prev = 0.0;
+    const double Ts = (double)t->Ts_s;
+    uint32_t k;
+    *flags_ok = 1u;
+    CHECK(mrobs_observer_init(&obs, t) == MROBS_OK, "init");
+    CHECK(mrobs_observer_set_acquisition(&obs, acq_s) == MROBS_OK, "set acquisition %g s", (double)acq_s);
+    for (k = 0; k < n_steps; ++k) {
+        /* relative acceleration of a 1.7 Hz + 9 Hz motion; the plant steps exactly like the core's
+         * prediction (trapezoid, linearly implicit Bouc-Wen) */
+        const double tk = Ts * (double)k;
+        const double a = -1.2 * sin(2.0 * 3.14159265358979 * 1.7 * tk) + 0.6 * cos(2.0 * 3.14159265358979 * 9.0 * tk);
+        const double ap = (k == 0u) ? a : a_prev;
+        const double vn = v + 0.5 * Ts * (ap + a);
+        const double vm = 0.5 * (v + vn);
+        const double A = (double)t->A, gm = (double)t->gamma_per_m2, bt = (double)t->beta_per_m2;
+        const double g = A * vm - gm * fabs(vm) * z * fabs(z) - bt * vm * z * z;
+        const double j2 = -2.0 * gm * fabs(vm) * fabs(z) - 2.0 * bt * vm * z;
+        double as;
+        mrobs_input_t in;
+        x1 = x1 + 0.5 * Ts * (v + vn);
+        v = vn;
+        z = z + Ts * g / (1.0 - Ts * j2);
+        a_prev = a;
+        as = -(((double)t->k_s_N_per_m + (double)t->k0_N_per_m) * x1 + (double)t->c0a_Ns_per_m * v +
+               (double)t->alpha_a_N_per_m * z) /
+             (double)t->m_s_kg;
+        in = clean((float)as, (float)(as - a), 0.0f);
+        (void)mrobs_observer_step(&obs, &in, &out);
+        if ((double)(k + 1u) * Ts >= 0.5) {
+            worst = fmax(worst, fabs((double)out.v_rel_mps - v));
+        }
+        /* ACQUIRING exactly on steps 1 .. acq, b never corrected then (it starts at 0) */
+        *flags_ok &= (uint32_t)(((out.flags & MROBS_F_ACQUIRING) != 0u) == (k < obs.acq_kf_samples));
+        if (k < obs.acq_kf_samples) {
+            *flags_ok &= (uint32_t)(bits_of(out.x[MROBS_X_B]) == 0u);
+        }
+    }
+    *err_after_0_5s = worst;
+    return worst;
+}
+
+static void test_kalman_acquisition(void)
+{
+    mrobs_gain_table_t t;
+    mrobs_observer_t obs, before;
+    mrobs_output_t out;
+    mrobs_input_t in = clean(0.1f, 0.0f, 0.0f);
+    double e_on, e_off;
+    uint32_t f_on, f_off, form;
+    for (form = 1u; form <= 2u; ++form) {
+        test_table_make(&t, 4u);
+        t.form = form;
+        test_table_seal(&t);
+        (void)ka_run(&t, MROBS_ACQ_S, 1500u, &e_on, &f_on);
+        (void)ka_run(&t, 0.0f, 1500u, &e_off, &f_off);
+        CHECK(e_on < 1e-3, "form %u: |v error| 0.5-1.5 s with the acquisition %.3g m/s", (unsigned)form, e_on);
+        CHECK(e_off > 5.0 * 1e-3, "form %u: without it %.3g m/s (the test must see the difference)",
+              (unsigned)form, e_off);
+        CHECK(f_on == 1u && f_off == 1u, "form %u: ACQUIRING flag and b held during the acquisition", (unsigned)form);
+        test_printf("kalman acquisition form %u: largest |v error| 0.5-1.5 s %.3g mm/s (off: %.3g mm/s)\n", (unsigned)form,
+                    1e3 * e_on, 1e3 * e_off);
+    }
+
+    /* setter contract: refusals leave obs unchanged */
+    test_table_make(&t, 4u);
+    CHECK(mrobs_observer_set_acquisition(NULL, 0.1f) == MROBS_ERR_NULL, "NULL obs");
+    memset(&obs, 0, sizeof obs);
+    CHECK(mrobs_observer_set_acquisition(&obs, 0.1f) == MROBS_ERR_NULL, "not initialised");
+    CHECK(mrobs_observer_init(&obs, &t) == MROBS_OK, "init");
+    before = obs;
+    CHECK(mrobs_observer_set_acquisition(&obs, float_of(0x7FC00000u)) == MROBS_ERR_RANGE, "NaN");
+    CHECK(mrobs_observer_set_acquisition(&obs, -1e-3f) == MROBS_ERR_RANGE, "negative");
+    CHECK(mrobs_observer_set_acquisition(&obs, MROBS_WARMUP_S * 1.001f) == MROBS_ERR_RANGE, "beyond the warm-up");
+    CHECK(memcmp(&obs, &before, sizeof obs) == 0, "refusals leave obs unchanged");
+    CHECK(mrobs_observer_set_acquisition(&obs, MROBS_WARMUP_S) == MROBS_OK && obs.acq_kf_samples == 2000u,
+          "the whole warm-up");
+    (void)mrobs_observer_step(&obs, &in, &out);
+    before = obs;
+    CHECK(mrobs_observer_set_acquisition(&obs, 0.0f) == MROBS_ERR_RANGE && memcmp(&obs, &before, sizeof obs) == 0,
+          "refused after a step");
 }
 
 /* --------------------------------------------------------------------------------- bias */
@@ -1230,7 +1346,7 @@ static int run(int argc, const char **argv)
     }
     if (all || strcmp(g, "prediction") == 0) { test_prediction(); ran = 1; }
     if (all || strcmp(g, "bias") == 0) { test_bias(); ran = 1; }
-    if (all || strcmp(g, "acquisition") == 0) { test_acquisition(); ran = 1; }
+    if (all || strcmp(g, "acquisition") == 0) { test_acquisition(); test_kalman_acquisition(); ran = 1; }
     if (!ran) {
         test_printf("unknown group '%s'\n", g);
         return 2;

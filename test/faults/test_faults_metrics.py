@@ -135,3 +135,20 @@ def test_spread_over_boots():
     assert a["recovered_ms"] == [17.0, 704.0, None, 20.0]
     assert a["reasons"] == ["not recovered by the end of the run", "recovered after 704 ms > 200 ms"]
     assert (b["passed"], b["pass"], b["reasons"]) == (4, True, [])
+
+
+def test_outage_study_settle_time_against_brute_force():
+    """tools/faults/outage_study.py settle_ms (--after-reinit): an error decaying as 10 mm/s e^(-t/50 ms)
+    against a 1 mm/s band is back inside it where the trailing 20 ms RMS first stays below 1 mm/s,
+    found here by brute force over the same samples; never inside -> inf."""
+    import outage_study as os_  # tools/faults is on sys.path (above)
+    ts, kc = 1e-3, 500
+    t = np.arange(3000) * ts
+    e = np.where(t >= kc * ts, 0.010 * np.exp(-(t - kc * ts) / 0.05), 0.0)
+    band = np.full(len(e), 1e-3)
+    got = os_.settle_ms(e, band, kc, ts)
+    k1 = kc + 1000
+    bad = [j for j in range(kc, k1) if math.sqrt(float(np.mean(e[j - 19:j + 1] ** 2))) > 1e-3]
+    assert got == (bad[-1] + 1 - kc) * ts * 1e3 and 100.0 < got < 200.0
+    assert math.isinf(os_.settle_ms(np.full(len(e), 0.01), band, kc, ts))
+    assert os_.settle_ms(np.zeros(len(e)), band, kc, ts) == 0.0

@@ -24,6 +24,9 @@
  *   - BIAS_HELD exactly on the updated samples (sprung accel accepted) within round(5 s / Ts) of
  *     an outage re-init (an INVALID after a sample with every required input accepted, or within a hold),
  *     and then x[B] unchanged from the step before;
+ *   - ACQUIRING only within round(MROBS_ACQ_S / Ts) steps of a (re)initialisation (observer.h,
+ *     "Kalman acquisition"; it may end earlier, on a covariance overflow with an extreme table),
+ *     and then x[B] unchanged from the step before (b is not corrected while acquiring);
  *   - never NUMERIC_FAULT with a validated table (observer.h: "never expected");
  *   - INVALID: all estimates 0; otherwise states inside [state_min, state_max], premises inside
  *     their sectors, memberships in [0, 1] summing to 1, v_rel == x[V], innovation 0 without the
@@ -164,6 +167,14 @@ static void step_and_check(mrobs_observer_t *obs, const mrobs_gain_table_t *t, m
         const int held = m->outage_restart && as_ok && (m->since_init <= hold);
         FUZZ_REQUIRE(((o.flags & MROBS_F_BIAS_HELD) != 0u) == held, "BIAS_HELD flags 0x%x since %u", o.flags,
                      (unsigned)m->since_init);
+        {
+            const uint32_t acq_n = (uint32_t)((double)MROBS_ACQ_S / (double)t->Ts_s + 0.5);
+            const int acquiring = (o.flags & MROBS_F_ACQUIRING) != 0u;
+            FUZZ_REQUIRE(!acquiring || (m->since_init <= acq_n), "ACQUIRING flags 0x%x since %u (acquisition %u)",
+                         o.flags, (unsigned)m->since_init, (unsigned)acq_n);
+            FUZZ_REQUIRE(!acquiring || (o.x[3] == m->b_prev) || reinit || (m->since_init == 1u),
+                         "b moved while acquiring: %a -> %a", (double)m->b_prev, (double)o.x[3]);
+        }
         FUZZ_REQUIRE(!held || (o.x[3] == m->b_prev) || reinit, "b moved while held: %a -> %a", (double)m->b_prev,
                      (double)o.x[3]);
         const int warmup = m->since_init <= warm;

@@ -1,6 +1,6 @@
 #include "reference_observer.hpp"
 
-#include "mrobs/observer.h" // MROBS_RESTART_HOLD_S only (a documented constant, no code)
+#include "mrobs/observer.h" // MROBS_RESTART_HOLD_S and MROBS_ACQ_* only (documented constants, no code)
 
 #include <algorithm>
 #include <cmath>
@@ -47,6 +47,11 @@ Observer::Observer(const mrobs_gain_table_t &t)
 {
     acq_ = static_cast<long>(t.acq_samples);
     hold_steps_ = std::lround(double(MROBS_RESTART_HOLD_S) / Ts_); // the documented constant of observer.h
+    acq_kf_ = std::lround(double(MROBS_ACQ_S) / Ts_);
+    zb_ = std::max(double(t.state_max[2]), -double(t.state_min[2]));
+    P0_.diagonal() << double(MROBS_ACQ_P0_X1_M) * double(MROBS_ACQ_P0_X1_M),
+        double(MROBS_ACQ_P0_V_MPS) * double(MROBS_ACQ_P0_V_MPS), 0.25 * zb_ * zb_;
+    P_ = P0_;
     accel_limit_ = t.accel_limit_mps2;
     invalid_after_ = t.invalid_after_samples;
     sprung_fill_max_ = t.sprung_fill_max_samples;
@@ -95,6 +100,21 @@ void Observer::restart(bool keep_bias)
     am_prev_ = res_hold_ = au_hold_ = 0.0;
     au_gap_ = 0;
     au_hold_ok_ = false;
+    P_ = P0_;
+}
+
+Vec3 Observer::predict3(const Vec3 &x, double a_mean) const
+{
+    Vec3 p;
+    p(1) = x(1) + Ts_ * a_mean;
+    p(0) = x(0) + Ts_ * 0.5 * (x(1) + p(1));
+    const double vm = 0.5 * (x(1) + p(1));
+    if (implicit_z_) {
+        p(2) = bw_.implicit_euler(vm, x(2), Ts_);
+    } else {
+        p(2) = x(2) + Ts_ * bw_.g(vm, x(2)) / (1.0 - Ts_ * bw_.dg_dz(vm, x(2)));
+    }
+    return p;
 }
 
 Output Observer::step(double as, double au, double u)
@@ -170,17 +190,10 @@ Output Observer::step(double as, double au, double u)
     const double a_mean = 0.5 * ((am_prev_ - b) + (am - b));
     am_prev_ = am;
 
-    // prediction: trapezoidal integration of v and x1; Bouc-Wen z by linearly implicit Euler
-    // (form 1) or implicit Euler (form 2)
+    // prediction (predict3): trapezoidal integration of v and x1; Bouc-Wen z by linearly implicit
+    // Euler (form 1) or implicit Euler (form 2); b is constant
     Vec4 xp = x_;
-    xp(1) = x_(1) + Ts_ * a_mean;
-    xp(0) = x_(0) + Ts_ * 0.5 * (x_(1) + xp(1));
-    const double vm = 0.5 * (x_(1) + xp(1));
-    if (implicit_z_) {
-        xp(2) = bw_.implicit_euler(vm, x_(2), Ts_);
-    } else {
-        xp(2) = x_(2) + Ts_ * bw_.g(vm, x_(2)) / (1.0 - Ts_ * bw_.dg_dz(vm, x_(2)));
-    }
+    xp.head<3>() = predict3(x_.head<3>(), a_mean);
 
     // unmeasured premises from the predicted states, clamped to the sectors
     Vec3 theta(i_, bw_.dg_dv(xp(1), xp(2)), bw_.dg_dz(xp(1), xp(2)));
@@ -196,6 +209,52 @@ Output Observer::step(double as, double au, double u)
     Vec4 dx = (K * h) * r;
     if (k_ < bias_hold_) {
         dx(3) = 0.0; // bias held after an outage re-initialisation
+    }
+    if (k_ < acq_kf_) {
+        // Kalman acquisition. Jacobians by central differences of the prediction itself (not the
+        // core's closed forms): F = d x-/d x, G = d x-/d w for an input noise w added to the mean
+        // acceleration over the step (both accelerometers), Gk = G / 2 = d x-/d a_k (the sprung
+        // noise of this sample is also in the measurement: cross-covariance S = -sn^2 Gk)
+        const Vec3 x3 = x_.head<3>();
+        const Vec3 hstep(1e-7, 1e-7, 1e-6 * zb_ + 1e-12);
+        Eigen::Matrix3d F;
+        for (int c = 0; c < 3; ++c) {
+            Vec3 xa = x3, xb = x3;
+            xa(c) += hstep(c);
+            xb(c) -= hstep(c);
+            F.col(c) = (predict3(xa, a_mean) - predict3(xb, a_mean)) / (2.0 * hstep(c));
+        }
+        const double hw = 1e-5;
+        const Vec3 G = (predict3(x3, a_mean + hw) - predict3(x3, a_mean - hw)) / (2.0 * hw);
+        const double sn2 = double(MROBS_ACQ_NOISE_MPS2) * double(MROBS_ACQ_NOISE_MPS2);
+        Eigen::Matrix3d Pm = F * P_ * F.transpose() + 2.0 * sn2 * G * G.transpose();
+        Pm(2, 2) += zb_ * zb_ * Ts_;
+        if (as_ok) {
+            const Eigen::RowVector3d H = C.head<3>();
+            const Vec3 S = -sn2 * 0.5 * G;
+            const Vec3 pxy = Pm * H.transpose() + S;
+            const double pyy = H * Pm * H.transpose() + 2.0 * H.dot(S) + sn2;
+            const Vec3 Kk = pxy / pyy;
+            Pm -= Kk * pxy.transpose();
+            dx.head<3>() = Kk * r;
+        } else {
+            dx.head<3>().setZero();
+        }
+        dx(3) = 0.0;
+        // the core's guard rails: variances in [1e-24, 100 P0], |P_ij| <= sqrt(P_ii P_jj)
+        Pm = 0.5 * (Pm + Pm.transpose());
+        for (int d = 0; d < 3; ++d) {
+            Pm(d, d) = std::clamp(Pm(d, d), 1e-24, 100.0 * P0_(d, d));
+        }
+        for (int a = 0; a < 3; ++a) {
+            for (int c = a + 1; c < 3; ++c) {
+                const double lim = Pm(a, a) * Pm(c, c);
+                if (Pm(a, c) * Pm(a, c) > lim) {
+                    Pm(a, c) = Pm(c, a) = lim / Pm(a, c);
+                }
+            }
+        }
+        P_ = Pm;
     }
     ++k_;
     x_ = (xp + dx).cwiseMax(smin_).cwiseMin(smax_);

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <Eigen/Dense>
+#include <cmath>
 
 #include "mrobs/gain_table.h"
 
@@ -38,6 +39,8 @@ struct Output {
 class Observer {
 public:
     explicit Observer(const mrobs_gain_table_t &t);
+    // Length of the Kalman acquisition [s] (mrobs_observer_set_acquisition); 0 turns it off.
+    void set_acquisition(double acq_s) { acq_kf_ = std::lround(acq_s / Ts_); }
     // One sample. An input that is not finite (or an accelerometer beyond accel_limit) is
     // rejected as gain_table.h's clarifications say: command held, sprung sample replaced by the
     // model plus the last trusted residual, unsprung sample held, no correction without the
@@ -77,6 +80,14 @@ private:
     long bias_hold_ = 0;  // hold of the current (re)initialisation (0 after init)
     bool clean_ = false;  // a sample with every input accepted since (re)init
     bool hold_on_return_ = false;
+    // Kalman acquisition (observer.h): the first acq_kf_ steps after a (re)initialisation use the
+    // Kalman gain of the step, for (x1, v, z); b is not corrected then. Its covariance:
+    long acq_kf_ = 0;
+    Eigen::Matrix3d P_ = Eigen::Matrix3d::Zero();
+    Eigen::Matrix3d P0_ = Eigen::Matrix3d::Zero();
+    double zb_ = 0.0; // z bound: P0_zz = (zb / 2)^2, random walk zb^2 Ts per step
+    // the prediction of (x1, v, z) from x with mean relative acceleration a_mean (bias-corrected)
+    Vec3 predict3(const Vec3 &x, double a_mean) const;
     void restart(bool keep_bias);
 };
 

@@ -28,13 +28,16 @@ of that length is then never worse than what the core already accepts for the un
                                                 # that follows a 100 ms unsprung outage (observer.h
                                                 # "Restart after an outage"), nominal and harsh
                                                 # sensors, 4 phases: largest |error| once VALID again,
-                                                # RMS 5-10 s after
+                                                # RMS by window after it, and when the error is back
+                                                # within the fault campaign's recovery band
+  tools/mrobs outage-study --after-reinit --reinit-phases 16   # the same at 16 phases of one road period
 
 Exit: 0 ok, 1 --check-vehicle failed, 2 could not run (one line naming the file or tool).
 """
 from __future__ import annotations
 
 import argparse
+import functools
 import copy
 import json
 import os
@@ -48,6 +51,8 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tools" / "synth"))
+sys.path.insert(0, str(ROOT / "tools" / "faults"))
+import mrobs_faults  # noqa: E402  (the campaign's recovery metric, reused by --after-reinit)
 from synthlib import table as T  # noqa: E402  (pins the BLAS first; only the packer is used)
 from synthlib import inputs as I  # noqa: E402
 
@@ -154,20 +159,51 @@ def after_unsprung_gap(tbl: Path, work: Path, ts: float, roads) -> list[dict]:
 
 REINIT_GAP = 100                            # samples of the unsprung outage of --after-reinit (> 50: INVALID)
 REINIT_PHASES_S = tuple(10.0 + 0.125 * i for i in range(4))   # outage starts: 4 phases of the 2 Hz road
+# --reinit-phases N: N outage starts spread over one 0.5 s period of the 2 Hz road instead
+# "settled": the fault campaign's recovery criterion (tools/faults/README.md, recovered_ms): the 20 ms
+# moving RMS of the error stays within 2 x max(overall RMS, 20 ms moving RMS at the same sample) of the
+# same run without the outage (the nominal replay)
+SETTLE_WINDOW = mrobs_faults.W_MS   # 20 samples
+SETTLE_FACTOR = 2.0
+SETTLE_HORIZON_S = 1.0
 REINIT_DURATION_S = 21.0
 REINIT_WINDOWS_S = ((0.0, 1.0), (1.0, 2.0), (2.0, 3.0), (3.0, 5.0), (5.0, 10.0))   # after the re-init
 SENSORS = {"nominal": (), "harsh": ("--noise-mps2", "0.03", "--bias-mps2", "0.05")}   # as tools/bench
 
 
-def after_reinit(tbl: Path, work: Path, ts: float, roads) -> list[dict]:
+def moving_rms(e: np.ndarray) -> np.ndarray:
+    """The campaign's trailing moving RMS (mrobs_faults.moving_rms; inf over the first window)."""
+    return np.array(mrobs_faults.moving_rms(e.tolist(), SETTLE_WINDOW))
+
+
+def settle_ms(e: np.ndarray, band: np.ndarray, kc: int, ts: float) -> float:
+    """Time from sample kc until the moving RMS of e stays within band for the rest of
+    SETTLE_HORIZON_S [ms]; inf if it is outside the band at the end of the horizon."""
+    k1 = kc + int(round(SETTLE_HORIZON_S / ts))
+    k0 = kc - SETTLE_WINDOW + 1                      # the window ending at kc starts here
+    out = np.nonzero(moving_rms(e[k0:k1])[SETTLE_WINDOW - 1:] > band[kc:k1])[0]
+    if len(out) and out[-1] == k1 - kc - 1:
+        return float("inf")
+    return 0.0 if len(out) == 0 else float((out[-1] + 1) * ts * 1e3)
+
+
+def after_reinit(tbl: Path, work: Path, ts: float, roads, phases_s=REINIT_PHASES_S) -> list[dict]:
     """Per plant, road and sensor set, over the outage phases: the largest |v_hat - v| from the first
-    VALID output after the re-initialisation to 9 s after it, and the RMS error in windows after it
-    (REINIT_WINDOWS_S; median over the phases; 5-10 s is rms_5_10_s_median_mps)."""
+    VALID output after the re-initialisation to 9 s after it, the RMS error in windows after it
+    (REINIT_WINDOWS_S; median over the phases; 5-10 s is rms_5_10_s_median_mps), and when the error
+    is back within the fault campaign's recovery band of the same run without the outage
+    (settle_ms, per phase)."""
     rows = []
     for plant, road, sens in [(p, r, s) for p in PLANTS for r in roads for s in SENSORS]:
         rec = simulate(road, plant, work / "sim.csv", REINIT_DURATION_S, SENSORS[sens])
-        worst, rms, valid_ms, wins = [], [], [], []
-        for t0 in REINIT_PHASES_S:
+        worst, rms, valid_ms, wins, settle = [], [], [], [], []
+        v_nom, _ = replay(rec, 2, 0, 0, tbl, work)
+        e_nom = v_nom - rec[:, 4]
+        k_from = int(round(phases_s[0] / ts))
+        mr_nom = moving_rms(e_nom)
+        mr_nom[~np.isfinite(mr_nom)] = 0.0
+        band = SETTLE_FACTOR * np.maximum(float(np.sqrt(np.mean(e_nom[k_from:] ** 2))), mr_nom)
+        for t0 in phases_s:
             k0 = int(round(t0 / ts))
             kc = k0 + REINIT_GAP                       # first sample back: the re-initialisation
             v, st = replay(rec, 2, k0, REINIT_GAP, tbl, work)
@@ -181,7 +217,9 @@ def after_reinit(tbl: Path, work: Path, ts: float, roads) -> list[dict]:
             wins.append([float(np.sqrt(np.mean(e[kc + int(round(a / ts)):kc + int(round(b / ts))] ** 2)))
                          for a, b in REINIT_WINDOWS_S])
             valid_ms.append((kv - kc) * ts * 1e3)
+            settle.append(settle_ms(e, band, kc, ts))
         row = {"plant": plant, "road": road, "sensors": sens, "worst_valid_mps": max(worst),
+               "settle_ms": [x if np.isfinite(x) else None for x in settle],
                "rms_5_10_s_median_mps": float(np.median(rms)), "valid_after_ms": max(valid_ms),
                "rms_windows_median_mps": {f"{a:g}-{b:g} s": float(x) for (a, b), x in
                                           zip(REINIT_WINDOWS_S, np.median(np.array(wins), axis=0))}}
@@ -190,6 +228,11 @@ def after_reinit(tbl: Path, work: Path, ts: float, roads) -> list[dict]:
               f"while VALID {1e3 * row['worst_valid_mps']:6.1f} mm/s   RMS 5-10 s "
               f"{1e3 * row['rms_5_10_s_median_mps']:6.2f} mm/s   RMS by window " +
               " ".join(f"{k}: {1e3 * v:.1f}" for k, v in row["rms_windows_median_mps"].items()), flush=True)
+        fin = sorted(settle)
+        show = lambda x: f"{x:.0f}" if np.isfinite(x) else f">{SETTLE_HORIZON_S * 1e3:.0f}"  # noqa: E731
+        print(f"{'':33s} back within 2x the run without the outage (20 ms RMS) {show(fin[0])} / "
+              f"{show(fin[len(fin) // 2])} / {show(fin[-1])} ms after the re-init (min / median / max over "
+              f"{len(fin)} phases), later than 200 ms at {sum(1 for x in fin if x > 200.0)}", flush=True)
     return rows
 
 
@@ -223,6 +266,9 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--after-reinit", action="store_true",
                     help=f"instead of the study: the error after the re-initialisation that follows a "
                          f"{REINIT_GAP}-sample unsprung outage, both sensor sets, {len(REINIT_PHASES_S)} phases (~1 min)")
+    ap.add_argument("--reinit-phases", type=int, metavar="N",
+                    help="with --after-reinit: N outage starts over one period of the 2 Hz road (10 to 10.5 s) "
+                         f"instead of the {len(REINIT_PHASES_S)} at {REINIT_PHASES_S[0]:g}-{REINIT_PHASES_S[-1]:g} s")
     ap.add_argument("--check-after-reinit", type=float, metavar="MPS",
                     help="with --after-reinit: exit 1 if, on the bouc-wen plant (the observer's own model), the "
                          "largest error once VALID again exceeds MPS on any road and sensor set (the test runs "
@@ -233,6 +279,13 @@ def main(argv: list[str]) -> int:
             ap.error("--check-after-reinit needs --after-reinit")
         if not (0.0 < a.check_after_reinit < 10.0):
             ap.error(f"--check-after-reinit: {a.check_after_reinit!r} m/s outside (0, 10)")
+    if a.reinit_phases is not None:
+        if not a.after_reinit:
+            ap.error("--reinit-phases needs --after-reinit")
+        if not (1 <= a.reinit_phases <= 64):
+            ap.error(f"--reinit-phases: {a.reinit_phases} outside [1, 64]")
+    phases = (REINIT_PHASES_S if a.reinit_phases is None
+              else tuple(10.0 + 0.5 * i / a.reinit_phases for i in range(a.reinit_phases)))
     for p in (SIM, REPLAY):
         if not p.exists():
             die(f"{p}: not built (tools/mrobs build)")
@@ -247,10 +300,10 @@ def main(argv: list[str]) -> int:
     if a.after_reinit:
         rows = on_default_table(
             fields, f"after a {REINIT_GAP}-sample unsprung outage (INVALID, re-initialisation when it ends) at "
-                    f"{REINIT_PHASES_S[0]:g}-{REINIT_PHASES_S[-1]:g} s, worst over {len(REINIT_PHASES_S)} phases "
-                    f"(RMS: median):", after_reinit, ts, roads)
+                    f"{phases[0]:g}-{phases[-1]:g} s, worst over {len(phases)} phases "
+                    f"(RMS: median):", functools.partial(after_reinit, phases_s=phases), ts, roads)
         write_json(a.json, {"schema": "mrobs.outage_study.after_reinit/1", "gap_samples": REINIT_GAP,
-                            "phases_s": list(REINIT_PHASES_S), "rows": rows})
+                            "phases_s": list(phases), "settle_factor": SETTLE_FACTOR, "rows": rows})
         print(f"{time.monotonic() - t_start:.0f} s")
         if a.check_after_reinit is not None:
             bad = [r for r in rows if r["plant"] == "bouc-wen" and r["worst_valid_mps"] > a.check_after_reinit]

@@ -320,6 +320,168 @@ static void close_unsprung_gap(mrobs_observer_t *obs, float d_mps2)
     obs->am_prev_mps2 -= d_mps2 * n / n1;
 }
 
+/* ---- Kalman acquisition (observer.h; gain_table.h "Kalman acquisition") --------------------
+ * A 3-state extended Kalman filter on (x1, v, z) of the core's own step, run for the first
+ * acq_kf_samples after a (re)initialisation; b is a known constant then. Covariance stored as the
+ * upper triangle P00 P01 P02 P11 P12 P22. Guard rails as in firmware/baselines' EKF: variances in
+ * [ACQ_VAR_FLOOR, ACQ_VAR_CAP_FACTOR x initial], |P_ij| <= sqrt(P_ii P_jj). */
+#define ACQ_VAR_FLOOR 1.0e-24f
+#define ACQ_VAR_CAP_FACTOR 100.0f
+
+/* initial variance of state s (0: x1, 1: v, 2: z): P0 = diag(sd^2), sd_z = z_max / 2 */
+static float acq_p0_var(const mrobs_gain_table_t *t, uint32_t s)
+{
+    float sd = MROBS_ACQ_P0_X1_M;
+    if (s == MROBS_X_V) {
+        sd = MROBS_ACQ_P0_V_MPS;
+    } else if (s == MROBS_X_Z) {
+        sd = 0.5f * t->state_max[MROBS_X_Z];
+        if (-t->state_min[MROBS_X_Z] > t->state_max[MROBS_X_Z]) {
+            sd = -0.5f * t->state_min[MROBS_X_Z];
+        }
+    } else {
+        /* x1 */
+    }
+    return sd * sd;
+}
+
+static void acq_reset(mrobs_observer_t *obs)
+{
+    obs->acq_P[0] = acq_p0_var(obs->table, MROBS_X_X1);
+    obs->acq_P[1] = 0.0f;
+    obs->acq_P[2] = 0.0f;
+    obs->acq_P[3] = acq_p0_var(obs->table, MROBS_X_V);
+    obs->acq_P[4] = 0.0f;
+    obs->acq_P[5] = acq_p0_var(obs->table, MROBS_X_Z);
+    obs->acq_active = 1u;
+}
+
+/* |P_ij| <= sqrt(P_ii P_jj) without a square root (if P_ij^2 > P_ii P_jj: P_ij -> P_ii P_jj / P_ij) */
+static float acq_corr_limit(float pij, float pii, float pjj)
+{
+    const float lim = pii * pjj;
+    if ((pij * pij) > lim) {
+        return lim / pij;
+    }
+    return pij;
+}
+
+/* Guard rails, then the finiteness of P. A covariance that overflowed (only with extreme, still
+ * valid, tables: |parameters| up to 1e9 and states up to 1e6 make P H' exceed the float range)
+ * ends the acquisition of this (re)initialisation: P back to P0, acq_active = 0, and the step
+ * runs the table's gains (whose range analysis, at the top of this file, keeps them finite).
+ * Returns false then. */
+static bool acq_guard(mrobs_observer_t *obs)
+{
+    static const uint8_t diag[3] = {0u, 3u, 5u};
+    float *P = obs->acq_P;
+    float fsum = 0.0f;
+    uint32_t s;
+    for (s = 0u; s < 3u; ++s) {
+        const float cap = ACQ_VAR_CAP_FACTOR * acq_p0_var(obs->table, s);
+        float d = P[diag[s]];
+        if (!(d >= ACQ_VAR_FLOOR)) {
+            d = ACQ_VAR_FLOOR; /* also catches NaN; the step's finiteness sum sees the rest */
+        }
+        if (d > cap) {
+            d = cap;
+        }
+        P[diag[s]] = d;
+    }
+    P[1] = acq_corr_limit(P[1], P[0], P[3]);
+    P[2] = acq_corr_limit(P[2], P[0], P[5]);
+    P[4] = acq_corr_limit(P[4], P[3], P[5]);
+    for (s = 0u; s < 6u; ++s) {
+        fsum = fsum + P[s];
+    }
+    if (!is_finite_f32(fsum)) {
+        acq_reset(obs);
+        obs->acq_active = 0u;
+        return false;
+    }
+    return true;
+}
+
+/* P- = F P F' + Q for the step of gain_table.h step 2 with b constant:
+ * F = [[1, Ts, 0], [0, 1, 0], [0, dzdv, dzdz]] (d vm / d v = 1), Q = 2 sn^2 G G' + q_z^2 e_z e_z'
+ * with G = d(x-)/dw = [Ts^2/2, Ts, dzdv Ts/2] for an input noise w held over the step (both
+ * accelerometers, sn = MROBS_ACQ_NOISE_MPS2 each) and q_z^2 = z_max^2 Ts (= 4 P0_zz Ts). */
+static bool acq_predict(mrobs_observer_t *obs, float dzdv, float dzdz)
+{
+    float *P = obs->acq_P;
+    const float ts = obs->table->Ts_s;
+    const float ht = obs->half_Ts_s;
+    const float var_in = 2.0f * MROBS_ACQ_NOISE_MPS2 * MROBS_ACQ_NOISE_MPS2;
+    const float g0 = ht * ts;
+    const float g1 = ts;
+    const float g2 = dzdv * ht;
+    /* A = F P (rows 0..2), then A F' on the upper triangle */
+    const float a00 = P[0] + ts * P[1];
+    const float a01 = P[1] + ts * P[3];
+    const float a02 = P[2] + ts * P[4];
+    const float a11 = P[3];
+    const float a12 = P[4];
+    const float a21 = dzdv * P[3] + dzdz * P[4];
+    const float a22 = dzdv * P[4] + dzdz * P[5];
+    P[0] = a00 + ts * a01 + var_in * g0 * g0;
+    P[1] = a01 + var_in * g0 * g1;
+    P[2] = dzdv * a01 + dzdz * a02 + var_in * g0 * g2;
+    P[3] = a11 + var_in * g1 * g1;
+    P[4] = dzdv * a11 + dzdz * a12 + var_in * g1 * g2;
+    P[5] = dzdv * a21 + dzdz * a22 + var_in * g2 * g2 + 4.0f * acq_p0_var(obs->table, MROBS_X_Z) * ts;
+    return acq_guard(obs);
+}
+
+/* Kalman gain K [state unit per m/s^2] for the output y = H x (eq. 6 with eq. 1) and P+ = P- - K Pxy'.
+ * The sprung sample of this step is both the measurement and part of the input a_k (noise
+ * correlated with the prediction): S = cov(x- error, n_s) = -sn^2 Gk, Gk = d(x-)/d(a_k) =
+ * [Ts^2/4, Ts/2, dzdv Ts/4]; Pxy = P- H' + S, Pyy = H P- H' + 2 H S + sn^2. Pyy not > 0 (only in
+ * overflowed arithmetic) or a non-finite K or P ends the acquisition like acq_guard (K = 0,
+ * returns false). */
+static bool acq_update(mrobs_observer_t *obs, const float H[3], float dzdv, float K[3])
+{
+    float *P = obs->acq_P;
+    const float ss2 = MROBS_ACQ_NOISE_MPS2 * MROBS_ACQ_NOISE_MPS2;
+    const float ht = obs->half_Ts_s;
+    const float gk0 = 0.5f * ht * obs->table->Ts_s;
+    const float gk1 = ht;
+    const float gk2 = dzdv * 0.5f * ht;
+    const float pxy0 = P[0] * H[0] + P[1] * H[1] + P[2] * H[2] - ss2 * gk0;
+    const float pxy1 = P[1] * H[0] + P[3] * H[1] + P[4] * H[2] - ss2 * gk1;
+    const float pxy2 = P[2] * H[0] + P[4] * H[1] + P[5] * H[2] - ss2 * gk2;
+    const float hs = -ss2 * (H[0] * gk0 + H[1] * gk1 + H[2] * gk2);
+    const float pyy = H[0] * pxy0 + H[1] * pxy1 + H[2] * pxy2 + hs + ss2;
+    K[0] = 0.0f;
+    K[1] = 0.0f;
+    K[2] = 0.0f;
+    if (!(pyy > 0.0f) || !is_finite_f32(pyy)) {
+        acq_reset(obs);
+        obs->acq_active = 0u;
+        return false;
+    }
+    {
+        const float inv = 1.0f / pyy;
+        K[0] = pxy0 * inv;
+        K[1] = pxy1 * inv;
+        K[2] = pxy2 * inv;
+    }
+    P[0] = P[0] - K[0] * pxy0;
+    P[1] = P[1] - K[0] * pxy1;
+    P[2] = P[2] - K[0] * pxy2;
+    P[3] = P[3] - K[1] * pxy1;
+    P[4] = P[4] - K[1] * pxy2;
+    P[5] = P[5] - K[2] * pxy2;
+    if (!is_finite_f32(K[0] + K[1] + K[2]) || !acq_guard(obs)) {
+        K[0] = 0.0f;
+        K[1] = 0.0f;
+        K[2] = 0.0f;
+        acq_reset(obs);
+        obs->acq_active = 0u;
+        return false;
+    }
+    return true;
+}
+
 /* x = 0 and a new warm-up (observer.h). keep_bias (the re-initialisation after an input outage,
  * observer.h "Restart after an outage"): with a bias state, b keeps its value and is held for the
  * hold period; a 3-state table has no b, so nothing is held and the warm-up is the usual one. */
@@ -347,6 +509,7 @@ static void reset_estimate(mrobs_observer_t *obs, bool keep_bias)
     obs->unsprung_hold_ok = 0u;
     obs->unsprung_gap_samples = 0u;
     obs->samples_since_init = 0u;
+    acq_reset(obs);
 }
 
 int32_t mrobs_observer_init(mrobs_observer_t *obs, const mrobs_gain_table_t *table)
@@ -377,6 +540,13 @@ int32_t mrobs_observer_init(mrobs_observer_t *obs, const mrobs_gain_table_t *tab
     {
         const float hold_f = MROBS_RESTART_HOLD_S / table->Ts_s + 0.5f; /* 50 .. 500000 samples */
         obs->restart_hold_samples = (uint32_t)hold_f;
+    }
+    {
+        const float acq_f = MROBS_ACQ_S / table->Ts_s + 0.5f; /* 4 .. 40000 samples */
+        obs->acq_kf_samples = (uint32_t)acq_f;
+    }
+    if (obs->acq_kf_samples > obs->warmup_samples) {
+        obs->warmup_samples = obs->acq_kf_samples; /* never VALID while acquiring */
     }
     reset_estimate(obs, false);
     obs->k_total_N_per_m = table->k_s_N_per_m + table->k0_N_per_m;
@@ -410,6 +580,21 @@ int32_t mrobs_observer_warm_start(mrobs_observer_t *obs, float bias_mps2)
     obs->x[MROBS_X_B] = bias_mps2;
     reset_estimate(obs, true);
     return MROBS_OK;
+}
+
+int32_t mrobs_observer_set_acquisition(mrobs_observer_t *obs, float acq_s)
+{
+    if ((obs == NULL) || (obs->table == NULL)) {
+        return MROBS_ERR_NULL;
+    }
+    if ((obs->health.samples != 0u) || !in_range(acq_s, 0.0f, MROBS_WARMUP_S)) {
+        return MROBS_ERR_RANGE;
+    }
+    {
+        const float acq_f = acq_s / obs->table->Ts_s + 0.5f; /* <= 2e5 samples (Ts >= 1e-5 s) */
+        obs->acq_kf_samples = (uint32_t)acq_f;
+    }
+    return MROBS_OK; /* the warm-up (>= MROBS_WARMUP_S) still covers it */
 }
 
 const mrobs_health_t *mrobs_observer_health(const mrobs_observer_t *obs)
@@ -471,6 +656,8 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
     float h[MROBS_N_VERTICES];
     float xp[MROBS_MAX_STATES];
     float r = 0.0f;
+    bool in_acq;
+    float acq_dzdv = 0.0f;
 
     if ((obs == NULL) || (obs->table == NULL) || (in == NULL)) {
         return write_invalid(out, 0.0f, 0u, 0u);
@@ -631,6 +818,35 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
     xp[MROBS_X_Z] = z_p;
     xp[MROBS_X_B] = b;
 
+    /* ---- Kalman acquisition (observer.h): covariance prediction through the Jacobian of this
+     *      step's z update, d z- / d vm and d z- / d z ---- */
+    in_acq = (obs->acq_active != 0u) && (obs->samples_since_init < obs->acq_kf_samples);
+    if (in_acq) {
+        float dzdz;
+        if (t->form == MROBS_FORM_DMVT_BLENDED_IMPLICIT_Z) {
+            /* z- = z + Ts g(vm, z-): implicit function theorem at (vm, z-); J1, J2 factored as
+             * the premises below (no inf - inf) */
+            const float sv = sign_f(v_m);
+            const float sz = sign_f(z_p);
+            const float a1 = t->gamma_per_m2 * sv + t->beta_per_m2 * sz;
+            const float a2 = t->gamma_per_m2 + t->beta_per_m2 * (sv * sz);
+            const float j1_p = t->A - (a1 * fabsf(z_p)) * z_p;
+            const float den = 1.0f + 2.0f * t->Ts_s * (a2 * (fabsf(v_m) * fabsf(z_p))); /* 1 - Ts J2 >= 1 */
+            dzdz = 1.0f / den;
+            acq_dzdv = t->Ts_s * j1_p / den;
+        } else {
+            /* z- = z + Ts g / (1 - Ts J2) at (vm, z), differentiated through g and J2 */
+            const float den = 1.0f - t->Ts_s * j2_m;
+            const float j1_m = t->A - t->gamma_per_m2 * sign_f(v_m) * z * fabsf(z) - t->beta_per_m2 * z * z;
+            const float dj2dz =
+                -2.0f * t->gamma_per_m2 * fabsf(v_m) * sign_f(z) - 2.0f * t->beta_per_m2 * v_m;
+            const float dj2dv = -2.0f * t->gamma_per_m2 * sign_f(v_m) * fabsf(z) - 2.0f * t->beta_per_m2 * z;
+            dzdz = 1.0f + t->Ts_s * j2_m / den + t->Ts_s * t->Ts_s * g * dj2dz / (den * den);
+            acq_dzdv = t->Ts_s * j1_m / den + t->Ts_s * t->Ts_s * g * dj2dv / (den * den);
+        }
+        in_acq = acq_predict(obs, acq_dzdv, dzdz);
+    }
+
     /* ---- step 3: premises at the prediction, memberships, vertex weights ---- */
     p[MROBS_P_CURRENT] = i_k;
     /* J1 = A - (gamma sign(v) + beta sign(z)) z|z|, J2 = -2 (gamma + beta sign(v) sign(z)) |v||z|:
@@ -668,10 +884,22 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
     if (as_ok) {
         const float y = -(obs->k_total_N_per_m * x1_p + c0 * v_p + alpha * z_p) / t->m_s_kg;
         r = as - y;
-        /* blended gain K(h) = sum_j h_j K_j over all four columns: unused columns are 0
-         * (validated), so b stays exactly 0 with a 3-state table; summed in vertex order.
-         * Acquisition phase (gain_table.h step 4): gain_acq for the first acq_samples steps. */
-        {
+        if (in_acq) {
+            /* Kalman acquisition: x1, v, z corrected with the Kalman gain, b not corrected */
+            const float H[3] = {-obs->k_total_N_per_m / t->m_s_kg, -c0 / t->m_s_kg, -alpha / t->m_s_kg};
+            float K[3];
+            in_acq = acq_update(obs, H, acq_dzdv, K); /* false: ended, this step runs the table's gains */
+            xp[0] = xp[0] + K[0] * r;
+            xp[1] = xp[1] + K[1] * r;
+            xp[2] = xp[2] + K[2] * r;
+            if (in_acq && (obs->samples_since_init < obs->bias_hold_samples)) {
+                flags |= MROBS_F_BIAS_HELD;
+            }
+        }
+        if (!in_acq) {
+            /* blended gain K(h) = sum_j h_j K_j over all four columns: unused columns are 0
+             * (validated), so b stays exactly 0 with a 3-state table; summed in vertex order.
+             * Acquisition phase (gain_table.h step 4): gain_acq for the first acq_samples steps. */
             const float(*gk)[MROBS_MAX_STATES] =
                 (obs->samples_since_init < t->acq_samples) ? t->gain_acq : t->gain;
             float k0 = h[0] * gk[0][0];
@@ -705,6 +933,9 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
         float fsum = xp[0] + xp[1] + xp[2] + xp[3] + r;
         for (j = 0u; j < MROBS_N_VERTICES; ++j) {
             fsum = fsum + h[j];
+        }
+        if (in_acq) {
+            flags |= MROBS_F_ACQUIRING;
         }
         if (!is_finite_f32(fsum)) {
             flags |= MROBS_F_NUMERIC_FAULT;

@@ -222,7 +222,10 @@ static int g_lockstep = 1;
 static uint64_t g_next_out_k; /* lock-step: the oldest sample still waiting for its output */
 static sample_t g_ring[RING];
 static mrobs_plant_t g_plant;
-static char g_rec_buf[1 << 20];
+/* Record buffer: small on purpose. In the vcan guest a flush of 1 MB cost the one emulated CPU ~4 ms
+ * of guest time (icount), a stall of both real-time loops every ~2.3 s; 32 KB flushes take well
+ * under a period. */
+static char g_rec_buf[1 << 15];
 
 typedef struct {
     FILE *rec;
@@ -1047,8 +1050,18 @@ int main(int argc, char **argv)
     if (exec_at)
         signal(SIGCHLD, SIG_IGN); /* --exec-at children are reaped by the kernel */
     mrobs_plant_output_t o;
+    /* real time: periods still owed after a timer overrun. The sensors sample on their own clock:
+     * when this process was late (an overrun: the timer expired more than once since the last
+     * read), the samples of the missed periods are taken and sent at once, back to back, like a
+     * sensor's frames queued behind a busy bus. Sending one sample per wake-up instead would slow
+     * the plant's clock against the ECU's by one period per overrun, and the ECU, stepping at
+     * 1 kHz, would integrate that many extra gap-filled steps (2-3 periods lost in a 4 ms stall of
+     * the guest gave 4-5 mm/s of estimate error for seconds, in the fault-free run). */
+    uint64_t owed = 0u;
     for (k = 0; k < n && !g_stop; ++k) {
-        if (realtime) {
+        if (realtime && owed > 0u) {
+            --owed;
+        } else if (realtime) {
             uint64_t exp = 0;
             /* wait for the deadline, collecting frames meanwhile */
             for (;;) {
@@ -1073,8 +1086,10 @@ int main(int argc, char **argv)
             }
             if (rc || g_stop)
                 break;
-            if (exp > 1u)
+            if (exp > 1u) {
                 g_st.timer_overruns += exp - 1u;
+                owed = exp - 1u;
+            }
         }
         /* the slot being reused must be finalised (it is RING samples old) */
         sample_t *s = &g_ring[k & (RING - 1u)];

@@ -45,6 +45,15 @@ CORE_WARMUP_S = 2.0
 CORE_RESTART_HOLD_S = 5.0
 
 
+# observer.h "Kalman acquisition": for the first MROBS_ACQ_S after every (re)initialisation step 4
+# uses the Kalman gain of the step linearised at the estimate (x1, v, z; b not corrected), with
+# this sensor noise per accelerometer and these initial standard deviations (z: half its bound)
+CORE_ACQ_S = 0.4
+CORE_ACQ_NOISE_MPS2 = 0.03
+CORE_ACQ_P0_X1_M = 0.01
+CORE_ACQ_P0_V_MPS = 0.3
+
+
 def warmup_s(tab: dict) -> float:
     return max(CORE_WARMUP_S, int(tab.get("acq_samples", 0)) * tab["Ts_s"])
 
@@ -165,8 +174,9 @@ def simulate_plant(d: Damper, veh: Vehicle, sc: Scenario, Ts: float, nsub: int |
     return acc_s, acc_u, vtrue, ucmd
 
 
-def run_observer(tab: dict, acc_s, acc_u, ucmd):
-    """gain_table.h steps 1-4, in float64. tab: the table fields as a dict (see emit.table_fields)."""
+def run_observer(tab: dict, acc_s, acc_u, ucmd, acq_s: float = CORE_ACQ_S):
+    """gain_table.h steps 1-4, in float64. tab: the table fields as a dict (see emit.table_fields).
+    acq_s: length of the core's Kalman acquisition (mrobs_observer_set_acquisition; 0: off)."""
     Ts = tab["Ts_s"]
     ns = tab["n_states"]
     ms, ks, c0a, c0b, k0 = tab["m_s_kg"], tab["k_s_N_per_m"], tab["c0a_Ns_per_m"], tab["c0b_Ns_per_mA"], tab["k0_N_per_m"]
@@ -180,6 +190,12 @@ def run_observer(tab: dict, acc_s, acc_u, ucmd):
     implicit = tab["form"] == 2
     n = len(acc_s)
     vhat = np.empty(n)
+    # Kalman acquisition (observer.h): covariance of (x1, v, z), its guard rails as in the core
+    n_kf = int(acq_s / Ts + 0.5)
+    zb = max(smax[2], -smin[2])
+    p0_var = np.array([CORE_ACQ_P0_X1_M ** 2, CORE_ACQ_P0_V_MPS ** 2, (0.5 * zb) ** 2])
+    P = np.diag(p0_var)
+    sn2 = CORE_ACQ_NOISE_MPS2 ** 2
     x1 = v = z = b = 0.0
     i = 0.0
     am_prev = None
@@ -208,6 +224,25 @@ def run_observer(tab: dict, acc_s, acc_u, ucmd):
             gz = A * vm - gam * abs(vm) * z * abs(z) - bet * vm * z * z
             zp = z + Ts * gz / (1.0 - Ts * j2)
         am_prev = am
+        if k < n_kf:
+            # d z-/d vm and d z-/d z of the z step; F = [[1, Ts, 0], [0, 1, 0], [0, dzdv, dzdz]]
+            svm = 1.0 if vm > 0 else (-1.0 if vm < 0 else 0.0)
+            if implicit:
+                j1z = A - gam * svm * zp * abs(zp) - bet * zp * zp
+                j2z = -2.0 * gam * abs(vm) * abs(zp) - 2.0 * bet * vm * zp
+                dzdz, dzdv = 1.0 / (1.0 - Ts * j2z), Ts * j1z / (1.0 - Ts * j2z)
+            else:
+                den = 1.0 - Ts * j2
+                j1m = A - gam * svm * z * abs(z) - bet * z * z
+                szz = 1.0 if z > 0 else (-1.0 if z < 0 else 0.0)
+                dj2dz = -2.0 * gam * abs(vm) * szz - 2.0 * bet * vm
+                dj2dv = -2.0 * gam * svm * abs(z) - 2.0 * bet * z
+                dzdz = 1.0 + Ts * j2 / den + Ts * Ts * gz * dj2dz / den ** 2
+                dzdv = Ts * j1m / den + Ts * Ts * gz * dj2dv / den ** 2
+            F = np.array([[1.0, Ts, 0.0], [0.0, 1.0, 0.0], [0.0, dzdv, dzdz]])
+            G = np.array([Ts * Ts / 2.0, Ts, dzdv * Ts / 2.0])
+            P = F @ P @ F.T + 2.0 * sn2 * np.outer(G, G)
+            P[2, 2] += zb * zb * Ts
         sv = 1.0 if vp > 0 else (-1.0 if vp < 0 else 0.0)
         p0 = min(max(i, pmin[0]), pmax[0])
         p1 = min(max(A - gam * sv * zp * abs(zp) - bet * zp * zp, pmin[1]), pmax[1])
@@ -222,6 +257,22 @@ def run_observer(tab: dict, acc_s, acc_u, ucmd):
         y = -((ks + k0) * x1p + (c0a + c0b * i) * vp + (aa + ab * i) * zp) / ms
         r_ = float(acc_s[k]) - y
         kk = [sum(hj * kj for hj, kj in zip(h, col)) for col in (Kacq if k < n_acq else Kcols)]
+        if k < n_kf:
+            # Kalman gain with the sprung noise in both the input and the output: S = -sn^2 Gk
+            H = np.array([-(ks + k0), -(c0a + c0b * i), -(aa + ab * i)]) / ms
+            Gk = np.array([Ts * Ts / 4.0, Ts / 2.0, dzdv * Ts / 4.0])
+            pxy = P @ H - sn2 * Gk
+            pyy = float(H @ pxy) - sn2 * float(H @ Gk) + sn2
+            Kk = pxy / pyy
+            P = P - np.outer(Kk, pxy)
+            P = (P + P.T) / 2.0
+            d = np.clip(np.diag(P), 1e-24, 100.0 * p0_var)
+            for (a_, c_) in ((0, 1), (0, 2), (1, 2)):
+                lim = d[a_] * d[c_]
+                if P[a_, c_] ** 2 > lim:
+                    P[a_, c_] = P[c_, a_] = lim / P[a_, c_]
+            P[np.diag_indices(3)] = d
+            kk = [float(Kk[0]), float(Kk[1]), float(Kk[2]), 0.0]
         x1 = min(max(x1p + kk[0] * r_, smin[0]), smax[0])
         v = min(max(vp + kk[1] * r_, smin[1]), smax[1])
         z = min(max(zp + kk[2] * r_, smin[2]), smax[2])
@@ -255,7 +306,8 @@ def paper_scenarios(noise: float, bias: float, duration_s: float = 30.0) -> list
 _PLANT_CACHE: dict = {}
 
 
-def check(d: Damper, veh: Vehicle, tab: dict, scenarios: list[Scenario], j2_strict: float | None = None) -> list[dict]:
+def check(d: Damper, veh: Vehicle, tab: dict, scenarios: list[Scenario], j2_strict: float | None = None,
+          acq_s: float = CORE_ACQ_S) -> list[dict]:
     Ts = tab["Ts_s"]
     res = []
     for sc in scenarios:
@@ -267,7 +319,7 @@ def check(d: Damper, veh: Vehicle, tab: dict, scenarios: list[Scenario], j2_stri
         ms_ = acc_s + sc.noise_rms_mps2 * rng.standard_normal(len(acc_s)) + sc.bias_s_mps2
         mu_ = acc_u + sc.noise_rms_mps2 * rng.standard_normal(len(acc_u)) + sc.bias_u_mps2
         ks = int(round(sc.observer_start_s / Ts))
-        vhat = run_observer(tab, ms_[ks:], mu_[ks:], ucmd[ks:])
+        vhat = run_observer(tab, ms_[ks:], mu_[ks:], ucmd[ks:], acq_s=acq_s)
         vt = vtrue[ks:]
         skip = warmup_s(tab) if ks > 0 else 1.0
         k0 = int(round(skip / Ts))

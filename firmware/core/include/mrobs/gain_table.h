@@ -94,6 +94,22 @@
  *     rejected. A gap of accel_sprung alone runs on the model fill above, whose error grows far
  *     more slowly than the unsprung hold's, so its limit may be longer; equal limits give the
  *     schema-2 behaviour (one count over all three inputs).
+ *   - Kalman acquisition (2026-12-21, core constants, not table fields: observer.h "Kalman
+ *     acquisition"): for the first round(MROBS_ACQ_S / Ts) steps after every (re)initialisation,
+ *     step 4 uses, instead of the blended table gain, the Kalman gain K of an extended Kalman
+ *     filter on (x1, v, z) of step 2 with b constant, and b is not corrected:
+ *       F = d(x1-, v-, z-)/d(x1, v, z) = [[1, Ts, 0], [0, 1, 0], [0, dz-/dvm, dz-/dz]]
+ *         (form 1: differentiated through g and J2 at (vm, z); form 2: implicit function theorem,
+ *         dz-/dz = 1/(1 - Ts J2), dz-/dvm = Ts J1/(1 - Ts J2), J1, J2 at (vm, z-)),
+ *       P- = F P F' + 2 sn^2 G G' + z_max^2 Ts e_z e_z',  G = [Ts^2/2, Ts, dz-/dvm Ts/2],
+ *       H = [-(k_s + k0), -c0(i_k), -alpha(i_k)] / m_s,  S = -sn^2 G/2 (the sprung sample is in the
+ *         input and the output), Pxy = P- H' + S, Pyy = H Pxy + H S + sn^2, K = Pxy / Pyy,
+ *       P+ = P- - K Pxy' (P = P- when accel_sprung is rejected), then variances clamped to
+ *         [1e-24, 100 P0] and |P_ij| <= sqrt(P_ii P_jj);
+ *     P0 = diag(MROBS_ACQ_P0_X1_M^2, MROBS_ACQ_P0_V_MPS^2, (z_max/2)^2), sn = MROBS_ACQ_NOISE_MPS2,
+ *     z_max = max(state_max[z], -state_min[z]). It precedes the table's own acquisition phase
+ *     (acq_samples, gain_acq), which counts from the same (re)initialisation. The certificate of
+ *     the steady gains holds from any bounded state; the acquisition ends in one (states clamped).
  *
  * Byte layout: every field is 32 bits (uint32_t or IEEE-754 binary32), no padding; the uint32_t
  * fields come first, every field from Ts_s up to crc32 is a binary32;

@@ -69,6 +69,7 @@ extern "C" {
 #define MROBS_F_REINIT ((uint32_t)1u << 8)          /* state (re)initialised on this sample */
 #define MROBS_F_WARMUP ((uint32_t)1u << 9)          /* within the warm-up after (re)init: DEGRADED */
 #define MROBS_F_BIAS_HELD ((uint32_t)1u << 10)      /* bias state held after an outage re-init (see below) */
+#define MROBS_F_ACQUIRING ((uint32_t)1u << 11)      /* Kalman acquisition gain used (see below) */
 
 /* Warm-up after init and after every re-initialisation: the estimate starts from x = 0 and is
  * reported DEGRADED for max(round(MROBS_WARMUP_S / Ts), table acq_samples) samples, i.e. at least
@@ -96,6 +97,28 @@ extern "C" {
  * the middle of a drive can start like an outage with mrobs_observer_warm_start(). An INVALID that
  * interrupts a hold (before its first clean sample too) keeps b and the hold for the return. */
 #define MROBS_RESTART_HOLD_S 5.0f
+
+/* Kalman acquisition after every (re)initialisation (init, outage restart, warm start, numeric
+ * reset): for the first round(MROBS_ACQ_S / Ts) samples step 4's gain is not the table's but the
+ * Kalman gain of the same step linearised at the estimate (gain_table.h, "Kalman acquisition"),
+ * for x1, v and z; b is not corrected then (it stays at its start value: 0, or the bias kept by
+ * an outage restart or a warm start). After that the table's gains run on (the certified T-S
+ * observer: its certificate holds from any bounded state, and the acquisition ends in one).
+ * Why: x = 0 is off by the car's motion (0.1-0.2 m/s) after an outage or a reset while driving,
+ * and the steady T-S gains, tuned for noise and bias rejection, take 2-4 s to pull that in
+ * (97 mm/s RMS error 0-0.2 s after a re-init, 5 mm/s at 0.5-1 s); a Kalman gain started from
+ * a wide covariance weights the first samples by what they can tell, and on the bouc-wen plant
+ * brings the error below 1 mm/s within 0.06-0.28 s of a start in motion, depending on the phase
+ * of the motion (tools/synth/README.md, "Kalman acquisition"). Tuning (why these values: same
+ * file): sensor noise MROBS_ACQ_NOISE_MPS2 per accelerometer (the issue's worst case), initial
+ * standard deviations MROBS_ACQ_P0_X1_M, MROBS_ACQ_P0_V_MPS (the relative velocity of a car in
+ * motion reaches 0.3 m/s; a prior narrower than the true offset slowed the start) and half the
+ * table's z bound, a random walk of z of z_max sqrt(Ts) per step. Cost: a few hundred extra
+ * instructions per step during the acquisition only. */
+#define MROBS_ACQ_S 0.4f
+#define MROBS_ACQ_NOISE_MPS2 0.03f
+#define MROBS_ACQ_P0_X1_M 0.01f
+#define MROBS_ACQ_P0_V_MPS 0.3f
 
 /* One sample of input. Accelerations: vertical, gravity removed, positive up, [m/s^2]; a value is
  * accepted only with its flag set, finite, and |a| <= table.accel_limit_mps2. current_cmd_A: the
@@ -175,6 +198,11 @@ typedef struct mrobs_observer {
     uint32_t bias_hold_samples;    /* b held while samples_since_init is below this (0: no hold) */
     uint32_t clean_since_init;     /* a sample with all required inputs accepted since (re)init */
     uint32_t hold_on_return;       /* the current INVALID interrupted a running estimate */
+    uint32_t acq_kf_samples;       /* round(MROBS_ACQ_S / Ts): Kalman acquisition length */
+    uint32_t acq_active;           /* 1 until the acquisition of this (re)initialisation ends early
+                                      (a covariance overflow, only with extreme tables) */
+    float acq_P[6];                /* acquisition covariance of (x1, v, z), upper triangle
+                                      P00 P01 P02 P11 P12 P22 [m^2, m^2/s, m^2, m^2/s^2, m^2/s, m^2] */
     mrobs_health_t health;
 } mrobs_observer_t;
 
@@ -211,6 +239,15 @@ int32_t mrobs_observer_recheck(mrobs_observer_t *obs);
  * or not initialised) or MROBS_ERR_RANGE (no bias state in the table, a step already run, or
  * bias_mps2 not finite or outside the table's [state_min, state_max] of b). */
 int32_t mrobs_observer_warm_start(mrobs_observer_t *obs, float bias_mps2);
+
+/* Length of the Kalman acquisition (observer.h, "Kalman acquisition") [s], for this obs: call
+ * after a successful mrobs_observer_init and before the first step (a warm start may come before
+ * or after it). acq_s in [0, MROBS_WARMUP_S], rounded to whole samples; 0 turns the acquisition
+ * off: the table's gains from the first sample on, the plain T-S observer (to check its step
+ * against an analytic or an LMI reference, or to run it as the paper has it). Init sets
+ * MROBS_ACQ_S. Returns MROBS_OK, or leaves obs unchanged and returns MROBS_ERR_NULL (obs NULL or
+ * not initialised) or MROBS_ERR_RANGE (a step already run, acq_s not finite or out of range). */
+int32_t mrobs_observer_set_acquisition(mrobs_observer_t *obs, float acq_s);
 
 /* Short constant name of an error code ("MROBS_ERR_CRC", ...; "unknown" otherwise). */
 const char *mrobs_error_name(int32_t err);
