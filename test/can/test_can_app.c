@@ -566,6 +566,60 @@ static void test_stuck_monitor(void)
     CHECK(app.stats.stuck_samples == 0u);
 }
 
+/* Deliver the frames of one sample at b->t_us + 1000 us without stepping (a stalled platform). */
+static void deliver_sample(bench_t *b, mrobs_app_t *app, float as, float au, float i_A)
+{
+    mrobs_can_frame_t f;
+    b->t_us += 1000u;
+    frame_current(b, i_A, &f);
+    mrobs_app_rx_frame(app, &f, b->t_us);
+    frame_accel(b, MROBS_APP_CH_SPRUNG, as, 0u, &f);
+    mrobs_app_rx_frame(app, &f, b->t_us + 50u);
+    frame_accel(b, MROBS_APP_CH_UNSPRUNG, au, 0u, &f);
+    mrobs_app_rx_frame(app, &f, b->t_us + 60u);
+}
+
+/* mrobs_app_step_missed (a platform that missed a period): a stall over sample k+1, then
+ * step_missed + step at k+2, must leave the core exactly where a run that stepped every period and
+ * lost sample k+1's accelerometer frames is (the same inputs: the gap fill, then sample k+2), and
+ * where one step per wake-up is not (one core step fewer). Its frames stay fresh for the step. */
+static void test_step_missed(void)
+{
+    static mrobs_app_t a, b, c;
+    bench_t ba, bb, bc;
+    mrobs_can_frame_t out;
+    float as, au;
+    setup(&ba, &a, 10u);
+    setup(&bb, &b, 10u);
+    setup(&bc, &c, 10u);
+    for (int k = 0; k < 300; ++k) {
+        as = 0.5f * sinf(0.02f * (float)k);
+        au = -1.2f * sinf(0.031f * (float)k);
+        (void)run_sample(&ba, &a, IN_ALL, as, au, 0.3f);
+        (void)run_sample(&bb, &b, IN_ALL, as, au, 0.3f);
+        (void)run_sample(&bc, &c, IN_ALL, as, au, 0.3f);
+    }
+    /* sample 300: a and c stall (frames arrive, no step); b steps with the accelerometer frames lost */
+    deliver_sample(&ba, &a, 0.7f, -0.4f, 0.3f);
+    deliver_sample(&bc, &c, 0.7f, -0.4f, 0.3f);
+    (void)run_sample(&bb, &b, IN_NO_SPRUNG | IN_NO_UNSPRUNG, 0.7f, -0.4f, 0.3f);
+    /* sample 301: a runs the missed period first, then the current one; c steps once */
+    deliver_sample(&ba, &a, 0.9f, -0.1f, 0.3f);
+    deliver_sample(&bc, &c, 0.9f, -0.1f, 0.3f);
+    CHECK(mrobs_app_step_missed(&a, ba.t_us + 200u, &out) == 0u);
+    CHECK(out.id == MROBS_CAN_OBSERVER_OUTPUT_FRAME_ID);
+    CHECK((a.out.flags & (MROBS_F_REJ_SPRUNG | MROBS_F_REJ_UNSPRUNG)) == (MROBS_F_REJ_SPRUNG | MROBS_F_REJ_UNSPRUNG));
+    CHECK(mrobs_app_fresh_mask(&a) == 7u); /* the frames are kept for the current step */
+    (void)mrobs_app_step(&a, ba.t_us + 200u, &out, NULL);
+    (void)mrobs_app_step(&c, bc.t_us + 200u, &out, NULL);
+    (void)run_sample(&bb, &b, IN_ALL, 0.9f, -0.1f, 0.3f);
+    CHECK(memcmp(a.obs.x, b.obs.x, sizeof(a.obs.x)) == 0);
+    CHECK(a.obs.health.samples == b.obs.health.samples && a.stats.steps == b.stats.steps);
+    CHECK(a.obs.health.samples == c.obs.health.samples + 1u);
+    CHECK(memcmp(a.obs.x, c.obs.x, sizeof(a.obs.x)) != 0);
+    CHECK(mrobs_app_step_missed(NULL, 0u, &out) == 0u && mrobs_app_step_missed(&a, 0u, NULL) == 0u);
+}
+
 int main(void)
 {
     test_gain_table_make(&g_table);
@@ -576,6 +630,7 @@ int main(void)
     test_value_path();
     test_command_in_effect_next_step();
     test_stuck_monitor();
+    test_step_missed();
     if (g_fail != 0) {
         printf("test_can_app: %d check(s) failed\n", g_fail);
         return 1;

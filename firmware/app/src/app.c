@@ -435,6 +435,27 @@ uint32_t mrobs_app_step(mrobs_app_t *app, uint32_t now_us, mrobs_can_frame_t *ou
     return diag;
 }
 
+uint32_t mrobs_app_step_missed(mrobs_app_t *app, uint32_t now_us, mrobs_can_frame_t *out_frame)
+{
+    uint8_t fresh[MROBS_APP_N_CH];
+    uint8_t e2e_error[MROBS_APP_N_CH];
+    if ((app == NULL) || (out_frame == NULL)) {
+        return 0u;
+    }
+    for (uint32_t c = 0u; c < MROBS_APP_N_CH; ++c) {
+        fresh[c] = app->ch[c].fresh;
+        e2e_error[c] = app->ch[c].e2e_error;
+        app->ch[c].fresh = 0u;
+        app->ch[c].e2e_error = 0u;
+    }
+    (void)mrobs_app_step(app, now_us, out_frame, NULL);
+    for (uint32_t c = 0u; c < MROBS_APP_N_CH; ++c) {
+        app->ch[c].fresh = fresh[c]; /* for the step of the current period */
+        app->ch[c].e2e_error = e2e_error[c];
+    }
+    return 0u;
+}
+
 void mrobs_app_task(mrobs_app_t *app, const mrobs_app_port_t *port)
 {
     mrobs_can_frame_t f;

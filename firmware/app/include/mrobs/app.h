@@ -174,6 +174,18 @@ uint32_t mrobs_app_fresh_mask(const mrobs_app_t *app);
 uint32_t mrobs_app_step(mrobs_app_t *app, uint32_t now_us, mrobs_can_frame_t *out_frame,
                         mrobs_can_frame_t *diag_frame);
 
+/* A step for a period the platform missed (its 1 kHz timer expired more than once since the last
+ * step: a stall). Runs mrobs_app_step with every channel treated as not fresh, so the core makes
+ * its gap-filled step for that period, and keeps the frames received so far fresh for the next
+ * mrobs_app_step. A platform calls it once per missed period, before the step of the current one:
+ * the core's step count then stays the number of 1 kHz periods, as the sample timeline is (one
+ * step per wake-up integrated each stall's periods as one: about a_rel x Ts of velocity error per
+ * missed period, pulled out by the certified gains over a second). The accelerometer samples of
+ * the missed periods were overwritten by the newest (the app keeps one per channel): their
+ * unsprung part comes back through the core's gap closure. Writes the ObserverOutput frame of that
+ * period to *out_frame; never a diag frame. app or out_frame NULL -> returns 0, nothing written. */
+uint32_t mrobs_app_step_missed(mrobs_app_t *app, uint32_t now_us, mrobs_can_frame_t *out_frame);
+
 /* The complete task: drain up to cfg.max_rx_per_step frames from port->rx_poll (timestamped
  * with port->now_us), step, and transmit the output (and diag) frame through port->tx.
  * Never blocks beyond the port functions. NULL or incomplete port -> nothing happens. */

@@ -46,6 +46,8 @@
 
 #define PERIOD_NS 1000000LL
 #define MAX_RX_PER_WAKEUP 64u
+#define MAX_CATCHUP_STEPS                                                                                    \
+    200u /* missed periods stepped after a stall (beyond that the core is INVALID anyway) */
 #define RETAIN_EVERY_STEPS 100u /* --retain: the record is rewritten every 100 ms while VALID */
 
 static volatile sig_atomic_t g_stop;
@@ -264,8 +266,10 @@ static int accel_index(uint32_t id)
     return -1;
 }
 
-/* Step the app at now_us, send its frames, book latency and status. */
-static void do_step(ecu_t *e, uint32_t now_us)
+/* Step the app at now_us, send its frames, book latency and status. missed != 0: the step of a
+ * period the timer expired without us (mrobs_app_step_missed: the core's gap-filled step for it;
+ * no latency booked). */
+static void do_step(ecu_t *e, uint32_t now_us, int missed)
 {
     mrobs_can_frame_t out, diag;
     struct timespec sent;
@@ -273,7 +277,8 @@ static void do_step(ecu_t *e, uint32_t now_us)
     g_app.stats.platform_deadline_misses =
         (e->deadline_misses > UINT32_MAX) ? UINT32_MAX : (uint32_t)e->deadline_misses;
     g_app.stats.platform_rx_drops = e->can.rxq_ovfl;
-    have_diag = mrobs_app_step(&g_app, now_us, &out, &diag);
+    have_diag = (missed != 0) ? mrobs_app_step_missed(&g_app, now_us, &out)
+                              : mrobs_app_step(&g_app, now_us, &out, &diag);
     if (mrobs_socketcan_send(&e->can, &out) == 0) {
         g_app.stats.tx_frames++;
     } else {
@@ -314,6 +319,9 @@ static void do_step(ecu_t *e, uint32_t now_us)
         }
     }
     /* latency: the later accelerometer frame's kernel receive stamp -> output frame sent */
+    if (missed != 0) {
+        return; /* the frames received so far belong to the current period's step */
+    }
     if (((g_app.last.fresh_mask & 3u) == 3u) && (e->ts_have == 3u)) {
         const int64_t a = ts_ns(&e->ts_accel[0]);
         const int64_t b = ts_ns(&e->ts_accel[1]);
@@ -402,10 +410,16 @@ static int run_realtime(const options_t *o, ecu_t *e)
         if ((pfd[0].revents & POLLIN) != 0) {
             uint64_t expirations = 0u;
             if (read(tfd, &expirations, sizeof(expirations)) == (ssize_t)sizeof(expirations)) {
+                const uint32_t now_us = (uint32_t)(mono_ns() / 1000u);
                 if (expirations > 1u) {
+                    /* a stall: one core step per missed period first (the sample timeline advanced
+                     * by that many periods; mrobs_app_step_missed), at most MAX_CATCHUP_STEPS */
                     e->deadline_misses += expirations - 1u;
+                    for (uint64_t m = 1u; (m < expirations) && (m <= MAX_CATCHUP_STEPS); ++m) {
+                        do_step(e, now_us, 1);
+                    }
                 }
-                do_step(e, (uint32_t)(mono_ns() / 1000u));
+                do_step(e, now_us, 0);
             }
         }
     }
@@ -445,20 +459,20 @@ static int run_lockstep(const options_t *o, ecu_t *e)
                     break;
                 }
                 if (mrobs_lockstep_before_frame(&ls, f.id, mono_ns()) != 0) {
-                    do_step(e, e->virtual_us);
+                    do_step(e, e->virtual_us, 0);
                     e->virtual_us += 1000u;
                     mrobs_lockstep_stepped(&ls);
                 }
                 note_rx(e, &f, &ts);
                 mrobs_app_rx_frame(&g_app, &f, e->virtual_us);
                 if (mrobs_lockstep_after_frame(&ls, f.id, mono_ns()) != 0) {
-                    do_step(e, e->virtual_us);
+                    do_step(e, e->virtual_us, 0);
                     e->virtual_us += 1000u;
                     mrobs_lockstep_stepped(&ls);
                 }
             }
         } else if (mrobs_lockstep_poll(&ls, mono_ns()) != 0) {
-            do_step(e, e->virtual_us);
+            do_step(e, e->virtual_us, 0);
             e->virtual_us += 1000u;
             mrobs_lockstep_stepped(&ls);
         }
@@ -585,7 +599,7 @@ int main(int argc, char **argv)
         fprintf(stderr, "mrobs-ecu: %s on %s (CAN FD), %s\n", o.lockstep ? "lock-step" : "real-time 1 kHz",
                 o.ifname, (init == MROBS_OK) ? "gain table OK" : "CONFIG_FAULT");
     }
-    if ((e.retain_fd >= 0) && (init == MROBS_OK)) {
+    if ((e.retain_fd >= 0) && (init == MROBS_OK) && (gains != NULL)) { /* init OK implies gains != NULL */
         uint8_t rec[MROBS_RETAIN_BYTES];
         float b = 0.0f;
         e.gains_crc32 = gains->crc32;
