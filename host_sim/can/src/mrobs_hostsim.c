@@ -732,6 +732,18 @@ static void json_hist(FILE *f, const mrobs_hs_hist_t *h)
             mrobs_hs_hist_quantile(h, 0.999), h->max_us, h->min_us, h->n ? h->sum_us / (double)h->n : -1.0);
 }
 
+/* Real-time practice: touch the stack the run will need before it starts, so that no page is
+ * faulted in later (a deeper call, e.g. the first progress line's float formatting, once added a
+ * 4 kB anonymous page 5-15 s into a soak run, and the soak's flat-memory check saw it). */
+#define PREFAULT_STACK_BYTES (256u * 1024u)
+static void prefault_stack(void)
+{
+    volatile unsigned char buf[PREFAULT_STACK_BYTES];
+    for (size_t i = 0; i < sizeof buf; i += 4096u)
+        buf[i] = 0u;
+    buf[sizeof buf - 1u] = 0u;
+}
+
 int main(int argc, char **argv)
 {
     enum {
@@ -1012,6 +1024,7 @@ int main(int argc, char **argv)
     signal(SIGINT, on_signal);
     signal(SIGTERM, on_signal);
     mrobs_hs_hist_init(&g_st.lat);
+    prefault_stack();
 
     int tfd = -1;
     const int64_t period_ns = (int64_t)llround(p.dt_s * 1e9);
