@@ -8,7 +8,7 @@ if(MROBS_HOST)
   mrobs_add_test(NAME can.e2e COMMAND test_can_e2e LABELS can unit TIMEOUT 30)
 
   add_executable(test_can_app test_can_app.c test_gain_table.c)
-  target_link_libraries(test_can_app PRIVATE mrobs_app)
+  target_link_libraries(test_can_app PRIVATE mrobs_app mrobs_gains_default)
   target_compile_options(test_can_app PRIVATE ${MROBS_HOST_WARNINGS})
   mrobs_add_test(NAME can.app COMMAND test_can_app LABELS can unit TIMEOUT 60)
 
@@ -48,7 +48,7 @@ endif()
 if(CMAKE_CROSSCOMPILING)
   include(MrobsArm)
   mrobs_add_arm_test(NAME can.e2e SOURCES test_can_e2e.c LIBS mrobs_can LABELS can TIMEOUT 60)
-  mrobs_add_arm_test(NAME can.app SOURCES test_can_app.c test_gain_table.c LIBS mrobs_app
+  mrobs_add_arm_test(NAME can.app SOURCES test_can_app.c test_gain_table.c LIBS mrobs_app mrobs_gains_default
                      LABELS can TIMEOUT 120)
   set(_m4 ${CMAKE_SOURCE_DIR}/firmware/port/cortex-m4f)
   mrobs_add_arm_test(NAME can.flexcan_fake

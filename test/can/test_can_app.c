@@ -20,6 +20,7 @@
 
 #include "mrobs/app.h"
 #include "mrobs/can_msgs.h"
+#include "mrobs_gains_default.h"
 #include "test_gain_table.h"
 
 static int g_fail;
@@ -224,7 +225,8 @@ static void test_nominal_and_single_faults(void)
             b.tx[MROBS_APP_CH_SPRUNG].counter =
                 (uint8_t)((saved.counter + 14u) % 15u); /* same counter as last time */
             frame_accel(&b, MROBS_APP_CH_SPRUNG, 1.0f, 0u, &s);
-            b.tx[MROBS_APP_CH_SPRUNG] = saved;
+            /* the copy replaced this sample's frame: the sender's counter has moved on */
+            b.tx[MROBS_APP_CH_SPRUNG].counter = (uint8_t)((saved.counter + 1u) % 15u);
             mrobs_app_rx_frame(&app, &s, b.t_us);
         }
         frame_accel(&b, MROBS_APP_CH_UNSPRUNG, 1.0f, 0u, &f);
@@ -236,22 +238,32 @@ static void test_nominal_and_single_faults(void)
         mrobs_e2e_check(&mrobs_can_e2e_observer_output, &b.out_rx, out.data, out.len, b.t_us);
     }
 
-    /* late: frame received 1.6 ms before the step (> sample_max_age 1.5 ms) */
+    /* late: the sprung frame of a sample arrives after its step (the step runs on without it,
+     * DEGRADED), before the next one: the next step re-runs the sample with it, VALID */
     {
-        mrobs_can_frame_t f, out;
+        mrobs_can_frame_t f, late, out;
+        const uint32_t late0 = app.stats.late_samples, replay0 = app.stats.replayed_steps;
         b.t_us += 1000u;
         frame_current(&b, 0.5f, &f);
         mrobs_app_rx_frame(&app, &f, b.t_us);
-        frame_accel(&b, MROBS_APP_CH_SPRUNG, 1.0f, 0u, &f);
-        mrobs_app_rx_frame(&app, &f, b.t_us);
+        frame_accel(&b, MROBS_APP_CH_SPRUNG, 1.0f, 0u, &late);
         frame_accel(&b, MROBS_APP_CH_UNSPRUNG, 1.0f, 0u, &f);
-        mrobs_app_rx_frame(&app, &f, b.t_us + 900u);
-        mrobs_app_step(&app, b.t_us + 1600u, &out, NULL);
+        mrobs_app_rx_frame(&app, &f, b.t_us);
+        mrobs_app_step(&app, b.t_us + 200u, &out, NULL);
         CHECK(mrobs_can_observer_output_unpack(&r.o, out.data, out.len) == 0);
         CHECK(in_bits(&r.o) == MROBS_APP_IN_SPRUNG_INVALID);
         CHECK(r.o.status == MROBS_APP_STATUS_DEGRADED);
+        CHECK(app.last.core_steps == 1u);
         mrobs_e2e_check(&mrobs_can_e2e_observer_output, &b.out_rx, out.data, out.len, b.t_us);
-        b.t_us += 1000u;
+        mrobs_app_rx_frame(&app, &late, b.t_us + 900u);
+        CHECK(app.stats.late_samples == late0 + 1u);
+        r = run_sample(&b, &app, IN_ALL, 1.0f, 1.0f, 0.5f);
+        CHECK(r.o.status == MROBS_APP_STATUS_VALID);
+        CHECK(in_bits(&r.o) == 0u);
+        /* the re-run: the sample of the repeated frame above (lost, known once this late frame
+         * passed it) and the late one; then the new one */
+        CHECK(app.last.core_steps == 3u);
+        CHECK(app.stats.replayed_steps == replay0 + 2u);
     }
 
     /* sensor reports SATURATED */
@@ -566,58 +578,274 @@ static void test_stuck_monitor(void)
     CHECK(app.stats.stuck_samples == 0u);
 }
 
-/* Deliver the frames of one sample at b->t_us + 1000 us without stepping (a stalled platform). */
-static void deliver_sample(bench_t *b, mrobs_app_t *app, float as, float au, float i_A)
+/* ---- the sample timeline (app.h): late, bunched and slipped frames ------------------------- */
+
+/* Sample k's frames, the same bytes whatever app gets them and whenever; alive counter k mod 15.
+ * These tests run the generated default gains (gains/default): the accelerations are those of a
+ * quarter car with that table's own Bouc-Wen damper (eqs. 1-6; m_u 40 kg, k_t 250 kN/m) on a
+ * 2 Hz, 20 mm road, so the estimate tracks a real motion (the unit-test table above has no
+ * observer gains to speak of, and an inconsistent pair of sines drives the estimate to its state
+ * bound, where every run looks alike); the
+ * command steps 0.3 -> 0.8 A at sample 1000. The events of these tests start at TL_EVENT,
+ * after the core's 2 s warm-up. */
+#define TL_EVENT 2100u
+#define TL_N 2320u
+enum { TL_CUR = 2, TL_SPR = 0, TL_UNS = 1 };
+static float g_tl_as[TL_N], g_tl_au[TL_N];
+static double g_tl_v[TL_N]; /* the true relative velocity [m/s], for the printout */
+
+static float tl_cmd_A(uint32_t k)
 {
-    mrobs_can_frame_t f;
-    b->t_us += 1000u;
-    frame_current(b, i_A, &f);
-    mrobs_app_rx_frame(app, &f, b->t_us);
-    frame_accel(b, MROBS_APP_CH_SPRUNG, as, 0u, &f);
-    mrobs_app_rx_frame(app, &f, b->t_us + 50u);
-    frame_accel(b, MROBS_APP_CH_UNSPRUNG, au, 0u, &f);
-    mrobs_app_rx_frame(app, &f, b->t_us + 60u);
+    return (k < 1000u) ? 0.3f : 0.8f;
 }
 
-/* mrobs_app_step_missed (a platform that missed a period): a stall over sample k+1, then
- * step_missed + step at k+2, must leave the core exactly where a run that stepped every period and
- * lost sample k+1's accelerometer frames is (the same inputs: the gap fill, then sample k+2), and
- * where one step per wake-up is not (one core step fewer). Its frames stay fresh for the step. */
-static void test_step_missed(void)
+static void tl_make_signals(void)
 {
-    static mrobs_app_t a, b, c;
-    bench_t ba, bb, bc;
-    mrobs_can_frame_t out;
-    float as, au;
-    setup(&ba, &a, 10u);
-    setup(&bb, &b, 10u);
-    setup(&bc, &c, 10u);
-    for (int k = 0; k < 300; ++k) {
-        as = 0.5f * sinf(0.02f * (float)k);
-        au = -1.2f * sinf(0.031f * (float)k);
-        (void)run_sample(&ba, &a, IN_ALL, as, au, 0.3f);
-        (void)run_sample(&bb, &b, IN_ALL, as, au, 0.3f);
-        (void)run_sample(&bc, &c, IN_ALL, as, au, 0.3f);
+    const mrobs_gain_table_t *g = &mrobs_gains_default;
+    const double ms = (double)g->m_s_kg, ks = (double)g->k_s_N_per_m, mu = 40.0, kt = 250e3;
+    const double h = (double)g->Ts_s / 20.0;
+    const double eta = -log(1.0 - (double)g->current_lag) / (double)g->Ts_s; /* eq. 5 [1/s] */
+    double xs = 0.0, vs = 0.0, xu = 0.0, vu = 0.0, z = 0.0, i = 0.0, t = 0.0;
+    for (uint32_t k = 0u; k < TL_N; ++k) {
+        double as = 0.0, au = 0.0;
+        const double u = (double)tl_cmd_A(k);
+        for (int j = 0; j < 20; ++j) { /* semi-implicit Euler, 50 us: far inside every time constant */
+            const double x1 = xs - xu, v = vs - vu;
+            const double c0 = (double)g->c0a_Ns_per_m + (double)g->c0b_Ns_per_mA * i;
+            const double al = (double)g->alpha_a_N_per_m + (double)g->alpha_b_N_per_mA * i;
+            const double F = c0 * v + (double)g->k0_N_per_m * x1 + al * z;
+            const double zr = 0.02 * sin(2.0 * 3.141592653589793 * 2.0 * t);
+            as = (-ks * x1 - F) / ms;
+            au = (ks * x1 + F - kt * (xu - zr)) / mu;
+            z += h * ((double)g->A * v - (double)g->beta_per_m2 * v * z * z -
+                      (double)g->gamma_per_m2 * fabs(v) * z * fabs(z));
+            i += h * (u - i) * eta;
+            vs += h * as;
+            vu += h * au;
+            xs += h * vs;
+            xu += h * vu;
+            t += h;
+        }
+        g_tl_v[k] = vs - vu;
+        g_tl_as[k] = (float)as;
+        g_tl_au[k] = (float)au;
     }
-    /* sample 300: a and c stall (frames arrive, no step); b steps with the accelerometer frames lost */
-    deliver_sample(&ba, &a, 0.7f, -0.4f, 0.3f);
-    deliver_sample(&bc, &c, 0.7f, -0.4f, 0.3f);
-    (void)run_sample(&bb, &b, IN_NO_SPRUNG | IN_NO_UNSPRUNG, 0.7f, -0.4f, 0.3f);
-    /* sample 301: a runs the missed period first, then the current one; c steps once */
-    deliver_sample(&ba, &a, 0.9f, -0.1f, 0.3f);
-    deliver_sample(&bc, &c, 0.9f, -0.1f, 0.3f);
-    CHECK(mrobs_app_step_missed(&a, ba.t_us + 200u, &out) == 0u);
-    CHECK(out.id == MROBS_CAN_OBSERVER_OUTPUT_FRAME_ID);
-    CHECK((a.out.flags & (MROBS_F_REJ_SPRUNG | MROBS_F_REJ_UNSPRUNG)) == (MROBS_F_REJ_SPRUNG | MROBS_F_REJ_UNSPRUNG));
-    CHECK(mrobs_app_fresh_mask(&a) == 7u); /* the frames are kept for the current step */
-    (void)mrobs_app_step(&a, ba.t_us + 200u, &out, NULL);
-    (void)mrobs_app_step(&c, bc.t_us + 200u, &out, NULL);
-    (void)run_sample(&bb, &b, IN_ALL, 0.9f, -0.1f, 0.3f);
-    CHECK(memcmp(a.obs.x, b.obs.x, sizeof(a.obs.x)) == 0);
-    CHECK(a.obs.health.samples == b.obs.health.samples && a.stats.steps == b.stats.steps);
-    CHECK(a.obs.health.samples == c.obs.health.samples + 1u);
-    CHECK(memcmp(a.obs.x, c.obs.x, sizeof(a.obs.x)) != 0);
-    CHECK(mrobs_app_step_missed(NULL, 0u, &out) == 0u && mrobs_app_step_missed(&a, 0u, NULL) == 0u);
+}
+
+static void tl_frame(uint32_t ch, uint32_t k, mrobs_can_frame_t *f)
+{
+    bench_t b;
+    memset(&b, 0, sizeof(b));
+    b.tx[ch].counter = (uint8_t)(k % 15u);
+    if (ch == (uint32_t)TL_CUR) {
+        frame_current(&b, tl_cmd_A(k), f);
+    } else if (ch == (uint32_t)TL_SPR) {
+        frame_accel(&b, MROBS_APP_CH_SPRUNG, g_tl_as[k], 0u, f);
+    } else {
+        frame_accel(&b, MROBS_APP_CH_UNSPRUNG, g_tl_au[k], 0u, f);
+    }
+}
+
+static void tl_rx(mrobs_app_t *app, uint32_t ch, uint32_t k, uint32_t now_us)
+{
+    mrobs_can_frame_t f;
+    tl_frame(ch, k, &f);
+    mrobs_app_rx_frame(app, &f, now_us);
+}
+
+static void tl_init(mrobs_app_t *app, uint32_t window)
+{
+    mrobs_app_config_t cfg;
+    mrobs_app_default_config(&cfg);
+    cfg.stuck_after_samples = 0u;
+    cfg.late_window_steps = window;
+    CHECK(mrobs_app_init(app, &mrobs_gains_default, &cfg, 0u) == MROBS_OK);
+}
+
+/* Tick k at 1 ms * k + 0.5 ms: the command of tick k (always on time), the accelerometer frames
+ * of the samples listed, then the step. */
+static void tl_tick(mrobs_app_t *app, uint32_t k, const uint32_t *samples, uint32_t n,
+                    struct mrobs_can_observer_output_t *o)
+{
+    mrobs_can_frame_t out;
+    const uint32_t now = 1000u * k + 500u;
+    tl_rx(app, TL_CUR, k, now - 400u);
+    for (uint32_t i = 0u; i < n; ++i) {
+        tl_rx(app, TL_SPR, samples[i], now - 300u);
+        tl_rx(app, TL_UNS, samples[i], now - 200u);
+    }
+    (void)mrobs_app_step(app, now, &out, NULL);
+    CHECK(mrobs_can_observer_output_unpack(o, out.data, out.len) == 0);
+}
+
+static int same_core(const mrobs_app_t *a, const mrobs_app_t *b)
+{
+    return (memcmp(a->obs.x, b->obs.x, sizeof(a->obs.x)) == 0) && (a->obs.i_A == b->obs.i_A) &&
+           (a->obs.health.samples == b->obs.health.samples) &&
+           (memcmp(&a->out, &b->out, sizeof(a->out)) == 0);
+}
+
+/* A burst of late frames (the sender delayed samples E..E+4 by 1..5 periods, then caught up, as
+ * at the end of a bus delay or after a stall of the sender) leaves the core bit-identical to the
+ * on-time run once the frames are in; the outputs in between are the DEGRADED predictions, never
+ * a skipped sample. With late_window_steps 0 the same burst is final as it runs (the timer-driven
+ * behaviour: the late frames are stale, dropped): the core then differs. */
+static void test_timeline_late_burst(void)
+{
+    static mrobs_app_t ref, app, nowin;
+    const uint32_t E = TL_EVENT;
+    struct mrobs_can_observer_output_t o;
+    uint32_t k;
+    tl_init(&ref, MROBS_APP_LATE_WINDOW_MAX);
+    tl_init(&app, MROBS_APP_LATE_WINDOW_MAX);
+    tl_init(&nowin, 0u);
+    for (k = 0u; k < E; ++k) {
+        tl_tick(&ref, k, &k, 1u, &o);
+        tl_tick(&app, k, &k, 1u, &o);
+        tl_tick(&nowin, k, &k, 1u, &o);
+    }
+    CHECK(o.status == MROBS_APP_STATUS_VALID && in_bits(&o) == 0u);
+    CHECK(same_core(&ref, &app) && same_core(&ref, &nowin));
+    for (; k < E + 5u; ++k) { /* nothing arrives for 5 periods */
+        tl_tick(&ref, k, &k, 1u, &o);
+        tl_tick(&app, k, NULL, 0u, &o);
+        CHECK(o.status == MROBS_APP_STATUS_DEGRADED && in_bits(&o) == 3u && o.sample_counter == 15u);
+        CHECK(app.last.core_steps == 1u);
+        tl_tick(&nowin, k, NULL, 0u, &o);
+    }
+    {
+        const uint32_t burst[6] = {E, E + 1u, E + 2u, E + 3u, E + 4u, E + 5u};
+        tl_tick(&ref, k, &k, 1u, &o);
+        tl_tick(&app, k, burst, 6u, &o);
+        CHECK(app.last.core_steps == 6u);
+        CHECK(app.stats.late_samples == 10u && app.stats.replayed_steps == 5u);
+        CHECK(in_bits(&o) == 0u && o.sample_counter == (uint8_t)((E + 5u) % 15u));
+        CHECK(same_core(&ref, &app));
+        tl_tick(&nowin, k, burst, 6u, &o);
+        CHECK(nowin.stats.stale_samples == 10u && nowin.last.core_steps == 1u);
+        CHECK(!same_core(&ref, &nowin));
+        ++k;
+    }
+    for (; k < TL_N; ++k) {
+        tl_tick(&ref, k, &k, 1u, &o);
+        tl_tick(&app, k, &k, 1u, &o);
+        CHECK(app.last.core_steps == 1u && in_bits(&o) == 0u && o.status == MROBS_APP_STATUS_VALID);
+    }
+    CHECK(same_core(&ref, &app));
+    /* not a degenerate run: the estimate follows the quarter car's relative velocity */
+    CHECK(fabs((double)ref.out.v_rel_mps - g_tl_v[TL_N - 1u]) < 0.005);
+    printf("timeline: late burst of %u frames re-run in %u steps, core bit-identical to the on-time run\n",
+           (unsigned)app.stats.late_samples, (unsigned)app.stats.replayed_steps);
+}
+
+/* A steady delay of 3 periods from sample E on (all frames, in order): 3 DEGRADED predictions,
+ * then the core follows the samples 3 periods behind, VALID with no flag (a delay the frames do
+ * not carry is not detectable; tools/faults/README.md), its output exactly the on-time run's of
+ * 3 periods before; when the delay ends (4 samples at once) it is bit-identical again. */
+static void test_timeline_steady_delay(void)
+{
+    static mrobs_app_t ref, app;
+    static mrobs_output_t ref_out[TL_N - TL_EVENT];
+    const uint32_t E = TL_EVENT;
+    struct mrobs_can_observer_output_t o;
+    uint32_t k;
+    tl_init(&ref, MROBS_APP_LATE_WINDOW_MAX);
+    tl_init(&app, MROBS_APP_LATE_WINDOW_MAX);
+    for (k = 0u; k < TL_N; ++k) {
+        tl_tick(&ref, k, &k, 1u, &o);
+        if (k >= E) {
+            ref_out[k - E] = ref.out;
+        }
+    }
+    for (k = 0u; k < E; ++k) {
+        tl_tick(&app, k, &k, 1u, &o);
+    }
+    for (; k < E + 3u; ++k) {
+        tl_tick(&app, k, NULL, 0u, &o);
+        CHECK(o.status == MROBS_APP_STATUS_DEGRADED);
+    }
+    for (; k < E + 100u; ++k) {
+        const uint32_t s = k - 3u;
+        tl_tick(&app, k, &s, 1u, &o);
+        CHECK(o.status == MROBS_APP_STATUS_VALID && in_bits(&o) == 0u && app.last.core_steps == 1u);
+        CHECK(memcmp(&app.out, &ref_out[s - E], sizeof(app.out)) == 0);
+    }
+    {
+        const uint32_t bunch[4] = {k - 3u, k - 2u, k - 1u, k};
+        tl_tick(&app, k, bunch, 4u, &o);
+        CHECK(app.last.core_steps == 4u && o.status == MROBS_APP_STATUS_VALID);
+        CHECK(memcmp(&app.out, &ref_out[k - E], sizeof(app.out)) == 0);
+        ++k;
+    }
+    for (; k < TL_N; ++k) {
+        tl_tick(&app, k, &k, 1u, &o);
+    }
+    CHECK(same_core(&ref, &app));
+    CHECK(app.stats.stale_samples == 0u && app.stats.late_samples == 2u);
+}
+
+/* One accelerometer one period behind the other for good (a sender that skipped a beat, or a
+ * slower sensor path): after one DEGRADED prediction the core pairs the samples by their numbers,
+ * one step per tick, VALID, one period behind the on-time run. A frame that never arrives (lost:
+ * the next one of its channel passes it) is a gap-filled step, and stays one. */
+static void test_timeline_slip_and_loss(void)
+{
+    static mrobs_app_t ref, app;
+    static mrobs_output_t ref_out[TL_N - TL_EVENT];
+    const uint32_t E = TL_EVENT;
+    struct mrobs_can_observer_output_t o;
+    mrobs_can_frame_t out;
+    uint32_t k, valid = 0u;
+    tl_init(&ref, MROBS_APP_LATE_WINDOW_MAX);
+    tl_init(&app, MROBS_APP_LATE_WINDOW_MAX);
+    for (k = 0u; k < TL_N; ++k) {
+        tl_tick(&ref, k, &k, 1u, &o);
+        if (k >= E) {
+            ref_out[k - E] = ref.out;
+        }
+    }
+    for (k = 0u; k < E; ++k) {
+        tl_tick(&app, k, &k, 1u, &o);
+    }
+    for (; k < E + 100u; ++k) { /* sprung sample k-1 with unsprung sample k */
+        const uint32_t now = 1000u * k + 500u;
+        tl_rx(&app, TL_CUR, k, now - 400u);
+        if (k > E) {
+            tl_rx(&app, TL_SPR, k - 1u, now - 300u);
+        }
+        tl_rx(&app, TL_UNS, k, now - 200u);
+        (void)mrobs_app_step(&app, now, &out, NULL);
+        CHECK(mrobs_can_observer_output_unpack(&o, out.data, out.len) == 0);
+        if (k == E) {
+            CHECK(o.status == MROBS_APP_STATUS_DEGRADED && in_bits(&o) == MROBS_APP_IN_SPRUNG_INVALID);
+        } else {
+            CHECK(in_bits(&o) == 0u && app.last.core_steps == 1u);
+            CHECK(memcmp(&app.out, &ref_out[k - 1u - E], sizeof(app.out)) == 0);
+            valid += (o.status == MROBS_APP_STATUS_VALID) ? 1u : 0u;
+        }
+    }
+    CHECK(valid == 99u);
+    /* sprung sample E+99 is never sent: this tick runs it gap-filled and sample E+100, both final */
+    {
+        const uint32_t now = 1000u * k + 500u;
+        tl_rx(&app, TL_CUR, k, now - 400u);
+        tl_rx(&app, TL_SPR, k, now - 300u);
+        tl_rx(&app, TL_UNS, k, now - 200u);
+        (void)mrobs_app_step(&app, now, &out, NULL);
+        CHECK(mrobs_can_observer_output_unpack(&o, out.data, out.len) == 0);
+        CHECK(app.last.core_steps == 2u && in_bits(&o) == MROBS_APP_IN_SPRUNG_INVALID);
+        CHECK((app.out.flags & MROBS_F_REJ_SPRUNG) == 0u && o.status == MROBS_APP_STATUS_DEGRADED);
+        CHECK(app.commit_seq == app.run_seq);
+        CHECK(memcmp(&app.out, &ref_out[k - E], sizeof(app.out)) != 0); /* the gap-filled sample */
+        printf("timeline: one lost sprung sample: v_rel %.6f m/s against %.6f with it (truth %.6f)\n",
+               (double)app.out.v_rel_mps, (double)ref_out[k - E].v_rel_mps, g_tl_v[k]);
+        ++k;
+    }
+    for (; k < TL_N; ++k) {
+        tl_tick(&app, k, &k, 1u, &o);
+        CHECK(o.status == MROBS_APP_STATUS_VALID && app.last.core_steps == 1u);
+    }
+    CHECK(app.stats.stale_samples == 0u && app.obs.health.samples == ref.obs.health.samples);
 }
 
 int main(void)
@@ -630,7 +858,10 @@ int main(void)
     test_value_path();
     test_command_in_effect_next_step();
     test_stuck_monitor();
-    test_step_missed();
+    tl_make_signals();
+    test_timeline_late_burst();
+    test_timeline_steady_delay();
+    test_timeline_slip_and_loss();
     if (g_fail != 0) {
         printf("test_can_app: %d check(s) failed\n", g_fail);
         return 1;

@@ -16,9 +16,9 @@ faulty samples and only those, the diag frame every 100 samples, the stats summa
 Interface errors: missing, down, classic MTU 16 -> exit 3 with one line each.
 Then kernel queue drops: the ECU is SIGSTOPped while 3000 frames arrive, SO_RXQ_OVFL must account
 for every frame not received (frames_rx + rx_drops == sent), ended by SIGINT.
-Also a real-time run of 1.5 s without inputs: steps = the periods of the wall time (a missed
-period is stepped after the stall, mrobs_app_step_missed), one output per step, input flags set,
-never VALID.
+Also a real-time run of 1.5 s without inputs: steps + deadline misses = the periods of the wall
+time (one step per wake-up: after a stall the app runs the samples received meanwhile in order,
+firmware/app/README.md), one output per step, input flags set, never VALID.
 """
 from __future__ import annotations
 
@@ -274,11 +274,11 @@ def realtime_run(ecu: str, outdir: Path) -> dict:
     st = json.loads(stats.read_text())
     if n != st["steps"]:
         fail(f"received {n} ObserverOutput frames, the ECU stepped {st['steps']} times")
-    # every missed period is stepped too (mrobs_app_step_missed, at most 200 per stall), so the
-    # steps alone are the periods; the deadline misses are reported among them
-    periods = st["steps"]
+    # one step per wake-up: a stall's missed periods are counted, not stepped (the samples that
+    # arrived meanwhile are run by the next step, in order)
+    periods = st["steps"] + st["deadline_misses"]
     if not 1400 <= periods <= 1510:
-        fail(f"steps {st['steps']} (deadline misses {st['deadline_misses']} among them) in 1.5 s "
+        fail(f"steps {st['steps']} + deadline misses {st['deadline_misses']} = {periods} in 1.5 s "
              f"(want 1400..1510 periods)")
     return {"outputs": n, "periods": periods, "ecu": st}
 

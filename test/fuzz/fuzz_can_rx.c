@@ -18,9 +18,12 @@
  *
  * Every call is checked against an independent model written from can_e2e.h, app.h and the DBC
  * (CRC-8 SAE J1850 bit by bit, the receiver state machine, the timeout supervision, the sample
- * rules, raw-to-physical decoding): acceptance, decoded value, sensor status, freshness and E2E
- * error flags per channel after every frame; after every step the validity flags given to the
- * core, and the output frame byte by byte (id, length, FD/BRS, CRC, alive counter, status, the
+ * numbers and the sample timeline, raw-to-physical decoding): acceptance, decoded value, sensor
+ * status, sample number, freshness and E2E error flags per channel after every frame; after every
+ * step the number of core steps, the validity flags given to the last one, the timeline counters,
+ * the core's output bit for bit against a second core that the model re-runs from the last final
+ * state every tick (the app re-runs only when a late frame needs it: an error in its snapshot or
+ * incremental bookkeeping shows as a different estimate), and the output frame byte by byte (id, length, FD/BRS, CRC, alive counter, status, the
  * eight input flags, SampleCounter, RelVelocity within half an LSB of the clipped estimate); the
  * diag frame's period, CRC and error counters; every core output finite. Each raw frame also
  * goes through the generated unpack/pack of its message on its own, at its own length (see
@@ -46,7 +49,21 @@ typedef struct ref_ch {
     uint32_t run;     /* ... and how many accepted frames in a row carried it */
     uint32_t rx_time_us;
     uint8_t tx_counter; /* the harness's sensor: next alive counter it sends */
+    /* sample numbers (app.h "Sample numbers") */
+    uint32_t last_seq;
+    uint32_t stale_run;
 } ref_ch_t;
+
+/* A received sample, kept by seq mod REF_SLOTS (more than the app's 16: the model never
+ * overwrites one it could still need, so a too-small app ring would show). */
+#define REF_SLOTS 64u
+#define REF_W_MAX 8u     /* MROBS_APP_LATE_WINDOW_MAX as app.h documents it */
+#define REF_MAX_STEPS 16 /* MROBS_APP_MAX_STEPS_PER_TICK */
+typedef struct ref_sample {
+    uint32_t seq;
+    float value;
+    uint8_t status, counter, present;
+} ref_sample_t;
 
 typedef struct ref_app {
     ref_ch_t ch[3];
@@ -56,7 +73,61 @@ typedef struct ref_app {
     uint8_t out_counter, diag_counter;
     int config_fault;
     mrobs_app_config_t cfg;
+    /* the sample timeline (app.h): final below C, run up to R, complete head run to Hd */
+    uint32_t C, R, Hd;
+    int rerun;
+    float scmd[REF_W_MAX + 1u];
+    uint32_t scmd_ok[REF_W_MAX + 1u];
+    uint32_t late, stale, resyncs, core_steps, replayed;
+    uint32_t prev_flags, prev_counter;
+    ref_sample_t slot[2][REF_SLOTS];
+    mrobs_observer_t core; /* a second core: stepped from the final state every tick */
 } ref_app_t;
+
+static int32_t sdiff(uint32_t a, uint32_t b)
+{
+    return (int32_t)(a - b);
+}
+
+/* app.h "Sample numbers", for an accepted accelerometer frame (before ch->counter moves on). */
+static void ref_store(ref_app_t *m, int c, uint8_t counter, float value, uint8_t status)
+{
+    ref_ch_t *ch = &m->ch[c];
+    uint32_t seq = m->R;
+    int resync = 1;
+    if (ch->have_value) {
+        const uint32_t delta = (counter + 15u - ch->counter) % 15u;
+        if (sdiff(m->R, ch->last_seq) <= (int32_t)REF_W_MAX && delta != 0u) {
+            const uint32_t s = ch->last_seq + delta;
+            if (sdiff(s, m->C) < 0) {
+                m->stale++;
+                if (ch->stale_run < REF_W_MAX) { /* stale: dropped */
+                    ch->stale_run++;
+                    ch->last_seq = s;
+                    return;
+                }
+            } else if (sdiff(s, m->C) < 16) {
+                seq = s;
+                resync = 0;
+            }
+        }
+    }
+    ch->stale_run = 0u;
+    if (resync) {
+        m->resyncs++;
+        for (uint32_t k = 0; k < REF_SLOTS; ++k) {
+            if (m->slot[c][k].present && sdiff(m->slot[c][k].seq, seq) >= 0) {
+                m->slot[c][k].present = 0u;
+            }
+        }
+    }
+    m->slot[c][seq % REF_SLOTS] = (ref_sample_t){seq, value, status, counter, 1u};
+    ch->last_seq = seq;
+    if (sdiff(seq, m->C) >= 0 && sdiff(seq, m->R) < 0) {
+        m->rerun = 1;
+        m->late++;
+    }
+}
 
 static const uint32_t k_id[3] = {MROBS_CAN_ACCEL_SPRUNG_FRAME_ID, MROBS_CAN_ACCEL_UNSPRUNG_FRAME_ID,
                                  MROBS_CAN_DAMPER_CURRENT_CMD_FRAME_ID};
@@ -149,6 +220,7 @@ static void ref_rx(ref_app_t *m, const mrobs_can_frame_t *f, uint32_t now)
         if (m->cfg.stuck_after_samples != 0u && ch->run >= m->cfg.stuck_after_samples && ch->sensor_status == 0u) {
             ch->sensor_status = MROBS_APP_SENSOR_STUCK;
         }
+        ref_store(m, c, counter, ch->value, ch->sensor_status);
     }
     ch->counter = counter;
     ch->rx_time_us = now;
@@ -169,6 +241,10 @@ static void rx_and_check(mrobs_app_t *app, ref_app_t *m, const mrobs_can_frame_t
         FUZZ_REQUIRE(a->fresh == r->fresh && a->e2e_error == r->e2e_error && a->have_value == r->have_value,
                      "ch %d after id 0x%x len %u: fresh %u/%u e2e_error %u/%u", c, (unsigned)f->id, f->len,
                      a->fresh, r->fresh, a->e2e_error, r->e2e_error);
+        if (r->have_value && c < 2) {
+            FUZZ_REQUIRE(a->last_seq == r->last_seq, "ch %d sample number %u, want %u", c,
+                         (unsigned)a->last_seq, (unsigned)r->last_seq);
+        }
         if (r->have_value) {
             FUZZ_REQUIRE(fuzz_bits_of_f32(a->value) == fuzz_bits_of_f32(r->value) &&
                              a->sensor_status == r->sensor_status && a->counter == r->counter &&
@@ -216,7 +292,7 @@ static void step_and_check(mrobs_app_t *app, ref_app_t *m, uint32_t now)
     memset(&diag, 0xEE, sizeof diag);
 
     /* model: timeouts, then the sample rules (app.h) */
-    uint32_t to[3], valid = 0u, flags = 0u, sample_counter = 15u;
+    uint32_t to[3], flags = 0u, sample_counter = 15u;
     for (int c = 0; c < 3; ++c) {
         ref_ch_t *ch = &m->ch[c];
         if ((uint32_t)(now - ch->last_accept_us) > k_timeout_us[c]) {
@@ -230,21 +306,95 @@ static void step_and_check(mrobs_app_t *app, ref_app_t *m, uint32_t now)
             to[c] = ch->timed_out;
         }
     }
-    for (int c = 0; c < 2; ++c) {
-        const ref_ch_t *ch = &m->ch[c];
-        if (ch->fresh && ch->sensor_status != 0u) {
-            flags |= MROBS_APP_IN_SENSOR_FAULT;
-        }
-        if (ch->fresh && (uint32_t)(now - ch->rx_time_us) <= m->cfg.sample_max_age_us &&
-            ch->sensor_status == 0u && !to[c]) {
-            valid |= (c == 0) ? MROBS_IN_SPRUNG_OK : MROBS_IN_UNSPRUNG_OK;
-        }
-    }
     const uint32_t cmd_ok_now = (m->ch[2].have_value && !to[2]) ? MROBS_IN_CMD_OK : 0u;
-    valid |= m->cmd_eff_ok ? MROBS_IN_CMD_OK : cmd_ok_now;
-    if (m->ch[0].fresh) {
-        sample_counter = m->ch[0].counter;
+    const float cmd_tick = m->cmd_eff_ok ? m->cmd_eff : m->ch[2].value;
+    const uint32_t cmd_tick_ok = m->cmd_eff_ok ? MROBS_IN_CMD_OK : cmd_ok_now;
+    /* the sample timeline (app.h mrobs_app_step): complete head, target, steps */
+    int32_t head = INT32_MAX;
+    for (int c = 0; c < 2; ++c) {
+        const int32_t hc = m->ch[c].have_value ? sdiff(m->ch[c].last_seq, m->C) + 1 : 0;
+        head = hc < head ? hc : head;
     }
+    head = head > 0 ? head : 0;
+    const int32_t run = sdiff(m->R, m->C), last_head = sdiff(m->Hd, m->C);
+    int32_t target;
+    int rerun = m->rerun;
+    if (head > 0 && head > last_head) {
+        target = head < REF_MAX_STEPS ? head : REF_MAX_STEPS;
+        rerun |= target < run;
+        m->Hd = m->C + (uint32_t)target;
+    } else {
+        target = run + 1;
+    }
+    const int32_t from = (run == 0 || !rerun) ? run : 0;
+    /* the model's core starts from the final state every tick and runs every step up to target */
+    mrobs_observer_t core = m->core;
+    mrobs_output_t mo;
+    uint32_t step_flags = 0u, last_valid = 0u, sc = 15u;
+    memset(&mo, 0, sizeof mo);
+    for (int32_t k = 0; k < target; ++k) {
+        const uint32_t seq = m->C + (uint32_t)k;
+        float cmd = cmd_tick;
+        uint32_t cmd_ok = cmd_tick_ok;
+        if (k < run) {
+            cmd = m->scmd[k];
+            cmd_ok = m->scmd_ok[k];
+        } else if (k <= (int32_t)REF_W_MAX) {
+            m->scmd[k] = cmd;
+            m->scmd_ok[k] = cmd_ok;
+        }
+        mrobs_input_t in = {0.0f, 0.0f, cmd, 0.0f, cmd_ok};
+        uint32_t fl = 0u, ssc = 15u;
+        for (int c = 0; c < 2; ++c) {
+            const ref_sample_t *sl = &m->slot[c][seq % REF_SLOTS];
+            if (sl->present && sl->seq == seq) {
+                if (c == 0) {
+                    in.accel_sprung_mps2 = sl->value;
+                    ssc = sl->counter;
+                } else {
+                    in.accel_unsprung_mps2 = sl->value;
+                }
+                if (sl->status == 0u) {
+                    in.valid_flags |= (c == 0) ? MROBS_IN_SPRUNG_OK : MROBS_IN_UNSPRUNG_OK;
+                } else {
+                    fl |= MROBS_APP_IN_SENSOR_FAULT;
+                }
+            }
+        }
+        (void)mrobs_observer_step(&core, &in, &mo);
+        if (!(in.valid_flags & MROBS_IN_SPRUNG_OK) || (mo.flags & MROBS_F_REJ_SPRUNG)) {
+            fl |= MROBS_APP_IN_SPRUNG_INVALID;
+        }
+        if (!(in.valid_flags & MROBS_IN_UNSPRUNG_OK) || (mo.flags & MROBS_F_REJ_UNSPRUNG)) {
+            fl |= MROBS_APP_IN_UNSPRUNG_INVALID;
+        }
+        if (mo.flags & MROBS_F_REJ_CMD) {
+            fl |= MROBS_APP_IN_CURRENT_INVALID;
+        }
+        if (k >= run || k == target - 1) { /* new samples and the last one (app.h) */
+            step_flags |= fl;
+        }
+        if (k >= from) {
+            last_valid = in.valid_flags;
+            sc = ssc;
+        }
+    }
+    const uint32_t want_steps = (uint32_t)(target - from);
+    if (want_steps == 0u) {
+        step_flags = m->prev_flags & (MROBS_APP_IN_SPRUNG_INVALID | MROBS_APP_IN_UNSPRUNG_INVALID |
+                                      MROBS_APP_IN_SENSOR_FAULT);
+        sc = m->prev_counter;
+    }
+    flags |= step_flags;
+    sample_counter = sc;
+    m->R = m->C + (uint32_t)target;
+    m->rerun = 0;
+    if (head >= target || target > (int32_t)m->cfg.late_window_steps) {
+        m->C = m->R;
+        m->core = core;
+    }
+    m->core_steps += want_steps;
+    m->replayed += (from < run) ? (uint32_t)(target < run ? target : run) : 0u;
 
     const uint32_t diag_ret = mrobs_app_step(app, now, &out, &diag);
     m->cmd_eff = m->ch[2].value;
@@ -253,20 +403,30 @@ static void step_and_check(mrobs_app_t *app, ref_app_t *m, uint32_t now)
 
     const mrobs_output_t *o = &app->out;
     require_core_finite(o);
-    FUZZ_REQUIRE(app->last.valid_flags == valid, "valid flags to the core 0x%x, app.h rules say 0x%x",
-                 (unsigned)app->last.valid_flags, (unsigned)valid);
+    FUZZ_REQUIRE(app->last.core_steps == want_steps, "core steps %u this tick, app.h rules say %u (head %d run %d)",
+                 (unsigned)app->last.core_steps, (unsigned)want_steps, (int)head, (int)run);
+    if (want_steps > 0u) {
+        FUZZ_REQUIRE(app->last.valid_flags == last_valid, "valid flags to the core 0x%x, app.h rules say 0x%x",
+                     (unsigned)app->last.valid_flags, (unsigned)last_valid);
+    }
+    FUZZ_REQUIRE(memcmp(o, &mo, sizeof mo) == 0,
+                 "core output %.9g (status %u) differs from the model's core run from the final state: %.9g (%u)",
+                 (double)o->v_rel_mps, (unsigned)o->status, (double)mo.v_rel_mps, (unsigned)mo.status);
+    FUZZ_REQUIRE(app->commit_seq == m->C && app->run_seq == m->R && app->stats.late_samples == m->late &&
+                     app->stats.stale_samples == m->stale && app->stats.resyncs == m->resyncs &&
+                     app->stats.core_steps == m->core_steps && app->stats.replayed_steps == m->replayed,
+                 "timeline: final %u/%u run %u/%u late %u/%u stale %u/%u resyncs %u/%u steps %u/%u replayed %u/%u",
+                 (unsigned)app->commit_seq, (unsigned)m->C, (unsigned)app->run_seq, (unsigned)m->R,
+                 (unsigned)app->stats.late_samples, (unsigned)m->late, (unsigned)app->stats.stale_samples,
+                 (unsigned)m->stale, (unsigned)app->stats.resyncs, (unsigned)m->resyncs,
+                 (unsigned)app->stats.core_steps, (unsigned)m->core_steps, (unsigned)app->stats.replayed_steps,
+                 (unsigned)m->replayed);
     for (int c = 0; c < 3; ++c) {
         FUZZ_REQUIRE(app->ch[c].timed_out == to[c] && app->ch[c].e2e.timeouts == m->ch[c].timeouts,
                      "ch %d timeout %u/%u episodes %u/%u", c, app->ch[c].timed_out, (unsigned)to[c],
                      (unsigned)app->ch[c].e2e.timeouts, (unsigned)m->ch[c].timeouts);
     }
-    if (!(valid & MROBS_IN_SPRUNG_OK) || (o->flags & MROBS_F_REJ_SPRUNG)) {
-        flags |= MROBS_APP_IN_SPRUNG_INVALID;
-    }
-    if (!(valid & MROBS_IN_UNSPRUNG_OK) || (o->flags & MROBS_F_REJ_UNSPRUNG)) {
-        flags |= MROBS_APP_IN_UNSPRUNG_INVALID;
-    }
-    if (!cmd_ok_now || (o->flags & MROBS_F_REJ_CMD)) {
+    if (!cmd_ok_now) {
         flags |= MROBS_APP_IN_CURRENT_INVALID;
     }
     flags |= m->ch[0].e2e_error ? MROBS_APP_IN_SPRUNG_E2E_ERROR : 0u;
@@ -276,6 +436,8 @@ static void step_and_check(mrobs_app_t *app, ref_app_t *m, uint32_t now)
     const double v = (double)o->v_rel_mps, x1 = (double)o->x[MROBS_X_X1];
     const int clipped = v < -3.2768 || v > 3.2767 || x1 < -0.32768 || x1 > 0.32767;
     flags |= clipped ? MROBS_APP_IN_OUTPUT_CLIPPED : 0u;
+    m->prev_flags = flags;
+    m->prev_counter = sample_counter;
     for (int c = 0; c < 3; ++c) {
         m->ch[c].fresh = 0u;
         m->ch[c].e2e_error = 0u;
@@ -435,7 +597,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     ref_app_t m;
     mrobs_app_config_t cfg, def;
     memset(&m, 0, sizeof m);
-    cfg.sample_max_age_us = fuzz_u32(&r);
+    cfg.late_window_steps = fuzz_u32(&r) % 12u; /* mostly in range: the window is exercised */
     cfg.warmup_samples = fuzz_u32(&r);
     cfg.max_rx_per_step = fuzz_u32(&r);
     cfg.diag_period_steps = fuzz_u32(&r);
@@ -456,8 +618,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     mrobs_app_default_config(&def);
     m.cfg = def;
     if (!(flags & 1u)) {
-        if (cfg.sample_max_age_us >= 1u && cfg.sample_max_age_us <= 1000000u) {
-            m.cfg.sample_max_age_us = cfg.sample_max_age_us;
+        if (cfg.late_window_steps <= REF_W_MAX) {
+            m.cfg.late_window_steps = cfg.late_window_steps;
         }
         if (cfg.warmup_samples <= 1000000u) {
             m.cfg.warmup_samples = cfg.warmup_samples;
@@ -473,11 +635,12 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         }
     }
     FUZZ_REQUIRE(memcmp(&app.cfg, &m.cfg, sizeof m.cfg) == 0, "config in effect %u %u %u %u",
-                 (unsigned)app.cfg.sample_max_age_us, (unsigned)app.cfg.warmup_samples,
+                 (unsigned)app.cfg.late_window_steps, (unsigned)app.cfg.warmup_samples,
                  (unsigned)app.cfg.max_rx_per_step, (unsigned)app.cfg.diag_period_steps);
     for (int c = 0; c < 3; ++c) {
         m.ch[c].last_accept_us = now;
     }
+    (void)mrobs_observer_init(&m.core, table); /* the model's own core, same table */
     /* long enough to pass the warm-up (2 s or the table's acquisition phase) and run VALID */
     const uint32_t max_steps = app.obs.warmup_samples + STEPS_AFTER_WARMUP;
 

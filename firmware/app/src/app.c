@@ -6,7 +6,7 @@
 
 #include "mrobs/can_msgs.h"
 
-#define DEFAULT_SAMPLE_MAX_AGE_US 1500u
+#define DEFAULT_LATE_WINDOW_STEPS MROBS_APP_LATE_WINDOW_MAX
 #define DEFAULT_WARMUP_SAMPLES 0u /* the core's own warm-up (MROBS_F_WARMUP) applies */
 #define DEFAULT_MAX_RX_PER_STEP 16u
 #define DEFAULT_DIAG_PERIOD_STEPS                                                                            \
@@ -81,7 +81,7 @@ void mrobs_app_default_config(mrobs_app_config_t *cfg)
     if (cfg == NULL) {
         return;
     }
-    cfg->sample_max_age_us = DEFAULT_SAMPLE_MAX_AGE_US;
+    cfg->late_window_steps = DEFAULT_LATE_WINDOW_STEPS;
     cfg->warmup_samples = DEFAULT_WARMUP_SAMPLES;
     cfg->max_rx_per_step = DEFAULT_MAX_RX_PER_STEP;
     cfg->diag_period_steps = DEFAULT_DIAG_PERIOD_STEPS;
@@ -99,8 +99,8 @@ int32_t mrobs_app_init(mrobs_app_t *app, const mrobs_gain_table_t *table, const 
     mrobs_app_default_config(&def);
     app->cfg = def;
     if (cfg != NULL) {
-        if ((cfg->sample_max_age_us >= 1u) && (cfg->sample_max_age_us <= 1000000u)) {
-            app->cfg.sample_max_age_us = cfg->sample_max_age_us;
+        if (cfg->late_window_steps <= MROBS_APP_LATE_WINDOW_MAX) {
+            app->cfg.late_window_steps = cfg->late_window_steps;
         }
         if (cfg->warmup_samples <= 1000000u) {
             app->cfg.warmup_samples = cfg->warmup_samples;
@@ -175,6 +175,75 @@ static int32_t decode(uint32_t ch, const uint8_t *data, uint32_t len, float *val
     }
 }
 
+/* Signed distance a - b of two sample numbers (wrap-safe for |a - b| < 2^31). */
+static int32_t seq_diff(uint32_t a, uint32_t b)
+{
+    const uint32_t d = a - b;
+    const uint32_t back = (~d) + 1u; /* b - a when a is behind */
+    if (d <= (uint32_t)INT32_MAX) {
+        return (int32_t)d;
+    }
+    return (back >= 0x80000000u) ? INT32_MIN : -(int32_t)back;
+}
+
+/* Give an accepted accelerometer frame its sample number and slot (app.h, "Sample numbers").
+ * Called before the channel's counter/have_value are updated to this frame. A stale frame (its
+ * sample already final) is dropped: its period ran gap-filled, and using it as a newer sample
+ * would run the core ahead of the sensor; after MROBS_APP_LATE_WINDOW_MAX stale frames in a
+ * row the channel is late for good and is resynchronised (its frames relabelled as current). */
+static void store_sample(mrobs_app_t *app, uint32_t ch, uint8_t counter, float value, uint8_t status)
+{
+    mrobs_app_channel_t *c = &app->ch[ch];
+    uint32_t seq = app->run_seq;
+    uint32_t resync = 1u;
+    if (c->have_value != 0u) {
+        const uint32_t delta =
+            ((uint32_t)counter + MROBS_E2E_COUNTER_MODULO - (uint32_t)c->counter) % MROBS_E2E_COUNTER_MODULO;
+        const int32_t behind = seq_diff(app->run_seq, c->last_seq);
+        if ((behind <= (int32_t)MROBS_APP_LATE_WINDOW_MAX) && (delta != 0u)) {
+            const uint32_t s = c->last_seq + delta;
+            const int32_t from_commit = seq_diff(s, app->commit_seq);
+            if (from_commit < 0) {
+                app->stats.stale_samples = sat_add_u32(app->stats.stale_samples, 1u);
+                if (c->stale_run < MROBS_APP_LATE_WINDOW_MAX) {
+                    c->stale_run = (uint8_t)(c->stale_run + 1u);
+                    c->last_seq = s;
+                    return;
+                }
+            } else if (from_commit >= (int32_t)MROBS_APP_SLOTS) {
+                /* too far ahead of the core to keep: taken as the newest sample */
+            } else {
+                seq = s;
+                resync = 0u;
+            }
+        }
+    }
+    c->stale_run = 0u;
+    if (resync != 0u) {
+        /* the next sample the core runs; this channel's kept future samples are void */
+        for (uint32_t k = 0u; k < MROBS_APP_SLOTS; ++k) {
+            mrobs_app_sample_t *o = &app->sample[ch][k];
+            if ((o->present != 0u) && (seq_diff(o->seq, seq) >= 0)) {
+                o->present = 0u;
+            }
+        }
+        app->stats.resyncs = sat_add_u32(app->stats.resyncs, 1u);
+    }
+    {
+        mrobs_app_sample_t *sl = &app->sample[ch][seq % MROBS_APP_SLOTS];
+        sl->seq = seq;
+        sl->value_mps2 = value;
+        sl->sensor_status = status;
+        sl->counter = counter;
+        sl->present = 1u;
+    }
+    c->last_seq = seq;
+    if ((seq_diff(seq, app->commit_seq) >= 0) && (seq_diff(seq, app->run_seq) < 0)) {
+        app->rerun_needed = 1u; /* a step already ran without this frame */
+        app->stats.late_samples = sat_add_u32(app->stats.late_samples, 1u);
+    }
+}
+
 void mrobs_app_rx_frame(mrobs_app_t *app, const mrobs_can_frame_t *frame, uint32_t now_us)
 {
     int32_t ch;
@@ -212,6 +281,9 @@ void mrobs_app_rx_frame(mrobs_app_t *app, const mrobs_can_frame_t *frame, uint32
             sensor_status = (uint8_t)MROBS_APP_SENSOR_STUCK;
             app->stats.stuck_samples = sat_add_u32(app->stats.stuck_samples, 1u);
         }
+    }
+    if ((uint32_t)ch != MROBS_APP_CH_CURRENT) {
+        store_sample(app, (uint32_t)ch, (uint8_t)(frame->data[1] & 0x0Fu), value, sensor_status);
     }
     c->value = value;
     c->sensor_status = sensor_status;
@@ -336,15 +408,143 @@ static void build_diag(mrobs_app_t *app, uint32_t now_us, mrobs_can_frame_t *f)
     (void)mrobs_e2e_protect(&mrobs_can_e2e_observer_diag, &app->tx_diag, f->data, f->len);
 }
 
+/* The first sample not yet received or known lost on both accelerometers (the complete head),
+ * as a distance from commit_seq, at least 0. A channel that never delivered holds it at 0. */
+static int32_t complete_head(const mrobs_app_t *app)
+{
+    int32_t h = INT32_MAX;
+    for (uint32_t c = 0u; c < MROBS_APP_N_ACCEL; ++c) {
+        const mrobs_app_channel_t *ch = &app->ch[c];
+        int32_t hc = 0;
+        if (ch->have_value != 0u) {
+            hc = seq_diff(ch->last_seq, app->commit_seq) + 1;
+        }
+        if (hc < h) {
+            h = hc;
+        }
+    }
+    return (h > 0) ? h : 0;
+}
+
+/* One core step for sample seq with what has arrived of it and the given command; returns
+ * the MROBS_APP_IN_* flags of that step and leaves the sprung counter in *sample_counter. */
+static uint32_t core_step(mrobs_app_t *app, uint32_t seq, float cmd_A, uint32_t cmd_ok,
+                          uint32_t *sample_counter)
+{
+    mrobs_input_t in;
+    uint32_t valid = cmd_ok;
+    uint32_t flags = 0u;
+    float a[MROBS_APP_N_ACCEL] = {0.0f, 0.0f};
+    *sample_counter = SAMPLE_COUNTER_NONE;
+    for (uint32_t c = 0u; c < MROBS_APP_N_ACCEL; ++c) {
+        const mrobs_app_sample_t *sl = &app->sample[c][seq % MROBS_APP_SLOTS];
+        /* an input the step does not have is passed as 0 with its flag off (the core reads
+         * no value whose flag is off) */
+        if ((sl->present != 0u) && (sl->seq == seq)) {
+            a[c] = sl->value_mps2;
+            if (c == MROBS_APP_CH_SPRUNG) {
+                *sample_counter = sl->counter;
+            }
+            if (sl->sensor_status == 0u) {
+                valid |= (c == MROBS_APP_CH_SPRUNG) ? MROBS_IN_SPRUNG_OK : MROBS_IN_UNSPRUNG_OK;
+            } else {
+                flags |= MROBS_APP_IN_SENSOR_FAULT;
+            }
+        }
+    }
+    in.accel_sprung_mps2 = a[MROBS_APP_CH_SPRUNG];
+    in.accel_unsprung_mps2 = a[MROBS_APP_CH_UNSPRUNG];
+    in.current_cmd_A = cmd_A;
+    in.current_meas_A = 0.0f;
+    in.valid_flags = valid;
+    (void)mrobs_observer_step(&app->obs, &in, &app->out);
+    if (((valid & MROBS_IN_SPRUNG_OK) == 0u) || ((app->out.flags & MROBS_F_REJ_SPRUNG) != 0u)) {
+        flags |= MROBS_APP_IN_SPRUNG_INVALID;
+    }
+    if (((valid & MROBS_IN_UNSPRUNG_OK) == 0u) || ((app->out.flags & MROBS_F_REJ_UNSPRUNG) != 0u)) {
+        flags |= MROBS_APP_IN_UNSPRUNG_INVALID;
+    }
+    if ((app->out.flags & MROBS_F_REJ_CMD) != 0u) {
+        flags |= MROBS_APP_IN_CURRENT_INVALID;
+    }
+    app->last.valid_flags = valid;
+    app->last.seq = seq;
+    app->last.core_steps += 1u;
+    app->stats.core_steps = sat_add_u32(app->stats.core_steps, 1u);
+    return flags;
+}
+
+/* Step 3 of the tick (app.h, mrobs_app_step): bring the core along the sample timeline.
+ * Returns the OR of the MROBS_APP_IN_* flags of the new core steps and of the last one. */
+static uint32_t run_samples(mrobs_app_t *app, float cmd_now_A, uint32_t cmd_now_ok, uint32_t *sample_counter)
+{
+    const int32_t head = complete_head(app);
+    const int32_t run = seq_diff(app->run_seq, app->commit_seq);        /* speculative steps, 0..W+1 */
+    const int32_t last_head = seq_diff(app->head_seq, app->commit_seq); /* may be < 0 after a commit */
+    int32_t target;
+    int32_t from = run;
+    uint32_t flags = 0u;
+    uint32_t rerun = app->rerun_needed;
+    if ((head > 0) && (head > last_head)) {
+        /* new complete samples: follow them (the speculative steps beyond them are dropped) */
+        target =
+            (head < (int32_t)MROBS_APP_MAX_STEPS_PER_TICK) ? head : (int32_t)MROBS_APP_MAX_STEPS_PER_TICK;
+        if (target < run) {
+            rerun = 1u; /* head > 0, so at least one step runs from the snapshot */
+        }
+        app->head_seq = app->commit_seq + (uint32_t)target;
+    } else {
+        /* nothing new is complete: one step ahead on what there is of the next sample */
+        target = run + 1;
+    }
+    if (run == 0) {
+        app->snapshot = app->obs;
+    } else if (rerun != 0u) {
+        app->obs = app->snapshot;
+        from = 0;
+    } else {
+        /* the speculative steps stand as they ran */
+    }
+    for (int32_t k = from; (k < target) && (k < (int32_t)MROBS_APP_MAX_STEPS_PER_TICK); ++k) {
+        float cmd_A = cmd_now_A;
+        uint32_t cmd_ok = cmd_now_ok;
+        if (k < run) {
+            cmd_A = app->spec_cmd_A[k]; /* a re-run keeps the command the step first ran with */
+            cmd_ok = app->spec_cmd_ok[k];
+            app->stats.replayed_steps = sat_add_u32(app->stats.replayed_steps, 1u);
+        } else if (k <= (int32_t)MROBS_APP_LATE_WINDOW_MAX) {
+            app->spec_cmd_A[k] = cmd_A;
+            app->spec_cmd_ok[k] = cmd_ok;
+        } else {
+            /* beyond the window: final before the tick ends, never re-run */
+        }
+        {
+            const uint32_t f = core_step(app, app->commit_seq + (uint32_t)k, cmd_A, cmd_ok, sample_counter);
+            /* a re-run reports nothing new (its inputs only got more complete): the flags are
+             * those of the new samples and of the sample the estimate now stands at */
+            if ((k >= run) || (k == (target - 1))) {
+                flags |= f;
+            }
+        }
+    }
+    app->run_seq = app->commit_seq + (uint32_t)target;
+    app->rerun_needed = 0u;
+    /* final when every sample run is complete, or the window is full */
+    if ((head >= target) || (target > (int32_t)app->cfg.late_window_steps)) {
+        app->commit_seq = app->run_seq;
+    }
+    return flags;
+}
+
 uint32_t mrobs_app_step(mrobs_app_t *app, uint32_t now_us, mrobs_can_frame_t *out_frame,
                         mrobs_can_frame_t *diag_frame)
 {
-    mrobs_input_t in;
     uint32_t flags = 0u;
-    uint32_t valid = 0u;
     uint32_t fresh = 0u;
     uint32_t sample_counter = SAMPLE_COUNTER_NONE;
     uint32_t diag = 0u;
+    float cmd_A;
+    uint32_t cmd_ok;
     if ((app == NULL) || (out_frame == NULL)) {
         return 0u;
     }
@@ -355,18 +555,7 @@ uint32_t mrobs_app_step(mrobs_app_t *app, uint32_t now_us, mrobs_can_frame_t *ou
             fresh |= 1u << c;
         }
     }
-    /* 2. the sample: accelerations must be fresh, on time and sensor-OK */
-    for (uint32_t c = MROBS_APP_CH_SPRUNG; c <= MROBS_APP_CH_UNSPRUNG; ++c) {
-        const mrobs_app_channel_t *ch = &app->ch[c];
-        const uint32_t age_us = now_us - ch->rx_time_us;
-        if ((ch->fresh != 0u) && (ch->sensor_status != 0u)) {
-            flags |= MROBS_APP_IN_SENSOR_FAULT;
-        }
-        if ((ch->fresh != 0u) && (age_us <= app->cfg.sample_max_age_us) && (ch->sensor_status == 0u) &&
-            (ch->timed_out == 0u)) {
-            valid |= (c == MROBS_APP_CH_SPRUNG) ? MROBS_IN_SPRUNG_OK : MROBS_IN_UNSPRUNG_OK;
-        }
-    }
+    /* 2. the command: a held value, valid while its channel is not timed out */
     const uint32_t cmd_ok_now =
         ((app->ch[MROBS_APP_CH_CURRENT].have_value != 0u) && (app->ch[MROBS_APP_CH_CURRENT].timed_out == 0u))
             ? MROBS_IN_CMD_OK
@@ -374,32 +563,27 @@ uint32_t mrobs_app_step(mrobs_app_t *app, uint32_t now_us, mrobs_can_frame_t *ou
     /* The core gets the command in effect over the interval ending now: the one received in the
      * previous step (the first time there is none, the current one). */
     if (app->cmd_in_effect_ok != 0u) {
-        valid |= MROBS_IN_CMD_OK;
-        in.current_cmd_A = app->cmd_in_effect_A;
+        cmd_ok = MROBS_IN_CMD_OK;
+        cmd_A = app->cmd_in_effect_A;
     } else {
-        valid |= cmd_ok_now;
-        in.current_cmd_A = app->ch[MROBS_APP_CH_CURRENT].value;
+        cmd_ok = cmd_ok_now;
+        cmd_A = app->ch[MROBS_APP_CH_CURRENT].value;
     }
-    if (app->ch[MROBS_APP_CH_SPRUNG].fresh != 0u) {
-        sample_counter = app->ch[MROBS_APP_CH_SPRUNG].counter;
-    }
-    in.accel_sprung_mps2 = app->ch[MROBS_APP_CH_SPRUNG].value;
-    in.accel_unsprung_mps2 = app->ch[MROBS_APP_CH_UNSPRUNG].value;
-    in.current_meas_A = 0.0f;
-    in.valid_flags = valid;
 
-    /* 3. the core: every step runs, whatever the inputs */
-    (void)mrobs_observer_step(&app->obs, &in, &app->out);
+    /* 3. the core, along the sample timeline */
+    app->last.core_steps = 0u;
+    flags = run_samples(app, cmd_A, cmd_ok, &sample_counter);
+    if (app->last.core_steps == 0u) {
+        /* the speculative steps became final as they ran: the estimate is the last one sent */
+        flags = app->last.input_flags &
+                (MROBS_APP_IN_SPRUNG_INVALID | MROBS_APP_IN_UNSPRUNG_INVALID | MROBS_APP_IN_SENSOR_FAULT);
+        sample_counter = app->last_sample_counter;
+    }
+    app->last_sample_counter = sample_counter;
     app->cmd_in_effect_A = app->ch[MROBS_APP_CH_CURRENT].value;
     app->cmd_in_effect_ok = cmd_ok_now;
 
-    if (((valid & MROBS_IN_SPRUNG_OK) == 0u) || ((app->out.flags & MROBS_F_REJ_SPRUNG) != 0u)) {
-        flags |= MROBS_APP_IN_SPRUNG_INVALID;
-    }
-    if (((valid & MROBS_IN_UNSPRUNG_OK) == 0u) || ((app->out.flags & MROBS_F_REJ_UNSPRUNG) != 0u)) {
-        flags |= MROBS_APP_IN_UNSPRUNG_INVALID;
-    }
-    if ((cmd_ok_now == 0u) || ((app->out.flags & MROBS_F_REJ_CMD) != 0u)) {
+    if (cmd_ok_now == 0u) {
         flags |= MROBS_APP_IN_CURRENT_INVALID;
     }
     if (app->ch[MROBS_APP_CH_SPRUNG].e2e_error != 0u) {
@@ -417,11 +601,10 @@ uint32_t mrobs_app_step(mrobs_app_t *app, uint32_t now_us, mrobs_can_frame_t *ou
     }
     app->stats.steps = sat_add_u32(app->stats.steps, 1u);
     app->last.input_flags = flags;
-    app->last.valid_flags = valid;
     app->last.fresh_mask = fresh;
     app->last.status = app_status(app, app->out.status);
 
-    /* 4. frames; the consumed samples are no longer fresh */
+    /* 4. frames */
     build_output(app, sample_counter, out_frame);
     for (uint32_t c = 0u; c < MROBS_APP_N_CH; ++c) {
         app->ch[c].fresh = 0u;
@@ -433,27 +616,6 @@ uint32_t mrobs_app_step(mrobs_app_t *app, uint32_t now_us, mrobs_can_frame_t *ou
     }
     app->last.diag_sent = diag;
     return diag;
-}
-
-uint32_t mrobs_app_step_missed(mrobs_app_t *app, uint32_t now_us, mrobs_can_frame_t *out_frame)
-{
-    uint8_t fresh[MROBS_APP_N_CH];
-    uint8_t e2e_error[MROBS_APP_N_CH];
-    if ((app == NULL) || (out_frame == NULL)) {
-        return 0u;
-    }
-    for (uint32_t c = 0u; c < MROBS_APP_N_CH; ++c) {
-        fresh[c] = app->ch[c].fresh;
-        e2e_error[c] = app->ch[c].e2e_error;
-        app->ch[c].fresh = 0u;
-        app->ch[c].e2e_error = 0u;
-    }
-    (void)mrobs_app_step(app, now_us, out_frame, NULL);
-    for (uint32_t c = 0u; c < MROBS_APP_N_CH; ++c) {
-        app->ch[c].fresh = fresh[c]; /* for the step of the current period */
-        app->ch[c].e2e_error = e2e_error[c];
-    }
-    return 0u;
 }
 
 void mrobs_app_task(mrobs_app_t *app, const mrobs_app_port_t *port)

@@ -1,24 +1,49 @@
 /*
  * mrobs ECU application: the 1 kHz observer task between the CAN bus and the observer core.
  *
- * Per step (mrobs_app_step), hardware-independent:
+ * The core runs on the SAMPLE timeline, the task on the 1 kHz timer (mrobs_app_step):
  *   1. timeout supervision of the three inputs (E2E layer, per-message timeouts from the DBC);
- *   2. the sample: an accelerometer value is valid for this step only if a frame was accepted
- *      by the E2E check since the previous step ("fresh"), it is not older than
- *      cfg.sample_max_age_us ("late" otherwise), its SensorStatus is OK, and its value is not
- *      stuck (plausibility monitor: the same raw value in cfg.stuck_after_samples consecutive
- *      accepted frames, reported as SensorFault until the value changes). The current command
- *      is a held value: valid while its channel is not timed out;
- *   3. one mrobs_observer_step() with the validity flags: missing/late/corrupt inputs go down
- *      the core's bad-input path (DEGRADED, then INVALID after the table's
- *      invalid_after_samples), they never block or skip the step;
- *   4. the ObserverOutput frame (E2E-protected) with the status and the per-input flags, and
- *      every cfg.diag_period_steps the ObserverDiag frame.
- * Received frames reach the app through mrobs_app_rx_frame() (E2E check, decode, store latest);
- * mrobs_app_task() is the complete task for a port that offers the mrobs_app_port_t functions:
- * drain at most cfg.max_rx_per_step frames, step, transmit.
+ *   2. every E2E-accepted accelerometer frame gets a sample number ("seq": its alive counter
+ *      unwrapped, see "Sample numbers" below) and is kept in a slot by seq, with its value and
+ *      its SensorStatus (a value stuck for cfg.stuck_after_samples frames is stored as
+ *      MROBS_APP_SENSOR_STUCK). Sample s of the core = sprung seq s + unsprung seq s; an input is
+ *      valid for that step when its slot is filled with SensorStatus OK. The current command is
+ *      a held value: valid while its channel is not timed out;
+ *   3. the core (mrobs_observer_step) is brought up to the newest COMPLETE sample (every seq up
+ *      to it received or known lost on both accelerometers), one core step per sample in seq
+ *      order; several in one tick after a stall or a burst (catch-up), none beyond it. A tick
+ *      without a new complete sample runs one step ahead on what it has (the core's gap-filled
+ *      prediction: DEGRADED, the missing input flagged), so a period never goes without an
+ *      estimate. Such a step is SPECULATIVE: when its missing frame arrives late (within
+ *      cfg.late_window_steps steps), the app restores the core to the state before the first
+ *      speculative step and re-runs the samples in order with the frame in place, so a late
+ *      frame costs the estimate nothing once it is there; a frame that never comes (its seq is
+ *      passed by a newer frame of its channel) stays a gap-filled step, as in the core's
+ *      bad-input path (DEGRADED, then INVALID after the table's invalid_after_samples);
+ *   4. the ObserverOutput frame (E2E-protected) with the status of the last core step and the
+ *      per-input flags of the core steps new in this tick and of the last one, and every
+ * cfg.diag_period_steps the ObserverDiag frame. Received frames reach the app through mrobs_app_rx_frame()
+ * (E2E check, decode, slot); mrobs_app_task() is the complete task for a port that offers the
+ * mrobs_app_port_t functions: drain at most cfg.max_rx_per_step frames, step, transmit.
  *
- * C99, no allocation, all state in the caller-owned mrobs_app_t, bounded loops.
+ * Why: a timer-driven step that takes "the newest frame of each input" turns a late frame into a
+ * gap-filled step and then skips a sample when frames bunch (end of a delay, a late frame
+ * catching up, a stall of the ECU or of the sender): the step count stays right but the
+ * integral of the skipped accelerations is lost, 2-3 mm/s of velocity error that the certified
+ * gains pull out over about a second (tools/faults/README.md, delay and jitter cases).
+ *
+ * Sample numbers. A channel's first accepted frame, and any frame after more than
+ * MROBS_APP_LATE_WINDOW_MAX steps without one (the 4-bit counter is then ambiguous), or too far
+ * ahead (MROBS_APP_SLOTS or more samples beyond the committed point), is RESYNCHRONISED: it
+ * becomes the next sample the core runs. Any other accepted frame gets the seq of the previous
+ * accepted frame of its channel plus the counter difference (mod 15). A frame whose sample is
+ * already final (later than the late window) is STALE: dropped and counted, since its period ran
+ * gap-filled; MROBS_APP_LATE_WINDOW_MAX stale frames in a row (a channel late for good)
+ * resynchronise the channel. Frames of one sender never overtake each other on CAN; a frame
+ * that does is rejected by the E2E check (WRONG_SEQUENCE) before it gets here.
+ *
+ * C99, no allocation, all state in the caller-owned mrobs_app_t, bounded loops: at most
+ * MROBS_APP_MAX_STEPS_PER_TICK core steps per tick (the rest of a catch-up runs next tick).
  * Times: free-running microsecond clock, wraps at 2^32 (wrap-safe differences).
  */
 #ifndef MROBS_APP_H
@@ -58,6 +83,12 @@ extern "C" {
 #define MROBS_APP_CH_UNSPRUNG 1u
 #define MROBS_APP_CH_CURRENT 2u
 #define MROBS_APP_N_CH 3u
+#define MROBS_APP_N_ACCEL 2u /* channels 0 and 1 carry the samples */
+
+/* Sample timeline (see the top of this file). */
+#define MROBS_APP_LATE_WINDOW_MAX 8u     /* largest cfg.late_window_steps: 8 ms at 1 kHz */
+#define MROBS_APP_SLOTS 16u              /* received samples kept per accelerometer (by seq mod 16) */
+#define MROBS_APP_MAX_STEPS_PER_TICK 16u /* core steps one mrobs_app_step may run */
 
 /* Hardware port: non-blocking functions the platform provides (function pointers, so that a
  * test, the Linux process and the S32K144 image link the same app object). */
@@ -74,7 +105,11 @@ typedef struct mrobs_app_port {
 } mrobs_app_port_t;
 
 typedef struct mrobs_app_config {
-    uint32_t sample_max_age_us; /* oldest accel frame a step still uses [us]; 1..1e6 */
+    /* Speculative steps a late accelerometer frame can still revise [steps of Ts]: a frame
+     * arriving up to this many periods after the step that needed it is re-run in order
+     * (mrobs_app_step); 0..MROBS_APP_LATE_WINDOW_MAX, 0 = a step is final when it runs (a late
+     * frame is then stale: resynchronised as the newest sample). */
+    uint32_t late_window_steps;
     uint32_t warmup_samples;    /* at least N steps after (re)init reported INIT; 0..1e6 */
     uint32_t max_rx_per_step;   /* frames drained per mrobs_app_task call; 1..256 */
     uint32_t diag_period_steps; /* ObserverDiag every N steps; 1..65535 */
@@ -90,6 +125,16 @@ typedef struct mrobs_app_config {
  * two-bit SensorStatus range, so it cannot be confused with a sensor's own code). */
 #define MROBS_APP_SENSOR_STUCK 4u
 
+/* One received accelerometer sample, kept in slot[seq % MROBS_APP_SLOTS] of its channel. */
+typedef struct mrobs_app_sample {
+    uint32_t seq;          /* sample number (unwrapped alive counter) */
+    float value_mps2;      /* physical value [m/s^2] */
+    uint8_t sensor_status; /* SensorStatus (0 = OK) or MROBS_APP_SENSOR_STUCK */
+    uint8_t present;       /* 1: slot holds sample seq */
+    uint8_t counter;       /* its alive counter 0..14 */
+    uint8_t reserved;
+} mrobs_app_sample_t;
+
 /* One input channel: E2E receiver state plus the latest accepted value. */
 typedef struct mrobs_app_channel {
     mrobs_e2e_rx_t e2e;
@@ -101,9 +146,11 @@ typedef struct mrobs_app_channel {
     uint8_t e2e_error;     /* a frame was rejected since the previous step */
     uint8_t have_value;    /* a frame was accepted since init */
     uint8_t timed_out;     /* timeout state at the last step */
-    uint8_t reserved[2];
+    uint8_t stale_run;     /* accelerometers: stale frames in a row (store_sample) */
+    uint8_t reserved;
     uint32_t value_bits; /* bit pattern of the latest accepted value (stuck monitor) */
     uint32_t repeats;    /* consecutive accepted frames with that same value, minus one */
+    uint32_t last_seq;   /* accelerometers: seq of the latest accepted frame (valid if have_value) */
 } mrobs_app_channel_t;
 
 /* What the last step did (for ports: latency bookkeeping, lock-step, logging). */
@@ -113,6 +160,8 @@ typedef struct mrobs_app_step_info {
     uint32_t fresh_mask;  /* bit c: channel c had a fresh frame */
     uint32_t status;      /* MROBS_APP_STATUS_* sent */
     uint32_t diag_sent;   /* 1 if this step produced the diag frame */
+    uint32_t core_steps;  /* core steps run in this tick (re-runs included), 0..MAX_STEPS_PER_TICK */
+    uint32_t seq;         /* sample number of the last core step (valid if core_steps > 0) */
 } mrobs_app_step_info_t;
 
 /* Counters kept by the app; the platform_* ones are written by the port (it owns them). */
@@ -125,6 +174,11 @@ typedef struct mrobs_app_stats {
     uint32_t tx_errors;        /* tx < 0 */
     uint32_t rejected_samples; /* steps with a required input invalid */
     uint32_t stuck_samples;    /* accel frames the stuck monitor rejected */
+    uint32_t late_samples;     /* accel frames that arrived after their step and were re-run */
+    uint32_t stale_samples;    /* accel frames too late to re-run (resynchronised as newest) */
+    uint32_t resyncs;          /* accel frames resynchronised (first, after a gap, stale, ahead) */
+    uint32_t core_steps;       /* core steps run, re-runs included */
+    uint32_t replayed_steps;   /* of those, re-runs after a late frame */
     uint32_t platform_deadline_misses;
     uint32_t platform_rx_drops;
     uint32_t platform_bus_off_events;
@@ -145,9 +199,22 @@ typedef struct mrobs_app {
      * observer's step k+1 gets it as the command in effect over (t_k, t_k+1] (observer.h). */
     float cmd_in_effect_A;
     uint32_t cmd_in_effect_ok; /* MROBS_IN_CMD_OK or 0 */
+    /* Sample timeline: samples below commit_seq are final; run_seq is the next sample the core
+     * runs (run_seq - commit_seq <= cfg.late_window_steps + 1 speculative steps, each with the
+     * command it ran with); head_seq is the complete head the core was last brought up to.
+     * snapshot is the core at commit_seq (valid while run_seq > commit_seq). */
+    uint32_t commit_seq;
+    uint32_t run_seq;
+    uint32_t head_seq;
+    uint32_t rerun_needed;        /* a late frame landed in [commit_seq, run_seq) */
+    uint32_t last_sample_counter; /* SampleCounter of the last output */
+    float spec_cmd_A[MROBS_APP_LATE_WINDOW_MAX + 1u];
+    uint32_t spec_cmd_ok[MROBS_APP_LATE_WINDOW_MAX + 1u];
+    mrobs_observer_t snapshot;
+    mrobs_app_sample_t sample[MROBS_APP_N_ACCEL][MROBS_APP_SLOTS]; /* received samples by seq */
 } mrobs_app_t;
 
-/* Default configuration: sample_max_age 1500 us (1.5 periods), warmup 0 extra samples (the
+/* Default configuration: late window 8 steps (8 ms), warmup 0 extra samples (the
  * core's own warm-up applies), 16 frames per step, diag every 100 steps (the DBC's 100 ms),
  * stuck monitor at 20 equal samples (20 ms). */
 void mrobs_app_default_config(mrobs_app_config_t *cfg);
@@ -159,32 +226,35 @@ void mrobs_app_default_config(mrobs_app_config_t *cfg);
 int32_t mrobs_app_init(mrobs_app_t *app, const mrobs_gain_table_t *table, const mrobs_app_config_t *cfg,
                        uint32_t now_us);
 
-/* Hand one received frame to the app at now_us: E2E check and, if accepted, decode and store
- * as the channel's latest value (an accelerometer value that has been stuck for
- * cfg.stuck_after_samples frames is stored with sensor_status MROBS_APP_SENSOR_STUCK and
- * counted in stats.stuck_samples). Unknown ids are counted and ignored. NULL -> no effect. */
+/* Hand one received frame to the app at now_us: E2E check and, if accepted, decode; an
+ * accelerometer frame gets its sample number and slot (top of this file; an accelerometer
+ * value that has been stuck for cfg.stuck_after_samples frames is stored with sensor_status
+ * MROBS_APP_SENSOR_STUCK and counted in stats.stuck_samples), a command frame becomes the
+ * channel's latest value. A frame for a sample the core already ran speculatively is counted in
+ * stats.late_samples and re-run at the next mrobs_app_step. Unknown ids are counted and
+ * ignored. NULL -> no effect. */
 void mrobs_app_rx_frame(mrobs_app_t *app, const mrobs_can_frame_t *frame, uint32_t now_us);
 
 /* Channels with a fresh accepted frame (bit MROBS_APP_CH_*), for lock-step schedulers. */
 uint32_t mrobs_app_fresh_mask(const mrobs_app_t *app);
 
-/* One 1 kHz step at now_us: writes the ObserverOutput frame to *out_frame, and when due the
+/* One 1 kHz tick at now_us (top of this file, step 3): let H be the complete head (the first
+ * sample not yet received or known lost on both accelerometers).
+ *   - H beyond the head of the last tick: the core is brought to H (re-running from the
+ *     snapshot if a late frame landed among the speculative steps or H lies among them: the
+ *     speculative steps beyond H are dropped, so the core follows the samples, not the timer);
+ *   - otherwise (no new complete sample): one speculative step for the next sample with what
+ *     has arrived of it (after a re-run if a late frame landed);
+ * then the steps are final when every sample run so far is complete, or when there are more
+ * than cfg.late_window_steps speculative ones. At most MROBS_APP_MAX_STEPS_PER_TICK core steps.
+ * Writes the ObserverOutput frame to *out_frame (status of the last core step; an *Invalid or
+ * SensorFault bit if the last core step, or a core step for a sample new in this tick, lacked
+ * that input: a re-run reports nothing the earlier frames did not; SampleCounter = the sprung
+ * alive counter of the last core step's sample, 15 if it had none), and when due the
  * ObserverDiag frame to *diag_frame (then returns 1, else 0; diag_frame may be NULL to never
  * produce it). app or out_frame NULL -> returns 0, nothing written. */
 uint32_t mrobs_app_step(mrobs_app_t *app, uint32_t now_us, mrobs_can_frame_t *out_frame,
                         mrobs_can_frame_t *diag_frame);
-
-/* A step for a period the platform missed (its 1 kHz timer expired more than once since the last
- * step: a stall). Runs mrobs_app_step with every channel treated as not fresh, so the core makes
- * its gap-filled step for that period, and keeps the frames received so far fresh for the next
- * mrobs_app_step. A platform calls it once per missed period, before the step of the current one:
- * the core's step count then stays the number of 1 kHz periods, as the sample timeline is (one
- * step per wake-up integrated each stall's periods as one: about a_rel x Ts of velocity error per
- * missed period, pulled out by the certified gains over a second). The accelerometer samples of
- * the missed periods were overwritten by the newest (the app keeps one per channel): their
- * unsprung part comes back through the core's gap closure. Writes the ObserverOutput frame of that
- * period to *out_frame; never a diag frame. app or out_frame NULL -> returns 0, nothing written. */
-uint32_t mrobs_app_step_missed(mrobs_app_t *app, uint32_t now_us, mrobs_can_frame_t *out_frame);
 
 /* The complete task: drain up to cfg.max_rx_per_step frames from port->rx_poll (timestamped
  * with port->now_us), step, and transmit the output (and diag) frame through port->tx.

@@ -46,8 +46,6 @@
 
 #define PERIOD_NS 1000000LL
 #define MAX_RX_PER_WAKEUP 64u
-#define MAX_CATCHUP_STEPS                                                                                    \
-    200u /* missed periods stepped after a stall (beyond that the core is INVALID anyway) */
 #define RETAIN_EVERY_STEPS 100u /* --retain: the record is rewritten every 100 ms while VALID */
 
 static volatile sig_atomic_t g_stop;
@@ -266,10 +264,8 @@ static int accel_index(uint32_t id)
     return -1;
 }
 
-/* Step the app at now_us, send its frames, book latency and status. missed != 0: the step of a
- * period the timer expired without us (mrobs_app_step_missed: the core's gap-filled step for it;
- * no latency booked). */
-static void do_step(ecu_t *e, uint32_t now_us, int missed)
+/* Step the app at now_us, send its frames, book latency and status. */
+static void do_step(ecu_t *e, uint32_t now_us)
 {
     mrobs_can_frame_t out, diag;
     struct timespec sent;
@@ -277,8 +273,7 @@ static void do_step(ecu_t *e, uint32_t now_us, int missed)
     g_app.stats.platform_deadline_misses =
         (e->deadline_misses > UINT32_MAX) ? UINT32_MAX : (uint32_t)e->deadline_misses;
     g_app.stats.platform_rx_drops = e->can.rxq_ovfl;
-    have_diag = (missed != 0) ? mrobs_app_step_missed(&g_app, now_us, &out)
-                              : mrobs_app_step(&g_app, now_us, &out, &diag);
+    have_diag = mrobs_app_step(&g_app, now_us, &out, &diag);
     if (mrobs_socketcan_send(&e->can, &out) == 0) {
         g_app.stats.tx_frames++;
     } else {
@@ -319,9 +314,6 @@ static void do_step(ecu_t *e, uint32_t now_us, int missed)
         }
     }
     /* latency: the later accelerometer frame's kernel receive stamp -> output frame sent */
-    if (missed != 0) {
-        return; /* the frames received so far belong to the current period's step */
-    }
     if (((g_app.last.fresh_mask & 3u) == 3u) && (e->ts_have == 3u)) {
         const int64_t a = ts_ns(&e->ts_accel[0]);
         const int64_t b = ts_ns(&e->ts_accel[1]);
@@ -412,14 +404,11 @@ static int run_realtime(const options_t *o, ecu_t *e)
             if (read(tfd, &expirations, sizeof(expirations)) == (ssize_t)sizeof(expirations)) {
                 const uint32_t now_us = (uint32_t)(mono_ns() / 1000u);
                 if (expirations > 1u) {
-                    /* a stall: one core step per missed period first (the sample timeline advanced
-                     * by that many periods; mrobs_app_step_missed), at most MAX_CATCHUP_STEPS */
+                    /* a stall: the samples received meanwhile are run in order by this step
+                     * (the app's catch-up, app.h), so a missed period costs no sample */
                     e->deadline_misses += expirations - 1u;
-                    for (uint64_t m = 1u; (m < expirations) && (m <= MAX_CATCHUP_STEPS); ++m) {
-                        do_step(e, now_us, 1);
-                    }
                 }
-                do_step(e, now_us, 0);
+                do_step(e, now_us);
             }
         }
     }
@@ -459,20 +448,20 @@ static int run_lockstep(const options_t *o, ecu_t *e)
                     break;
                 }
                 if (mrobs_lockstep_before_frame(&ls, f.id, mono_ns()) != 0) {
-                    do_step(e, e->virtual_us, 0);
+                    do_step(e, e->virtual_us);
                     e->virtual_us += 1000u;
                     mrobs_lockstep_stepped(&ls);
                 }
                 note_rx(e, &f, &ts);
                 mrobs_app_rx_frame(&g_app, &f, e->virtual_us);
                 if (mrobs_lockstep_after_frame(&ls, f.id, mono_ns()) != 0) {
-                    do_step(e, e->virtual_us, 0);
+                    do_step(e, e->virtual_us);
                     e->virtual_us += 1000u;
                     mrobs_lockstep_stepped(&ls);
                 }
             }
         } else if (mrobs_lockstep_poll(&ls, mono_ns()) != 0) {
-            do_step(e, e->virtual_us, 0);
+            do_step(e, e->virtual_us);
             e->virtual_us += 1000u;
             mrobs_lockstep_stepped(&ls);
         }
@@ -497,6 +486,10 @@ static void report(const options_t *o, const ecu_t *e)
            o->lockstep ? "lockstep" : "realtime", g_app.stats.steps, e->can.rx_frames, e->can.tx_frames, crc,
            seq, lost, timeouts, e->can.rxq_ovfl, e->deadline_misses, e->late_outputs, g_app.stats.tx_errors,
            e->partial_samples, e->gap_max_steps);
+    printf("mrobs-ecu: samples core_steps=%" PRIu32 " late=%" PRIu32 " replayed_steps=%" PRIu32
+           " stale=%" PRIu32 " resyncs=%" PRIu32 "\n",
+           g_app.stats.core_steps, g_app.stats.late_samples, g_app.stats.replayed_steps,
+           g_app.stats.stale_samples, g_app.stats.resyncs);
     printf("mrobs-ecu: latency_us p50=%.0f p99=%.0f p99.9=%.0f max=%.1f n=%" PRIu64 "\n",
            mrobs_latency_percentile_us(&g_lat, 0.5), mrobs_latency_percentile_us(&g_lat, 0.99),
            mrobs_latency_percentile_us(&g_lat, 0.999), mrobs_latency_max_us(&g_lat), g_lat.count);
@@ -518,17 +511,20 @@ static void report(const options_t *o, const ecu_t *e)
                 ", \"lost\": %" PRIu64 ", \"timeouts\": %" PRIu64 ", \"rx_drops\": %" PRIu32
                 ", \"deadline_misses\": %" PRIu64 ", \"late_outputs\": %" PRIu64 ", \"tx_errors\": %" PRIu32
                 ", \"partial_samples\": %" PRIu64 ", \"longest_input_gap_steps\": %" PRIu64
-                ", \"longest_input_gap_end_step\": %" PRIu64
+                ", \"longest_input_gap_end_step\": %" PRIu64 ", \"samples\": {\"core_steps\": %" PRIu32
+                ", \"late\": %" PRIu32 ", \"replayed_steps\": %" PRIu32 ", \"stale\": %" PRIu32
+                ", \"resyncs\": %" PRIu32 "}"
                 ", \"latency_us\": {\"p50\": %.1f, \"p99\": %.1f, \"p999\": %.1f, \"max\": %.1f, "
                 "\"count\": %" PRIu64 "}, \"status\": {\"init\": %" PRIu64 ", \"valid\": %" PRIu64
                 ", \"degraded\": %" PRIu64 ", \"invalid\": %" PRIu64 ", \"config_fault\": %" PRIu64 "}}\n",
                 o->lockstep ? "lockstep" : "realtime", g_app.stats.steps, e->can.rx_frames, e->can.tx_frames,
                 crc, seq, lost, timeouts, e->can.rxq_ovfl, e->deadline_misses, e->late_outputs,
                 g_app.stats.tx_errors, e->partial_samples, e->gap_max_steps, e->gap_max_end_step,
-                mrobs_latency_percentile_us(&g_lat, 0.5), mrobs_latency_percentile_us(&g_lat, 0.99),
-                mrobs_latency_percentile_us(&g_lat, 0.999), mrobs_latency_max_us(&g_lat), g_lat.count,
-                e->status_count[0], e->status_count[1], e->status_count[2], e->status_count[3],
-                e->status_count[4]);
+                g_app.stats.core_steps, g_app.stats.late_samples, g_app.stats.replayed_steps,
+                g_app.stats.stale_samples, g_app.stats.resyncs, mrobs_latency_percentile_us(&g_lat, 0.5),
+                mrobs_latency_percentile_us(&g_lat, 0.99), mrobs_latency_percentile_us(&g_lat, 0.999),
+                mrobs_latency_max_us(&g_lat), g_lat.count, e->status_count[0], e->status_count[1],
+                e->status_count[2], e->status_count[3], e->status_count[4]);
         (void)fclose(f);
     }
 }
