@@ -632,11 +632,11 @@ static void tl_make_signals(void)
     }
 }
 
-static void tl_frame(uint32_t ch, uint32_t k, mrobs_can_frame_t *f)
+static void tl_frame_counter(uint32_t ch, uint32_t k, uint32_t counter, mrobs_can_frame_t *f)
 {
     bench_t b;
     memset(&b, 0, sizeof(b));
-    b.tx[ch].counter = (uint8_t)(k % 15u);
+    b.tx[ch].counter = (uint8_t)(counter % 15u);
     if (ch == (uint32_t)TL_CUR) {
         frame_current(&b, tl_cmd_A(k), f);
     } else if (ch == (uint32_t)TL_SPR) {
@@ -649,7 +649,7 @@ static void tl_frame(uint32_t ch, uint32_t k, mrobs_can_frame_t *f)
 static void tl_rx(mrobs_app_t *app, uint32_t ch, uint32_t k, uint32_t now_us)
 {
     mrobs_can_frame_t f;
-    tl_frame(ch, k, &f);
+    tl_frame_counter(ch, k, k, &f);
     mrobs_app_rx_frame(app, &f, now_us);
 }
 
@@ -848,6 +848,47 @@ static void test_timeline_slip_and_loss(void)
     CHECK(app.stats.stale_samples == 0u && app.obs.health.samples == ref.obs.health.samples);
 }
 
+/* A frozen alive counter (the sprung sender repeats counter c for 20 samples with fresh data,
+ * host_sim's frozen_counter fault): repeats are rejected, a repeat after the E2E timeout is
+ * accepted as INITIAL and resynchronised (its counter tells nothing), the counter's return is a
+ * WRONG_SEQUENCE and the next frame is resynchronised too, so the core is back on the current
+ * sample, one step per tick, VALID: no lasting lag behind the ticks (a counter-mapped resumption
+ * put the core one sample behind for good, found by the fault campaign). */
+static void test_timeline_frozen_counter(void)
+{
+    static mrobs_app_t ref, app;
+    const uint32_t E = TL_EVENT;
+    struct mrobs_can_observer_output_t o;
+    mrobs_can_frame_t out, f;
+    uint32_t k;
+    tl_init(&ref, MROBS_APP_LATE_WINDOW_MAX);
+    tl_init(&app, MROBS_APP_LATE_WINDOW_MAX);
+    for (k = 0u; k < E; ++k) {
+        tl_tick(&ref, k, &k, 1u, &o);
+        tl_tick(&app, k, &k, 1u, &o);
+    }
+    for (; k < E + 20u; ++k) {
+        const uint32_t now = 1000u * k + 500u;
+        tl_tick(&ref, k, &k, 1u, &o);
+        tl_rx(&app, TL_CUR, k, now - 400u);
+        tl_frame_counter(TL_SPR, k, E, &f);
+        mrobs_app_rx_frame(&app, &f, now - 300u);
+        tl_rx(&app, TL_UNS, k, now - 200u);
+        (void)mrobs_app_step(&app, now, &out, NULL);
+    }
+    CHECK(app.ch[MROBS_APP_CH_SPRUNG].e2e.repeated >= 10u);
+    for (; k < TL_N; ++k) {
+        tl_tick(&ref, k, &k, 1u, &o);
+        tl_tick(&app, k, &k, 1u, &o);
+        if (k >= E + 22u) {
+            CHECK(o.status == MROBS_APP_STATUS_VALID && app.last.core_steps == 1u);
+            CHECK(o.sample_counter == (uint8_t)(k % 15u)); /* this tick's sample, not the one before */
+        }
+    }
+    CHECK(app.ch[MROBS_APP_CH_SPRUNG].e2e.wrong_sequence == 1u);
+    CHECK(fabs((double)app.out.v_rel_mps - g_tl_v[TL_N - 1u]) < 0.005);
+}
+
 int main(void)
 {
     test_gain_table_make(&g_table);
@@ -862,6 +903,7 @@ int main(void)
     test_timeline_late_burst();
     test_timeline_steady_delay();
     test_timeline_slip_and_loss();
+    test_timeline_frozen_counter();
     if (g_fail != 0) {
         printf("test_can_app: %d check(s) failed\n", g_fail);
         return 1;

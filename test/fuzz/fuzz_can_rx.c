@@ -52,6 +52,7 @@ typedef struct ref_ch {
     /* sample numbers (app.h "Sample numbers") */
     uint32_t last_seq;
     uint32_t stale_run;
+    uint8_t seq_broken; /* a WRONG_SEQUENCE since the last accepted frame */
 } ref_ch_t;
 
 /* A received sample, kept by seq mod REF_SLOTS (more than the app's 16: the model never
@@ -95,7 +96,7 @@ static void ref_store(ref_app_t *m, int c, uint8_t counter, float value, uint8_t
     ref_ch_t *ch = &m->ch[c];
     uint32_t seq = m->R;
     int resync = 1;
-    if (ch->have_value) {
+    if (ch->have_value && !ch->seq_broken) {
         const uint32_t delta = (counter + 15u - ch->counter) % 15u;
         if (sdiff(m->R, ch->last_seq) <= (int32_t)REF_W_MAX && delta != 0u) {
             const uint32_t s = ch->last_seq + delta;
@@ -113,6 +114,7 @@ static void ref_store(ref_app_t *m, int c, uint8_t counter, float value, uint8_t
         }
     }
     ch->stale_run = 0u;
+    ch->seq_broken = 0u;
     if (resync) {
         m->resyncs++;
         for (uint32_t k = 0; k < REF_SLOTS; ++k) {
@@ -199,6 +201,7 @@ static void ref_rx(ref_app_t *m, const mrobs_can_frame_t *f, uint32_t now)
             ch->ref = counter;
             ch->wrong_seq++;
             ch->e2e_error = 1u;
+            ch->seq_broken = 1u;
             return;
         }
         ch->lost += delta - 1u;

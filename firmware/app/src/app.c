@@ -196,7 +196,7 @@ static void store_sample(mrobs_app_t *app, uint32_t ch, uint8_t counter, float v
     mrobs_app_channel_t *c = &app->ch[ch];
     uint32_t seq = app->run_seq;
     uint32_t resync = 1u;
-    if (c->have_value != 0u) {
+    if ((c->have_value != 0u) && (c->seq_broken == 0u)) {
         const uint32_t delta =
             ((uint32_t)counter + MROBS_E2E_COUNTER_MODULO - (uint32_t)c->counter) % MROBS_E2E_COUNTER_MODULO;
         const int32_t behind = seq_diff(app->run_seq, c->last_seq);
@@ -219,6 +219,7 @@ static void store_sample(mrobs_app_t *app, uint32_t ch, uint8_t counter, float v
         }
     }
     c->stale_run = 0u;
+    c->seq_broken = 0u;
     if (resync != 0u) {
         /* the next sample the core runs; this channel's kept future samples are void */
         for (uint32_t k = 0u; k < MROBS_APP_SLOTS; ++k) {
@@ -264,6 +265,9 @@ void mrobs_app_rx_frame(mrobs_app_t *app, const mrobs_can_frame_t *frame, uint32
     st = mrobs_e2e_check(channel_cfg((uint32_t)ch), &c->e2e, frame->data, frame->len, now_us);
     if (mrobs_e2e_accepted(st) == 0) {
         c->e2e_error = 1u;
+        if (st == MROBS_E2E_WRONG_SEQUENCE) {
+            c->seq_broken = 1u; /* the counter no longer tells the sample: resync on the next */
+        }
         return;
     }
     if (decode((uint32_t)ch, frame->data, frame->len, &value, &sensor_status) != 0) {
