@@ -73,9 +73,11 @@ def main() -> int:
         return fail(f"only {len(counts)} complete calls of bench_task traced")
     res = {"calls": len(counts), "median": statistics.median(counts), "max": max(counts),
            "min": min(counts), "budget": a.budget}
+    res["late_burst"] = counts[-1]
     print(f"arm_task_cost: bench_task (one 1 kHz task: 3 frames in, 1 step, output out): "
           f"median {res['median']:.0f}, max {res['max']}, min {res['min']} instructions over "
-          f"{res['calls']} calls (budget {a.budget})")
+          f"{res['calls']} calls; the last call (16 late frames, 8 core steps re-run from the "
+          f"snapshot) {res['late_burst']} (budget {a.budget})")
     if a.json:
         a.json.write_text(json.dumps(res) + "\n")
     if res["max"] > a.budget:

@@ -738,6 +738,47 @@ static void test_timeline_late_burst(void)
            (unsigned)app.stats.late_samples, (unsigned)app.stats.replayed_steps);
 }
 
+/* The whole window: 8 periods without accelerometer frames (8 speculative steps, the most
+ * cfg.late_window_steps allows), then the 8 late samples with the current one: 9 core steps, the
+ * core bit-identical to the on-time run. One period more and the speculative steps are final:
+ * the late frames are stale (dropped), and the core differs. */
+static void test_timeline_full_window(void)
+{
+    static mrobs_app_t ref, app, over;
+    const uint32_t E = TL_EVENT;
+    struct mrobs_can_observer_output_t o;
+    uint32_t k, burst[10];
+    tl_init(&ref, MROBS_APP_LATE_WINDOW_MAX);
+    tl_init(&app, MROBS_APP_LATE_WINDOW_MAX);
+    tl_init(&over, MROBS_APP_LATE_WINDOW_MAX);
+    for (k = 0u; k < E; ++k) {
+        tl_tick(&ref, k, &k, 1u, &o);
+        tl_tick(&app, k, &k, 1u, &o);
+        tl_tick(&over, k, &k, 1u, &o);
+    }
+    for (; k < E + 9u; ++k) {
+        tl_tick(&ref, k, &k, 1u, &o);
+        if (k < E + 8u) {
+            tl_tick(&app, k, NULL, 0u, &o);
+        } else {
+            for (uint32_t i = 0u; i < 9u; ++i) {
+                burst[i] = E + i;
+            }
+            tl_tick(&app, k, burst, 9u, &o);
+            CHECK(app.last.core_steps == 9u && app.stats.replayed_steps == 8u && app.stats.stale_samples == 0u);
+            CHECK(same_core(&ref, &app));
+        }
+        tl_tick(&over, k, NULL, 0u, &o);
+    }
+    for (uint32_t i = 0u; i < 10u; ++i) {
+        burst[i] = E + i;
+    }
+    tl_tick(&ref, k, &k, 1u, &o);
+    tl_tick(&over, k, burst, 10u, &o);
+    CHECK(over.stats.stale_samples >= 2u && over.stats.replayed_steps == 0u);
+    CHECK(!same_core(&ref, &over));
+}
+
 /* A steady delay of 3 periods from sample E on (all frames, in order): 3 DEGRADED predictions,
  * then the core follows the samples 3 periods behind, VALID with no flag (a delay the frames do
  * not carry is not detectable; tools/faults/README.md), its output exactly the on-time run's of
@@ -901,6 +942,7 @@ int main(void)
     test_stuck_monitor();
     tl_make_signals();
     test_timeline_late_burst();
+    test_timeline_full_window();
     test_timeline_steady_delay();
     test_timeline_slip_and_loss();
     test_timeline_frozen_counter();

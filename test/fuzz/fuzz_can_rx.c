@@ -53,6 +53,8 @@ typedef struct ref_ch {
     uint32_t last_seq;
     uint32_t stale_run;
     uint8_t seq_broken; /* a WRONG_SEQUENCE since the last accepted frame */
+    uint8_t anchor_pending;
+    uint32_t anchor_seq;
 } ref_ch_t;
 
 /* A received sample, kept by seq mod REF_SLOTS (more than the app's 16: the model never
@@ -98,7 +100,7 @@ static void ref_store(ref_app_t *m, int c, uint8_t counter, float value, uint8_t
     int resync = 1;
     if (ch->have_value && !ch->seq_broken) {
         const uint32_t delta = (counter + 15u - ch->counter) % 15u;
-        if (sdiff(m->R, ch->last_seq) <= (int32_t)REF_W_MAX && delta != 0u) {
+        if (sdiff(m->R, ch->last_seq) <= (int32_t)REF_W_MAX + 1 && delta != 0u) {
             const uint32_t s = ch->last_seq + delta;
             if (sdiff(s, m->C) < 0) {
                 m->stale++;
@@ -117,6 +119,8 @@ static void ref_store(ref_app_t *m, int c, uint8_t counter, float value, uint8_t
     ch->seq_broken = 0u;
     if (resync) {
         m->resyncs++;
+        ch->anchor_pending = 1u;
+        ch->anchor_seq = seq;
         for (uint32_t k = 0; k < REF_SLOTS; ++k) {
             if (m->slot[c][k].present && sdiff(m->slot[c][k].seq, seq) >= 0) {
                 m->slot[c][k].present = 0u;
@@ -312,6 +316,35 @@ static void step_and_check(mrobs_app_t *app, ref_app_t *m, uint32_t now)
     const uint32_t cmd_ok_now = (m->ch[2].have_value && !to[2]) ? MROBS_IN_CMD_OK : 0u;
     const float cmd_tick = m->cmd_eff_ok ? m->cmd_eff : m->ch[2].value;
     const uint32_t cmd_tick_ok = m->cmd_eff_ok ? MROBS_IN_CMD_OK : cmd_ok_now;
+    /* resynchronised channels are anchored: newest frame = R, the later-numbered ones move back */
+    for (int c = 0; c < 2; ++c) {
+        ref_ch_t *ch = &m->ch[c];
+        const int32_t ahead = sdiff(ch->last_seq, m->R);
+        if (ch->anchor_pending && ahead > 0) {
+            ref_sample_t keep[REF_SLOTS];
+            uint32_t n = 0;
+            for (uint32_t k = 0; k < REF_SLOTS; ++k) {
+                if (m->slot[c][k].present && sdiff(m->slot[c][k].seq, ch->anchor_seq) >= 0) {
+                    keep[n] = m->slot[c][k];
+                    keep[n++].seq -= (uint32_t)ahead;
+                    m->slot[c][k].present = 0u;
+                }
+            }
+            for (uint32_t i = 0; i < n; ++i) {
+                if (sdiff(keep[i].seq, m->C) < 0) {
+                    m->stale++;
+                    continue;
+                }
+                if (sdiff(keep[i].seq, m->R) < 0) {
+                    m->rerun = 1;
+                    m->late++;
+                }
+                m->slot[c][keep[i].seq % REF_SLOTS] = keep[i];
+            }
+            ch->last_seq = m->R;
+        }
+        ch->anchor_pending = 0u;
+    }
     /* the sample timeline (app.h mrobs_app_step): complete head, target, steps */
     int32_t head = INT32_MAX;
     for (int c = 0; c < 2; ++c) {

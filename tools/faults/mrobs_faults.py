@@ -225,14 +225,16 @@ def cases(warmup_s: float | None = None) -> list[dict]:
                duration=round(rt + 1.5, 3),   # 4.5 s at W = 2 s
                expect=E(True, ["DEGRADED"], F_SPRUNG_INV | F_UNSPRUNG_INV, 0, err="delay", delay_ms=5,
                         steady_after_ms=10,
-                        why="onset only: its first 5 periods have no frame (flagged at once); the steady "
-                            "delay is NOT detected: frames carry no time stamp and arrive in order at 1 kHz, "
-                            "their age is measured from arrival")))
+                        why="onset only: its first 5 periods have no frame (flagged predictions at once); "
+                            "the steady delay is NOT detected: frames carry no time stamp and arrive in order "
+                            "at 1 kHz, so the app re-runs the late samples and then follows them D behind "
+                            "(firmware/app, the sample timeline)")))
     L.append(C("jitter_0_3ms", RT, f"delay,ch=accel,delay_ms=0,jitter_ms=3,t0={_s(rt)},dur=0.5", t0=rt, dur=0.5,
                duration=round(rt + 1.5, 3),   # 4.5 s at W = 2 s
                expect=E(True, ["DEGRADED"], F_SPRUNG_INV | F_UNSPRUNG_INV, 3, err="jitter", delay_ms=3,
-                        why="a period whose frame is late has no fresh frame: flagged in that step; the "
-                            "first late frame can be up to 3 ms late")))
+                        why="a period whose frame is late runs a flagged prediction; the late frame is "
+                            "re-run in order when it comes (firmware/app, the sample timeline); the first "
+                            "late frame can be up to 3 ms late")))
     L.append(C("duplicate_sprung_100ms", RT, f"dup,ch=sprung,t0={_s(rt)},dur=0.1", t0=rt, dur=0.1, quick=True,
                expect=E(True, ["VALID"], F_SPRUNG_E2E, 0, err="nominal",
                         why="the copy has the same counter (REPEATED, rejected) but the original was "

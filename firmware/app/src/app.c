@@ -200,7 +200,9 @@ static void store_sample(mrobs_app_t *app, uint32_t ch, uint8_t counter, float v
         const uint32_t delta =
             ((uint32_t)counter + MROBS_E2E_COUNTER_MODULO - (uint32_t)c->counter) % MROBS_E2E_COUNTER_MODULO;
         const int32_t behind = seq_diff(app->run_seq, c->last_seq);
-        if ((behind <= (int32_t)MROBS_APP_LATE_WINDOW_MAX) && (delta != 0u)) {
+        /* within the window + 1 the 4-bit counter cannot alias (a frame is never 5 or more
+         * samples ahead of the core, so the true step stays below 15) */
+        if ((behind <= ((int32_t)MROBS_APP_LATE_WINDOW_MAX + 1)) && (delta != 0u)) {
             const uint32_t s = c->last_seq + delta;
             const int32_t from_commit = seq_diff(s, app->commit_seq);
             if (from_commit < 0) {
@@ -229,6 +231,8 @@ static void store_sample(mrobs_app_t *app, uint32_t ch, uint8_t counter, float v
             }
         }
         app->stats.resyncs = sat_add_u32(app->stats.resyncs, 1u);
+        c->anchor_seq = seq;
+        c->anchor_pending = 1u;
     }
     {
         mrobs_app_sample_t *sl = &app->sample[ch][seq % MROBS_APP_SLOTS];
@@ -478,6 +482,42 @@ static uint32_t core_step(mrobs_app_t *app, uint32_t seq, float cmd_A, uint32_t 
     return flags;
 }
 
+/* Anchor the channels resynchronised since the last tick (app.h "Sample numbers"): the newest
+ * frame becomes run_seq, the frames numbered after the resynchronised one move back with it. */
+static void anchor_resynced(mrobs_app_t *app)
+{
+    for (uint32_t c = 0u; c < MROBS_APP_N_ACCEL; ++c) {
+        mrobs_app_channel_t *ch = &app->ch[c];
+        const int32_t ahead = seq_diff(ch->last_seq, app->run_seq);
+        if ((ch->anchor_pending != 0u) && (ahead > 0)) {
+            mrobs_app_sample_t moved[MROBS_APP_SLOTS];
+            uint32_t n = 0u;
+            for (uint32_t k = 0u; k < MROBS_APP_SLOTS; ++k) {
+                mrobs_app_sample_t *sl = &app->sample[c][k];
+                if ((sl->present != 0u) && (seq_diff(sl->seq, ch->anchor_seq) >= 0)) {
+                    moved[n] = *sl;
+                    moved[n].seq = sl->seq - (uint32_t)ahead;
+                    ++n;
+                    sl->present = 0u;
+                }
+            }
+            for (uint32_t i = 0u; i < n; ++i) {
+                if (seq_diff(moved[i].seq, app->commit_seq) < 0) {
+                    app->stats.stale_samples = sat_add_u32(app->stats.stale_samples, 1u);
+                } else {
+                    if (seq_diff(moved[i].seq, app->run_seq) < 0) {
+                        app->rerun_needed = 1u;
+                        app->stats.late_samples = sat_add_u32(app->stats.late_samples, 1u);
+                    }
+                    app->sample[c][moved[i].seq % MROBS_APP_SLOTS] = moved[i];
+                }
+            }
+            ch->last_seq = app->run_seq;
+        }
+        ch->anchor_pending = 0u;
+    }
+}
+
 /* Step 3 of the tick (app.h, mrobs_app_step): bring the core along the sample timeline.
  * Returns the OR of the MROBS_APP_IN_* flags of the new core steps and of the last one. */
 static uint32_t run_samples(mrobs_app_t *app, float cmd_now_A, uint32_t cmd_now_ok, uint32_t *sample_counter)
@@ -576,6 +616,7 @@ uint32_t mrobs_app_step(mrobs_app_t *app, uint32_t now_us, mrobs_can_frame_t *ou
 
     /* 3. the core, along the sample timeline */
     app->last.core_steps = 0u;
+    anchor_resynced(app);
     flags = run_samples(app, cmd_A, cmd_ok, &sample_counter);
     if (app->last.core_steps == 0u) {
         /* the speculative steps became final as they ran: the estimate is the last one sent */

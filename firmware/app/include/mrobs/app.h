@@ -33,12 +33,16 @@
  * gains pull out over about a second (tools/faults/README.md, delay and jitter cases).
  *
  * Sample numbers. A channel's first accepted frame, and any frame after more than
- * MROBS_APP_LATE_WINDOW_MAX steps without one (the 4-bit counter is then ambiguous), after an
+ * MROBS_APP_LATE_WINDOW_MAX + 1 steps without one (the 4-bit counter could then alias), after an
  * E2E WRONG_SEQUENCE, or with the counter of the previous accepted frame (a frozen counter,
  * accepted as INITIAL after a timeout: in both the counter no longer tells the sample), or too far
  * ahead (MROBS_APP_SLOTS or more samples beyond the committed point), is RESYNCHRONISED: it
  * becomes the next sample the core runs. Any other accepted frame gets the seq of the previous
- * accepted frame of its channel plus the counter difference (mod 15). A frame whose sample is
+ * accepted frame of its channel plus the counter difference (mod 15). A resynchronised channel is
+ * ANCHORED at the next tick: its newest frame is the next sample the core runs and the frames
+ * counted after the resynchronised one move back with it (a burst of old frames after a long gap
+ * must not run the core ahead of the sensor); moved below the committed point they are stale,
+ * into the speculative steps they are late. A frame whose sample is
  * already final (later than the late window) is STALE: dropped and counted, since its period ran
  * gap-filled; MROBS_APP_LATE_WINDOW_MAX stale frames in a row (a channel late for good)
  * resynchronise the channel. Frames of one sender never overtake each other on CAN; a frame
@@ -140,19 +144,21 @@ typedef struct mrobs_app_sample {
 /* One input channel: E2E receiver state plus the latest accepted value. */
 typedef struct mrobs_app_channel {
     mrobs_e2e_rx_t e2e;
-    uint32_t rx_time_us;   /* receive time of the latest accepted frame */
-    float value;           /* its physical value [m/s^2] or [A] */
-    uint8_t counter;       /* its alive counter */
-    uint8_t sensor_status; /* its SensorStatus (0 = OK; always 0 for the current command) */
-    uint8_t fresh;         /* accepted since the previous step */
-    uint8_t e2e_error;     /* a frame was rejected since the previous step */
-    uint8_t have_value;    /* a frame was accepted since init */
-    uint8_t timed_out;     /* timeout state at the last step */
-    uint8_t stale_run;     /* accelerometers: stale frames in a row (store_sample) */
-    uint8_t seq_broken;    /* accelerometers: WRONG_SEQUENCE since the last accepted frame */
-    uint32_t value_bits;   /* bit pattern of the latest accepted value (stuck monitor) */
-    uint32_t repeats;      /* consecutive accepted frames with that same value, minus one */
-    uint32_t last_seq;     /* accelerometers: seq of the latest accepted frame (valid if have_value) */
+    uint32_t rx_time_us;     /* receive time of the latest accepted frame */
+    float value;             /* its physical value [m/s^2] or [A] */
+    uint8_t counter;         /* its alive counter */
+    uint8_t sensor_status;   /* its SensorStatus (0 = OK; always 0 for the current command) */
+    uint8_t fresh;           /* accepted since the previous step */
+    uint8_t e2e_error;       /* a frame was rejected since the previous step */
+    uint8_t have_value;      /* a frame was accepted since init */
+    uint8_t timed_out;       /* timeout state at the last step */
+    uint8_t stale_run;       /* accelerometers: stale frames in a row (store_sample) */
+    uint8_t seq_broken;      /* accelerometers: WRONG_SEQUENCE since the last accepted frame */
+    uint32_t value_bits;     /* bit pattern of the latest accepted value (stuck monitor) */
+    uint32_t repeats;        /* consecutive accepted frames with that same value, minus one */
+    uint32_t last_seq;       /* accelerometers: seq of the latest accepted frame (valid if have_value) */
+    uint32_t anchor_seq;     /* accelerometers: seq given to the last resynchronised frame */
+    uint32_t anchor_pending; /* 1: resynchronised since the last tick (anchored at that tick) */
 } mrobs_app_channel_t;
 
 /* What the last step did (for ports: latency bookkeeping, lock-step, logging). */
