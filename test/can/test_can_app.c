@@ -238,6 +238,11 @@ static void test_nominal_and_single_faults(void)
         mrobs_e2e_check(&mrobs_can_e2e_observer_output, &b.out_rx, out.data, out.len, b.t_us);
     }
 
+    /* after the repeat the sprung channel is resynchronised by its next frame (app.h "Sample
+     * numbers": a counter that repeated no longer tells the sample) */
+    r = run_sample(&b, &app, IN_ALL, 1.0f, 1.0f, 0.5f);
+    CHECK(r.o.status == MROBS_APP_STATUS_VALID && in_bits(&r.o) == 0u);
+
     /* late: the sprung frame of a sample arrives after its step (the step runs on without it,
      * DEGRADED), before the next one: the next step re-runs the sample with it, VALID */
     {
@@ -260,10 +265,8 @@ static void test_nominal_and_single_faults(void)
         r = run_sample(&b, &app, IN_ALL, 1.0f, 1.0f, 0.5f);
         CHECK(r.o.status == MROBS_APP_STATUS_VALID);
         CHECK(in_bits(&r.o) == 0u);
-        /* the re-run: the sample of the repeated frame above (lost, known once this late frame
-         * passed it) and the late one; then the new one */
-        CHECK(app.last.core_steps == 3u);
-        CHECK(app.stats.replayed_steps == replay0 + 2u);
+        CHECK(app.last.core_steps == 2u); /* the late sample re-run, then the new one */
+        CHECK(app.stats.replayed_steps == replay0 + 1u);
     }
 
     /* sensor reports SATURATED */

@@ -199,6 +199,7 @@ static void ref_rx(ref_app_t *m, const mrobs_can_frame_t *f, uint32_t now)
         if (delta == 0u) {
             ch->repeated++;
             ch->e2e_error = 1u;
+            ch->seq_broken = 1u;
             return;
         }
         if (delta > k_max_delta[c]) {

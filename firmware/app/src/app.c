@@ -269,8 +269,10 @@ void mrobs_app_rx_frame(mrobs_app_t *app, const mrobs_can_frame_t *frame, uint32
     st = mrobs_e2e_check(channel_cfg((uint32_t)ch), &c->e2e, frame->data, frame->len, now_us);
     if (mrobs_e2e_accepted(st) == 0) {
         c->e2e_error = 1u;
-        if (st == MROBS_E2E_WRONG_SEQUENCE) {
-            c->seq_broken = 1u; /* the counter no longer tells the sample: resync on the next */
+        if ((st == MROBS_E2E_WRONG_SEQUENCE) || (st == MROBS_E2E_REPEATED)) {
+            /* the counter counts messages, not samples: a node that repeated a message, or
+             * jumped, may carry its next sample under any counter; resync on the next */
+            c->seq_broken = 1u;
         }
         return;
     }
@@ -542,7 +544,9 @@ static uint32_t run_samples(mrobs_app_t *app, float cmd_now_A, uint32_t cmd_now_
         target = run + 1;
     }
     if (run == 0) {
-        app->snapshot = app->obs;
+        if (head < target) {
+            app->snapshot = app->obs; /* a speculative step will run: keep the final state */
+        }
     } else if (rerun != 0u) {
         app->obs = app->snapshot;
         from = 0;

@@ -34,8 +34,10 @@
  *
  * Sample numbers. A channel's first accepted frame, and any frame after more than
  * MROBS_APP_LATE_WINDOW_MAX + 1 steps without one (the 4-bit counter could then alias), after an
- * E2E WRONG_SEQUENCE, or with the counter of the previous accepted frame (a frozen counter,
- * accepted as INITIAL after a timeout: in both the counter no longer tells the sample), or too far
+ * E2E WRONG_SEQUENCE or REPEATED, or with the counter of the previous accepted frame (a frozen
+ * counter, accepted as INITIAL after a timeout): the alive counter counts messages, not samples,
+ * and a node that repeated or jumped may carry its next sample under any counter, so the arrival
+ * decides (a repeat that skips a beat then pairs by time, not one sample late for good), or too far
  * ahead (MROBS_APP_SLOTS or more samples beyond the committed point), is RESYNCHRONISED: it
  * becomes the next sample the core runs. Any other accepted frame gets the seq of the previous
  * accepted frame of its channel plus the counter difference (mod 15). A resynchronised channel is
@@ -153,7 +155,7 @@ typedef struct mrobs_app_channel {
     uint8_t have_value;      /* a frame was accepted since init */
     uint8_t timed_out;       /* timeout state at the last step */
     uint8_t stale_run;       /* accelerometers: stale frames in a row (store_sample) */
-    uint8_t seq_broken;      /* accelerometers: WRONG_SEQUENCE since the last accepted frame */
+    uint8_t seq_broken;      /* accelerometers: WRONG_SEQUENCE/REPEATED since the last accepted one */
     uint32_t value_bits;     /* bit pattern of the latest accepted value (stuck monitor) */
     uint32_t repeats;        /* consecutive accepted frames with that same value, minus one */
     uint32_t last_seq;       /* accelerometers: seq of the latest accepted frame (valid if have_value) */
