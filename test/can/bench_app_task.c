@@ -66,22 +66,8 @@ static void frame(uint32_t c, uint32_t k, mrobs_can_frame_t *f)
 
 static void make(uint32_t k)
 {
-    static const uint32_t ids[3] = {MROBS_CAN_DAMPER_CURRENT_CMD_FRAME_ID,
-                                    MROBS_CAN_ACCEL_SPRUNG_FRAME_ID,
-                                    MROBS_CAN_ACCEL_UNSPRUNG_FRAME_ID};
-    const mrobs_e2e_config_t *cfg[3] = {&mrobs_can_e2e_damper_current_cmd,
-                                        &mrobs_can_e2e_accel_sprung,
-                                        &mrobs_can_e2e_accel_unsprung};
     for (uint32_t c = 0u; c < 3u; ++c) {
-        mrobs_can_frame_t *f = &g_port.f[c];
-        memset(f, 0, sizeof(*f));
-        f->id = ids[c];
-        f->len = 4u;
-        f->flags = MROBS_CAN_FLAG_FD | MROBS_CAN_FLAG_BRS;
-        /* a slowly varying raw value in bytes 2..3 */
-        f->data[2] = (uint8_t)(k * 37u + c);
-        f->data[3] = (uint8_t)((c == 0u) ? 0x13u : 0x00u);
-        (void)mrobs_e2e_protect(cfg[c], &g_tx[c], f->data, 4u);
+        frame(c, k, &g_port.f[c]);
     }
     g_port.n = 3u;
     g_port.next = 0u;

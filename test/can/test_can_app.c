@@ -681,6 +681,30 @@ static void tl_tick(mrobs_app_t *app, uint32_t k, const uint32_t *samples, uint3
     CHECK(mrobs_can_observer_output_unpack(o, out.data, out.len) == 0);
 }
 
+/* The on-time run of all TL_N samples, its core outputs from TL_EVENT on in ref_out. */
+static void tl_reference_run(mrobs_app_t *ref, mrobs_output_t *ref_out)
+{
+    struct mrobs_can_observer_output_t o;
+    tl_init(ref, MROBS_APP_LATE_WINDOW_MAX);
+    for (uint32_t k = 0u; k < TL_N; ++k) {
+        tl_tick(ref, k, &k, 1u, &o);
+        if (k >= TL_EVENT) {
+            ref_out[k - TL_EVENT] = ref->out;
+        }
+    }
+}
+
+/* Samples 0 .. TL_EVENT-1 on time; returns TL_EVENT, the next tick. */
+static uint32_t tl_run_to_event(mrobs_app_t *app)
+{
+    struct mrobs_can_observer_output_t o;
+    uint32_t k;
+    for (k = 0u; k < TL_EVENT; ++k) {
+        tl_tick(app, k, &k, 1u, &o);
+    }
+    return k;
+}
+
 static int same_core(const mrobs_app_t *a, const mrobs_app_t *b)
 {
     return (memcmp(a->obs.x, b->obs.x, sizeof(a->obs.x)) == 0) && (a->obs.i_A == b->obs.i_A) &&
@@ -793,17 +817,9 @@ static void test_timeline_steady_delay(void)
     const uint32_t E = TL_EVENT;
     struct mrobs_can_observer_output_t o;
     uint32_t k;
-    tl_init(&ref, MROBS_APP_LATE_WINDOW_MAX);
+    tl_reference_run(&ref, ref_out);
     tl_init(&app, MROBS_APP_LATE_WINDOW_MAX);
-    for (k = 0u; k < TL_N; ++k) {
-        tl_tick(&ref, k, &k, 1u, &o);
-        if (k >= E) {
-            ref_out[k - E] = ref.out;
-        }
-    }
-    for (k = 0u; k < E; ++k) {
-        tl_tick(&app, k, &k, 1u, &o);
-    }
+    k = tl_run_to_event(&app);
     for (; k < E + 3u; ++k) {
         tl_tick(&app, k, NULL, 0u, &o);
         CHECK(o.status == MROBS_APP_STATUS_DEGRADED);
@@ -840,17 +856,9 @@ static void test_timeline_slip_and_loss(void)
     struct mrobs_can_observer_output_t o;
     mrobs_can_frame_t out;
     uint32_t k, valid = 0u;
-    tl_init(&ref, MROBS_APP_LATE_WINDOW_MAX);
+    tl_reference_run(&ref, ref_out);
     tl_init(&app, MROBS_APP_LATE_WINDOW_MAX);
-    for (k = 0u; k < TL_N; ++k) {
-        tl_tick(&ref, k, &k, 1u, &o);
-        if (k >= E) {
-            ref_out[k - E] = ref.out;
-        }
-    }
-    for (k = 0u; k < E; ++k) {
-        tl_tick(&app, k, &k, 1u, &o);
-    }
+    k = tl_run_to_event(&app);
     for (; k < E + 100u; ++k) { /* sprung sample k-1 with unsprung sample k */
         const uint32_t now = 1000u * k + 500u;
         tl_rx(&app, TL_CUR, k, now - 400u);
