@@ -26,3 +26,12 @@ mrobs_add_test(NAME faults.after_reinit
           --check-after-reinit 0.010
   LABELS faults python TIMEOUT 300
   WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
+# a blackout of every input (vcan0 down) shorter than the outage limit: on the observer's own plant
+# the largest error within 200 ms after a 5-sample blackout stays below 3 mm/s (0.9-1.1 measured on
+# the two paper roads, 2026-12-21; the gap fill and the unsprung gap closure of gain_table.h carry it)
+mrobs_add_test(NAME faults.after_blackout
+  COMMAND ${CMAKE_COMMAND} -E env MROBS_BUILD_DIR=${CMAKE_BINARY_DIR}
+          ${MROBS_PYTHON} ${CMAKE_SOURCE_DIR}/tools/faults/outage_study.py --after-blackout --quick
+          --check-after-blackout 0.003
+  LABELS faults python TIMEOUT 300
+  WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})

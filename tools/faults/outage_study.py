@@ -31,6 +31,11 @@ of that length is then never worse than what the core already accepts for the un
                                                 # RMS by window after it, and when the error is back
                                                 # within the fault campaign's recovery band
   tools/mrobs outage-study --after-reinit --reinit-phases 16   # the same at 16 phases of one road period
+  tools/mrobs outage-study --after-blackout     # instead: gaps of EVERY input (vcan0 down: both
+                                                # accelerometers and the command) of 5, 20 and 45
+                                                # samples, no re-initialisation, 16 phases: largest
+                                                # |error| within 200 ms after, and the time back
+                                                # within the fault campaign's recovery band
 
 Exit: 0 ok, 1 --check-vehicle failed, 2 could not run (one line naming the file or tool).
 """
@@ -98,10 +103,12 @@ def simulate(road: str, plant: str, out: Path, duration_s: float = DURATION_S, s
                             cols["current_cmd_A"], cols["v_rel_true_mps"]])
 
 
-def replay(rec: np.ndarray, ch: int, k0: int, n: int, tbl: Path, work: Path) -> tuple[np.ndarray, list]:
-    """The core over rec with channel ch (1 sprung, 2 unsprung) NaN for n samples from k0."""
+def replay(rec: np.ndarray, ch, k0: int, n: int, tbl: Path, work: Path) -> tuple[np.ndarray, list]:
+    """The core over rec with channel ch (1 sprung, 2 unsprung, 3 command, or a tuple of them) NaN
+    for n samples from k0."""
     x = rec[:, :4].copy()
-    x[k0:k0 + n, ch] = np.nan
+    for c in ((ch,) if isinstance(ch, int) else ch):
+        x[k0:k0 + n, c] = np.nan
     inp, out = work / "in.csv", work / "out.csv"
     np.savetxt(inp, x, delimiter=",", fmt="%.10g", comments="",
                header="t_s,accel_sprung_mps2,accel_unsprung_mps2,current_cmd_A")
@@ -236,6 +243,51 @@ def after_reinit(tbl: Path, work: Path, ts: float, roads, phases_s=REINIT_PHASES
     return rows
 
 
+BLACKOUT_GAPS = (5, 20, 45)                 # --after-blackout gap lengths [samples] (< invalid_after 50)
+BLACKOUT_DURATION_S = 6.0
+
+
+def after_blackout(tbl: Path, work: Path, ts: float, roads, phases_s) -> list[dict]:
+    """A blackout of every input (both accelerometers and the command: vcan0 down, the fault
+    campaign's vcan_down_5ms / 20ms) of n samples, shorter than the outage limit (no
+    re-initialisation): per plant, road and n, over the gap phases, the largest |v_hat - v| within
+    200 ms after the gap and when the error is back within the fault campaign's recovery band of
+    the same run without the gap (settle_ms)."""
+    rows = []
+    after = int(round(AFTER_S / ts))
+    for plant, road in [(p, r) for p in PLANTS for r in roads]:
+        rec = simulate(road, plant, work / "sim.csv", BLACKOUT_DURATION_S)
+        v_nom, _ = replay(rec, 2, 0, 0, tbl, work)
+        e_nom = v_nom - rec[:, 4]
+        k_from = int(round(phases_s[0] / ts))
+        mr_nom = moving_rms(e_nom)
+        mr_nom[~np.isfinite(mr_nom)] = 0.0
+        band = SETTLE_FACTOR * np.maximum(float(np.sqrt(np.mean(e_nom[k_from:] ** 2))), mr_nom)
+        row = {"plant": plant, "road": road, "nominal_rms_mps": float(np.sqrt(np.mean(e_nom[k_from:] ** 2)))}
+        for n in BLACKOUT_GAPS:
+            worst, settle, inval = [], [], False
+            for t0 in phases_s:
+                k0 = int(round(t0 / ts))
+                kc = k0 + n
+                v, st = replay(rec, (1, 2, 3), k0, n, tbl, work)
+                e = v - rec[:, 4]
+                worst.append(float(np.max(np.abs(e[kc:kc + after]))))
+                settle.append(settle_ms(e, band, kc, ts))
+                inval |= "INVALID" in st[k0:kc + after]
+            fin = sorted(settle)
+            row[str(n)] = {"worst_after_mps": max(worst), "mean_after_mps": float(np.mean(worst)),
+                           "settle_ms": [x if np.isfinite(x) else None for x in settle], "invalid": inval,
+                           "settle_min_median_max_ms": [fin[0], fin[len(fin) // 2], fin[-1]]}
+        rows.append(row)
+        show = lambda x: f"{x:.0f}" if np.isfinite(x) else f">{SETTLE_HORIZON_S * 1e3:.0f}"  # noqa: E731
+        print(f"{plant:8s} {road:14s} nominal RMS {1e3 * row['nominal_rms_mps']:5.2f} mm/s | " + " | ".join(
+            f"gap {n}: worst {1e3 * row[str(n)]['worst_after_mps']:6.1f} mm/s, back "
+            + "/".join(show(x) for x in row[str(n)]["settle_min_median_max_ms"]) + " ms, >200 at "
+            + str(sum(1 for x in row[str(n)]["settle_ms"] if x is None or x > 200.0))
+            for n in BLACKOUT_GAPS), flush=True)
+    return rows
+
+
 def on_default_table(fields: dict, title: str, study, ts: float, roads) -> list[dict]:
     """Run study(tbl, work, ts, roads) on the linked gains/default table, written to a temporary folder."""
     with tempfile.TemporaryDirectory(prefix="mrobs-outage-") as tmp:
@@ -266,6 +318,15 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--after-reinit", action="store_true",
                     help=f"instead of the study: the error after the re-initialisation that follows a "
                          f"{REINIT_GAP}-sample unsprung outage, both sensor sets, {len(REINIT_PHASES_S)} phases (~1 min)")
+    ap.add_argument("--after-blackout", action="store_true",
+                    help=f"instead of the study: gaps of every input (vcan0 down) of "
+                         f"{', '.join(map(str, BLACKOUT_GAPS))} samples at 16 phases (or --reinit-phases N) of "
+                         "one 2 Hz period: largest error within 200 ms after, and the time back within the fault "
+                         "campaign's recovery band (min / median / max)")
+    ap.add_argument("--check-after-blackout", type=float, metavar="MPS",
+                    help=f"with --after-blackout: exit 1 if, on the bouc-wen plant, the largest error within "
+                         f"200 ms after the {BLACKOUT_GAPS[0]}-sample blackout exceeds MPS on any road (the test "
+                         "runs --quick with 0.003: 0.9-1.1 mm/s measured on the paper roads, 2026-12-21)")
     ap.add_argument("--reinit-phases", type=int, metavar="N",
                     help="with --after-reinit: N outage starts over one period of the 2 Hz road (10 to 10.5 s) "
                          f"instead of the {len(REINIT_PHASES_S)} at {REINIT_PHASES_S[0]:g}-{REINIT_PHASES_S[-1]:g} s")
@@ -279,9 +340,14 @@ def main(argv: list[str]) -> int:
             ap.error("--check-after-reinit needs --after-reinit")
         if not (0.0 < a.check_after_reinit < 10.0):
             ap.error(f"--check-after-reinit: {a.check_after_reinit!r} m/s outside (0, 10)")
+    if a.check_after_blackout is not None:
+        if not a.after_blackout:
+            ap.error("--check-after-blackout needs --after-blackout")
+        if not (0.0 < a.check_after_blackout < 10.0):
+            ap.error(f"--check-after-blackout: {a.check_after_blackout!r} m/s outside (0, 10)")
     if a.reinit_phases is not None:
-        if not a.after_reinit:
-            ap.error("--reinit-phases needs --after-reinit")
+        if not (a.after_reinit or a.after_blackout):
+            ap.error("--reinit-phases needs --after-reinit or --after-blackout")
         if not (1 <= a.reinit_phases <= 64):
             ap.error(f"--reinit-phases: {a.reinit_phases} outside [1, 64]")
     phases = (REINIT_PHASES_S if a.reinit_phases is None
@@ -297,6 +363,25 @@ def main(argv: list[str]) -> int:
         die(f"{DESIGN}: table.fields unreadable ({type(e).__name__}: {e})")
     roads = ROADS[:2] if a.quick else ROADS
     t_start = time.monotonic()
+    if a.after_blackout:
+        nph = a.reinit_phases or 16
+        bph = tuple(3.0 + 0.5 * i / nph for i in range(nph))
+        rows = on_default_table(
+            fields, f"after a gap of every input (both accelerometers and the command) at {nph} phases "
+                    f"{bph[0]:g}-{bph[-1]:g} s:", functools.partial(after_blackout, phases_s=bph), ts, roads)
+        write_json(a.json, {"schema": "mrobs.outage_study.after_blackout/1", "gaps_samples": list(BLACKOUT_GAPS),
+                            "phases_s": list(bph), "settle_factor": SETTLE_FACTOR, "after_s": AFTER_S,
+                            "rows": rows})
+        print(f"{time.monotonic() - t_start:.0f} s")
+        if a.check_after_blackout is not None:
+            n0 = str(BLACKOUT_GAPS[0])
+            bad = [r for r in rows if r["plant"] == "bouc-wen" and r[n0]["worst_after_mps"] > a.check_after_blackout]
+            for r in bad:
+                print(f"mrobs outage-study: FAIL {r['plant']} {r['road']}: largest error within "
+                      f"{int(AFTER_S * 1e3)} ms after a {n0}-sample blackout {1e3 * r[n0]['worst_after_mps']:.1f} mm/s "
+                      f"> {1e3 * a.check_after_blackout:.1f} mm/s", file=sys.stderr)
+            return 1 if bad else 0
+        return 0
     if a.after_reinit:
         rows = on_default_table(
             fields, f"after a {REINIT_GAP}-sample unsprung outage (INVALID, re-initialisation when it ends) at "

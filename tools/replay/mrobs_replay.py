@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """tools/mrobs replay: run the observer core (host build) over a logged drive.
 
-    tools/mrobs replay --in LOG.csv --out EST.csv [--gains DIR] [--cmd-applied]
+    tools/mrobs replay --in LOG.csv --out EST.csv [--gains DIR] [--cmd-applied] [--flags]
 
 LOG.csv: header with t_s,accel_sprung_mps2,accel_unsprung_mps2,current_cmd_A (extra columns
 ignored; current_meas_A used if present), one row per 1 ms sample; nan marks an invalid sample
@@ -9,7 +9,9 @@ ignored; current_meas_A used if present), one row per 1 ms sample; nan marks an 
 a lost sample is a row of nan, not a gap. EST.csv: t_s,v_rel_est_mps,status, one row per input
 row; status VALID, DEGRADED (an input rejected, or the 2 s warm-up after the start and after an
 INVALID stretch: the estimate is converging) or INVALID (after the gains' invalid_after_samples
-consecutive rejected samples, 50 in gains/default; v = 0).
+consecutive rejected samples, 50 in gains/default; v = 0). --flags adds a column flags: the step's
+MROBS_F_* event bits (firmware/core/include/mrobs/observer.h) in hex, e.g. 0x800 while the
+Kalman acquisition runs, 0x003 for a sample with both accelerations rejected.
 Command timing: row k's current_cmd_A is taken as the command ISSUED at t_k (held until t_k+1,
 as host_sim writes it and an ECU logs it), so the core's step k gets row k-1's command, the one in
 effect while row k's accelerations built up; --cmd-applied: the column already holds that.
@@ -127,11 +129,14 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--gains", type=Path, help="gains/<name>/ folder (default gains/default, linked in)")
     ap.add_argument("--cmd-applied", action="store_true",
                     help="current_cmd_A of row k is the command in effect over (t_k-1, t_k] (no one-row shift)")
+    ap.add_argument("--flags", action="store_true",
+                    help="add a column flags: the MROBS_F_* event bits of each step (observer.h), hex")
     ns = ap.parse_args(argv)
     exe = BUILD / "tools" / "replay" / "mrobs-replay"
     if not exe.exists():
         die(f"{exe}: not built (cmake --build {BUILD} --target mrobs-replay)")
-    cmd = [str(exe), "--in", str(ns.inp), "--out", str(ns.out)] + (["--cmd-applied"] if ns.cmd_applied else [])
+    cmd = [str(exe), "--in", str(ns.inp), "--out", str(ns.out)] + (["--cmd-applied"] if ns.cmd_applied else []) + \
+        (["--flags"] if ns.flags else [])
     with tempfile.TemporaryDirectory(prefix="mrobs-replay-") as tmp:
         if ns.format == "candump" or (ns.format == "auto" and is_candump(ns.inp)):
             csv_path = Path(tmp) / "candump.csv"

@@ -1,7 +1,7 @@
 /*
  * mrobs-replay: run the observer core (host build) over a logged drive.
  *
- *   mrobs-replay --in LOG.csv --out EST.csv [--table FILE.bin] [--cmd-applied]
+ *   mrobs-replay --in LOG.csv --out EST.csv [--table FILE.bin] [--cmd-applied] [--flags]
  *
  * Input: a header row naming at least t_s, accel_sprung_mps2, accel_unsprung_mps2, current_cmd_A
  * (any order; other columns ignored; optional current_meas_A is used when present), then one
@@ -15,7 +15,8 @@
  * --cmd-applied: the column already holds the command in effect over the interval ending at t_k.
  * Output: header t_s,v_rel_est_mps,status and one row per input row in the same order (t_s as
  * written in the input, v with 9 significant digits, status VALID/DEGRADED/INVALID), written to
- * EST.csv.tmp and renamed on success (a malformed file leaves no partial output).
+ * EST.csv.tmp and renamed on success (a malformed file leaves no partial output). --flags adds a
+ * fourth column, flags: the step's MROBS_F_* event bits (observer.h) as 0x-prefixed hex.
  * Exit: 0 ok; 1 malformed input, with one line "mrobs-replay: error: FILE:LINE: reason"; 2 usage,
  * I/O or gain-table error. --table: raw mrobs_gain_table_t bytes (tools/replay/mrobs_replay.py
  * packs gains/<name>/design.json); default: the linked gains/default table.
@@ -42,7 +43,7 @@ static const char *const COL_NAMES[N_COLS] = {"t_s", "accel_sprung_mps2", "accel
 
 static int usage(void)
 {
-    fprintf(stderr, "usage: mrobs-replay --in LOG.csv --out EST.csv [--table FILE.bin] [--cmd-applied]\n");
+    fprintf(stderr, "usage: mrobs-replay --in LOG.csv --out EST.csv [--table FILE.bin] [--cmd-applied] [--flags]\n");
     return 2;
 }
 
@@ -145,6 +146,7 @@ int main(int argc, char **argv)
     double t_prev = 0.0;
     unsigned long blank_line = 0;
     int cmd_applied = 0;
+    int with_flags = 0;
     double cmd_prev = 0.0;
 
     for (i = 1; i < argc; ++i) {
@@ -156,6 +158,8 @@ int main(int argc, char **argv)
             table_path = argv[++i];
         } else if (strcmp(argv[i], "--cmd-applied") == 0) {
             cmd_applied = 1;
+        } else if (strcmp(argv[i], "--flags") == 0) {
+            with_flags = 1;
         } else {
             return usage();
         }
@@ -238,7 +242,7 @@ int main(int argc, char **argv)
         fclose(in);
         return 2;
     }
-    fprintf(out, "t_s,v_rel_est_mps,status\n");
+    fprintf(out, with_flags ? "t_s,v_rel_est_mps,status,flags\n" : "t_s,v_rel_est_mps,status\n");
 
 #define MALFORMED(...)                                                                             \
     do {                                                                                           \
@@ -318,7 +322,12 @@ int main(int argc, char **argv)
                         ((col[COL_MEAS] >= 0 && !isnan(v[COL_MEAS])) ? MROBS_IN_MEAS_OK : 0u);
         (void)mrobs_observer_step(&obs, &s, &o);
         counts[o.status]++;
-        fprintf(out, "%s,%.9g,%s\n", fields[col[COL_T]], (double)o.v_rel_mps, status_name(o.status));
+        if (with_flags) {
+            fprintf(out, "%s,%.9g,%s,0x%03X\n", fields[col[COL_T]], (double)o.v_rel_mps, status_name(o.status),
+                    (unsigned)o.flags);
+        } else {
+            fprintf(out, "%s,%.9g,%s\n", fields[col[COL_T]], (double)o.v_rel_mps, status_name(o.status));
+        }
         ++rows;
     }
     if (ferror(in)) {

@@ -124,6 +124,39 @@ def test_nan_rows_are_passed_as_invalid_samples(tmp_path, trace):
     assert all(o[1] not in ("nan", "inf", "-inf") for o in out)
 
 
+def test_flags_column_names_the_events(tmp_path, trace):
+    """--flags: a fourth column with the step's MROBS_F_* bits, read from observer.h (not copied):
+    no REINIT (init is not a re-initialisation, and no outage here), WARMUP through the warm-up, ACQUIRING for the Kalman acquisition's
+    MROBS_ACQ_S, REJ_SPRUNG and REJ_UNSPRUNG exactly on the rows with a NaN in that channel."""
+    hdr = (ROOT / "firmware" / "core" / "include" / "mrobs" / "observer.h").read_text()
+    bit = {m.group(1): 1 << int(m.group(2)) for m in
+           re.finditer(r"#define MROBS_F_(\w+) \(\(uint32_t\)1u << (\d+)\)", hdr)}
+    acq = round(float(re.search(r"#define MROBS_ACQ_S ([0-9.]+)f", hdr).group(1)) * 1000.0)
+    _, rows = trace
+    rows = [list(r) for r in rows[:WARMUP + 300]]
+    a = WARMUP + 100
+    for k in range(a, a + 3):
+        rows[k][0] = float("nan")
+    rows[a + 1][1] = float("nan")
+    log = tmp_path / "drive.csv"
+    write_csv(log, rows)
+    res = replay(log, tmp_path / "est.csv", "--flags")
+    assert res.returncode == 0, res.stderr
+    lines = (tmp_path / "est.csv").read_text().splitlines()
+    assert lines[0] == "t_s,v_rel_est_mps,status,flags"
+    fl = [int(ln.split(",")[3], 16) for ln in lines[1:]]
+    assert len(fl) == len(rows) and all(ln.split(",")[3].startswith("0x") for ln in lines[1:])
+    assert not any(f & bit["REINIT"] for f in fl)
+    assert all(f & bit["WARMUP"] for f in fl[:WARMUP]) and not any(f & bit["WARMUP"] for f in fl[WARMUP:])
+    assert [bool(f & bit["ACQUIRING"]) for f in fl] == [k < acq for k in range(len(fl))]
+    assert [k for k, f in enumerate(fl) if f & bit["REJ_SPRUNG"]] == [a, a + 1, a + 2]
+    assert [k for k, f in enumerate(fl) if f & bit["REJ_UNSPRUNG"]] == [a + 1]
+    # the estimate column is the one written without --flags
+    res = replay(log, tmp_path / "plain.csv")
+    assert res.returncode == 0, res.stderr
+    assert [o[1] for o in read_out(tmp_path / "plain.csv")] == [ln.split(",")[1] for ln in lines[1:]]
+
+
 def test_command_timing_applied_column(tmp_path, trace):
     # --cmd-applied: the column already holds the command in effect (the golden inputs as they are)
     _, rows = trace
