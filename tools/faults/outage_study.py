@@ -244,7 +244,8 @@ def after_reinit(tbl: Path, work: Path, ts: float, roads, phases_s=REINIT_PHASES
 
 
 BLACKOUT_GAPS = (5, 20, 45)                 # --after-blackout gap lengths [samples] (< invalid_after 50)
-BLACKOUT_DURATION_S = 6.0
+BLACKOUT_DURATION_S = 7.0
+BLACKOUT_AFTER_S = 2.5                      # the status and VALID error looked at up to here after the gap
 
 
 def after_blackout(tbl: Path, work: Path, ts: float, roads, phases_s) -> list[dict]:
@@ -265,7 +266,8 @@ def after_blackout(tbl: Path, work: Path, ts: float, roads, phases_s) -> list[di
         band = SETTLE_FACTOR * np.maximum(float(np.sqrt(np.mean(e_nom[k_from:] ** 2))), mr_nom)
         row = {"plant": plant, "road": road, "nominal_rms_mps": float(np.sqrt(np.mean(e_nom[k_from:] ** 2)))}
         for n in BLACKOUT_GAPS:
-            worst, settle, inval = [], [], False
+            worst, settle, inval, wvalid, degr = [], [], False, [], []
+            k1s = int(round(BLACKOUT_AFTER_S / ts))
             for t0 in phases_s:
                 k0 = int(round(t0 / ts))
                 kc = k0 + n
@@ -274,16 +276,25 @@ def after_blackout(tbl: Path, work: Path, ts: float, roads, phases_s) -> list[di
                 worst.append(float(np.max(np.abs(e[kc:kc + after]))))
                 settle.append(settle_ms(e, band, kc, ts))
                 inval |= "INVALID" in st[k0:kc + after]
+                ok = np.array([x == "VALID" for x in st[kc:kc + k1s]])
+                ev = np.abs(e[kc:kc + k1s])[ok]
+                wvalid.append(float(np.max(ev)) if len(ev) else 0.0)
+                deg = [k for k in range(kc, kc + k1s) if st[k] != "VALID"]
+                degr.append((deg[-1] + 1 - kc) * ts * 1e3 if deg else 0.0)
             fin = sorted(settle)
             row[str(n)] = {"worst_after_mps": max(worst), "mean_after_mps": float(np.mean(worst)),
                            "settle_ms": [x if np.isfinite(x) else None for x in settle], "invalid": inval,
-                           "settle_min_median_max_ms": [fin[0], fin[len(fin) // 2], fin[-1]]}
+                           "settle_min_median_max_ms": [fin[0], fin[len(fin) // 2], fin[-1]],
+                           "worst_valid_after_mps": max(wvalid),
+                           "degraded_after_ms_median_max": [float(np.median(degr)), max(degr)]}
         rows.append(row)
         show = lambda x: f"{x:.0f}" if np.isfinite(x) else f">{SETTLE_HORIZON_S * 1e3:.0f}"  # noqa: E731
         print(f"{plant:8s} {road:14s} nominal RMS {1e3 * row['nominal_rms_mps']:5.2f} mm/s | " + " | ".join(
             f"gap {n}: worst {1e3 * row[str(n)]['worst_after_mps']:6.1f} mm/s, back "
             + "/".join(show(x) for x in row[str(n)]["settle_min_median_max_ms"]) + " ms, >200 at "
             + str(sum(1 for x in row[str(n)]["settle_ms"] if x is None or x > 200.0))
+            + f", VALID within {BLACKOUT_AFTER_S:g} s after: worst {1e3 * row[str(n)]['worst_valid_after_mps']:.1f} mm/s, DEGRADED "
+            + "/".join(f"{x:.0f}" for x in row[str(n)]["degraded_after_ms_median_max"]) + " ms after"
             for n in BLACKOUT_GAPS), flush=True)
     return rows
 
