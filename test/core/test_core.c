@@ -921,6 +921,133 @@ static uint32_t xs32(uint32_t *s)
     return x;
 }
 
+/* Settling after a gap (observer.h): the tracked standard deviation of the gap-induced velocity
+ * error. Reference: the documented model evaluated here in double, on a case where it is exact
+ * arithmetic: zero gains (so P+ = P-, and v's row of F is [0, 1, 0], so P_vv only accumulates
+ * Ts^2 var), acquisition off, an unsprung signal whose increments are all +-d (so q = d^2 after
+ * the exponential mean has converged, computed with the same recursion), an unsprung-only gap of
+ * n samples. Then sd at the m-th gap sample = Ts sqrt(sum_{i<=m} i^2 (q - 2 sn^2) + (2i - 1) sn^2),
+ * at the closure both parts times 1/2 (observer.c, gap_close_unsprung), and with
+ * zero gains it never decays, so the tracking ends at the cap, MROBS_GAP_SETTLE_MAX_S after the
+ * gap. Tolerance 1e-4 relative: a few hundred float roundings of numbers of one sign. Also: 0 and
+ * no flag before any gap, the flag exactly above MROBS_GAP_SETTLED_V_MPS, an outage (INVALID)
+ * ends it, and with the test table's real gains it ends by itself, before the cap. */
+static void test_gap_error_sd(void)
+{
+    mrobs_gain_table_t t;
+    mrobs_observer_t obs;
+    mrobs_output_t out;
+    const double d = 0.2, sn2 = (double)MROBS_ACQ_NOISE_MPS2 * (double)MROBS_ACQ_NOISE_MPS2;
+    const uint32_t n = 10u, pre = 3000u;
+    uint32_t k, j, s, ok_pre = 1u, ok_gap = 1u, ok_flag = 1u, gains;
+    double q = 0.0, alpha, pw = 0.0, pn = 0.0, worst = 0.0;
+    float au = 0.0f;
+    for (gains = 0u; gains <= 1u; ++gains) {
+        test_table_make(&t, 4u);
+        if (gains == 0u) {
+            for (j = 0; j < MROBS_N_VERTICES; ++j) {
+                for (s = 0; s < MROBS_MAX_STATES; ++s) {
+                    t.gain[j][s] = 0.0f;
+                }
+            }
+        }
+        test_table_seal(&t);
+        CHECK(mrobs_observer_init(&obs, &t) == MROBS_OK && mrobs_observer_set_acquisition(&obs, 0.0f) == MROBS_OK,
+              "init, acquisition off");
+        alpha = (double)(t.Ts_s / MROBS_GAP_Q_TAU_S);
+        q = 0.0;
+        au = 0.0f;
+        for (k = 0; k < pre; ++k) {
+            mrobs_input_t in;
+            au = au + (float)((((k / 50u) % 2u) == 0u) ? d : -d); /* a triangle, increments +-d */
+            in = clean(0.3f * sinf(0.01f * (float)k), au, 0.2f);
+            (void)mrobs_observer_step(&obs, &in, &out);
+            if (k > 0u) {
+                const double inc = (double)(float)((((k / 50u) % 2u) == 0u) ? d : -d);
+                q = q + alpha * (inc * inc - q);
+            }
+            ok_pre &= (uint32_t)(out.gap_error_sd_mps == 0.0f && (out.flags & MROBS_F_GAP_SETTLING) == 0u);
+        }
+        pw = 0.0;
+        pn = 0.0;
+        for (k = 0; k <= n; ++k) {
+            mrobs_input_t in = clean(0.3f * sinf(0.01f * (float)(pre + k)), au, 0.2f);
+            const double m = (double)(k + 1u);
+            double want;
+            if (k < n) {
+                in.valid_flags &= ~MROBS_IN_UNSPRUNG_OK; /* the gap: n samples */
+                pw += m * m * ((q - 2.0 * sn2) > 0.0 ? (q - 2.0 * sn2) : 0.0);
+                pn += (2.0 * m - 1.0) * sn2;
+            } else {
+                pw *= 0.5; /* the closure */
+                pn *= 0.5;
+            }
+            want = (double)t.Ts_s * sqrt(pw + pn);
+            (void)mrobs_observer_step(&obs, &in, &out);
+            if (gains == 0u) {
+                const double rel = fabs((double)out.gap_error_sd_mps - want) / want;
+                worst = (rel > worst) ? rel : worst;
+                ok_gap &= (uint32_t)(rel <= 1e-4);
+            }
+            ok_flag &= (uint32_t)(((out.flags & MROBS_F_GAP_SETTLING) != 0u) ==
+                                  (out.gap_error_sd_mps > MROBS_GAP_SETTLED_V_MPS));
+        }
+        if (gains == 0u) {
+            CHECK((out.gap_error_sd_mps > MROBS_GAP_SETTLED_V_MPS), "the case crosses the bar (sd %.3g m/s)", (double)out.gap_error_sd_mps);
+            /* zero gains: no decay, so the cap ends it, round(MROBS_GAP_SETTLE_MAX_S / Ts) after the gap */
+            {
+                const uint32_t cap = (uint32_t)(MROBS_GAP_SETTLE_MAX_S / t.Ts_s + 0.5f);
+                uint32_t last_tracked = 0u;
+                for (k = 2u; k <= cap + 2u; ++k) {
+                    mrobs_input_t in = clean(0.0f, au, 0.2f);
+                    (void)mrobs_observer_step(&obs, &in, &out);
+                    if (out.gap_error_sd_mps > 0.0f) {
+                        last_tracked = k;
+                    }
+                }
+                CHECK(last_tracked == cap, "zero gains: tracked up to the cap (%u samples after the gap, cap %u)",
+                      (unsigned)last_tracked, (unsigned)cap);
+            }
+        } else {
+            /* real gains: the gap's error decays and the tracking ends by itself */
+            uint32_t end = 0u;
+            for (k = 1u; (k < 20000u) && (end == 0u); ++k) {
+                mrobs_input_t in = clean(0.0f, au, 0.2f);
+                (void)mrobs_observer_step(&obs, &in, &out);
+                if (out.gap_error_sd_mps == 0.0f) {
+                    end = k;
+                }
+            }
+            CHECK(end > 0u && end < (uint32_t)(MROBS_GAP_SETTLE_MAX_S / t.Ts_s), "test gains: settled after %u samples",
+                  (unsigned)end);
+            test_printf("gap error sd: test gains settled %u samples after a %u-sample unsprung gap\n", (unsigned)end,
+                        (unsigned)n);
+            /* an outage ends the tracking: INVALID outputs 0, and 0 after the re-initialisation */
+            for (k = 0; k < 5u; ++k) {
+                mrobs_input_t in = clean(0.0f, au, 0.2f);
+                in.valid_flags &= ~MROBS_IN_UNSPRUNG_OK;
+                (void)mrobs_observer_step(&obs, &in, &out);
+            }
+            CHECK(out.gap_error_sd_mps > 0.0f, "a new gap is tracked");
+            for (k = 0; k < t.invalid_after_samples; ++k) {
+                mrobs_input_t in = clean(0.0f, au, 0.2f);
+                in.valid_flags &= ~MROBS_IN_UNSPRUNG_OK;
+                (void)mrobs_observer_step(&obs, &in, &out);
+            }
+            CHECK(out.status == MROBS_STATUS_INVALID && out.gap_error_sd_mps == 0.0f, "INVALID: sd 0");
+            {
+                mrobs_input_t in = clean(0.0f, au, 0.2f);
+                (void)mrobs_observer_step(&obs, &in, &out);
+                CHECK((out.flags & MROBS_F_REINIT) != 0u && out.gap_error_sd_mps == 0.0f, "re-init: sd 0");
+            }
+        }
+    }
+    CHECK(ok_pre != 0u, "no gap yet: sd 0, no GAP_SETTLING");
+    CHECK(ok_gap != 0u, "sd through the gap and at the closure = the documented model (worst %.2g relative)", worst);
+    CHECK(ok_flag != 0u, "GAP_SETTLING exactly when sd > MROBS_GAP_SETTLED_V_MPS");
+    test_printf("gap error sd: zero gains, %u-sample unsprung gap: model within %.2g relative\n", (unsigned)n, worst);
+}
+
 static void test_bounds(void)
 {
     mrobs_gain_table_t t;
@@ -1338,7 +1465,7 @@ static int run(int argc, const char **argv)
     if (all || strcmp(g, "tables") == 0) { test_tables(); ran = 1; }
     if (all || strcmp(g, "samples") == 0) { test_samples(); ran = 1; }
     if (all || strcmp(g, "status") == 0) { test_status(); test_restart_keeps_bias(); test_warm_start(); ran = 1; }
-    if (all || strcmp(g, "outage") == 0) { test_outage_limits(); test_gap_closure(); ran = 1; }
+    if (all || strcmp(g, "outage") == 0) { test_outage_limits(); test_gap_closure(); test_gap_error_sd(); ran = 1; }
     if (all || strcmp(g, "bounds") == 0) { test_bounds(); ran = 1; }
     if (all || strcmp(g, "fuzz") == 0) {
         test_fuzz((argc > 2) ? (uint32_t)strtoul(argv[2], NULL, 10) : 2000000u);

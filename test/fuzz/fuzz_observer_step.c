@@ -27,6 +27,10 @@
  *   - ACQUIRING only within round(MROBS_ACQ_S / Ts) steps of a (re)initialisation (observer.h,
  *     "Kalman acquisition"; it may end earlier, on a covariance overflow with an extreme table),
  *     and then x[B] unchanged from the step before (b is not corrected while acquiring);
+ *   - gap_error_sd_mps finite and >= 0; > 0 on every non-INVALID step with an accelerometer sample
+ *     rejected, and only within round(MROBS_GAP_SETTLE_MAX_S / Ts) steps of such a step since the
+ *     last (re)initialisation; GAP_SETTLING exactly when it exceeds MROBS_GAP_SETTLED_V_MPS
+ *     (observer.h, "Settling after a gap"; up to the rounding of the core's square root);
  *   - never NUMERIC_FAULT with a validated table (observer.h: "never expected");
  *   - INVALID: all estimates 0; otherwise states inside [state_min, state_max], premises inside
  *     their sectors, memberships in [0, 1] summing to 1, v_rel == x[V], innovation 0 without the
@@ -49,6 +53,8 @@ typedef struct model {
     uint32_t clean;          /* a sample with every required input accepted since (re)init */
     uint32_t hold_on_return; /* the current INVALID interrupted a running estimate */
     float b_prev;            /* x[B] of the previous output */
+    uint32_t gap_seen;       /* an accelerometer sample rejected since (re)init */
+    uint32_t since_gap;      /* steps since the last rejected accelerometer sample */
     uint32_t degraded, consecutive, consecutive_uc, since_init, invalid;
 } model_t;
 
@@ -66,6 +72,7 @@ static void require_all_zero(const mrobs_output_t *o, const char *why)
         FUZZ_REQUIRE(fuzz_bits_of_f32(o->premise[j]) == 0u, "%s: premise[%u]", why, j);
     }
     FUZZ_REQUIRE(fuzz_bits_of_f32(o->innovation_mps2) == 0u, "%s: innovation", why);
+    FUZZ_REQUIRE(fuzz_bits_of_f32(o->gap_error_sd_mps) == 0u, "%s: gap_error_sd", why);
 }
 
 static void require_finite_outputs(const mrobs_output_t *o)
@@ -73,6 +80,8 @@ static void require_finite_outputs(const mrobs_output_t *o)
     FUZZ_REQUIRE(fuzz_finite_f32(o->v_rel_mps), "v_rel %g", (double)o->v_rel_mps);
     FUZZ_REQUIRE(fuzz_finite_f32(o->current_A), "current %g", (double)o->current_A);
     FUZZ_REQUIRE(fuzz_finite_f32(o->innovation_mps2), "innovation %g", (double)o->innovation_mps2);
+    FUZZ_REQUIRE(fuzz_finite_f32(o->gap_error_sd_mps) && o->gap_error_sd_mps >= 0.0f, "gap_error_sd %g",
+                 (double)o->gap_error_sd_mps);
     for (unsigned s = 0; s < MROBS_MAX_STATES; ++s) {
         FUZZ_REQUIRE(fuzz_finite_f32(o->x[s]), "x[%u] %g", s, (double)o->x[s]);
     }
@@ -181,6 +190,31 @@ static void step_and_check(mrobs_observer_t *obs, const mrobs_gain_table_t *t, m
         FUZZ_REQUIRE(((o.flags & MROBS_F_WARMUP) != 0u) == warmup, "WARMUP flags 0x%x since %u", o.flags,
                      (unsigned)m->since_init);
         want = (rejected || (meas_flag && !meas_ok) || warmup) ? MROBS_STATUS_DEGRADED : MROBS_STATUS_VALID;
+        /* settling after a gap (observer.h): the tracked error of the last gap */
+        if (reinit) {
+            m->gap_seen = 0u;
+        }
+        if (!as_ok || !au_ok) {
+            m->gap_seen = 1u;
+            m->since_gap = 0u;
+        } else {
+            m->since_gap++;
+        }
+        {
+            const double sd = (double)o.gap_error_sd_mps;
+            const double bar = (double)MROBS_GAP_SETTLED_V_MPS;
+            const uint32_t settle_n = (uint32_t)((double)MROBS_GAP_SETTLE_MAX_S / (double)t->Ts_s + 0.5);
+            const int settling = (o.flags & MROBS_F_GAP_SETTLING) != 0u;
+            FUZZ_REQUIRE((as_ok && au_ok) || (sd > 0.0), "accelerometer rejected, gap_error_sd %a", sd);
+            FUZZ_REQUIRE(sd == 0.0 || (m->gap_seen && m->since_gap <= settle_n),
+                         "gap_error_sd %a without a gap (seen %u, %u steps since)", sd, (unsigned)m->gap_seen,
+                         (unsigned)m->since_gap);
+            FUZZ_REQUIRE(!settling || (sd >= bar * (1.0 - 1e-6)), "GAP_SETTLING with gap_error_sd %a", sd);
+            FUZZ_REQUIRE(settling || (sd <= bar * (1.0 + 1e-6)), "no GAP_SETTLING with gap_error_sd %a", sd);
+        }
+    }
+    if (want == MROBS_STATUS_INVALID) {
+        m->gap_seen = 0u; /* an outage ends the tracking (the re-initialisation starts afresh) */
     }
     if (want == MROBS_STATUS_INVALID) {
         m->invalid_samples++;

@@ -103,17 +103,17 @@ def simulate(road: str, plant: str, out: Path, duration_s: float = DURATION_S, s
                             cols["current_cmd_A"], cols["v_rel_true_mps"]])
 
 
-def replay(rec: np.ndarray, ch, k0: int, n: int, tbl: Path, work: Path) -> tuple[np.ndarray, list]:
+def replay(rec: np.ndarray, ch, k0: int, n: int, tbl: Path, work: Path, sd: list | None = None) -> tuple[np.ndarray, list]:
     """The core over rec with channel ch (1 sprung, 2 unsprung, 3 command, or a tuple of them) NaN
-    for n samples from k0."""
+    for n samples from k0. sd: if a list, filled with the core's gap_error_sd_mps per sample."""
     x = rec[:, :4].copy()
     for c in ((ch,) if isinstance(ch, int) else ch):
         x[k0:k0 + n, c] = np.nan
     inp, out = work / "in.csv", work / "out.csv"
     np.savetxt(inp, x, delimiter=",", fmt="%.10g", comments="",
                header="t_s,accel_sprung_mps2,accel_unsprung_mps2,current_cmd_A")
-    r = subprocess.run([str(REPLAY), "--in", str(inp), "--out", str(out), "--table", str(tbl)],
-                       capture_output=True, text=True)
+    r = subprocess.run([str(REPLAY), "--in", str(inp), "--out", str(out), "--table", str(tbl),
+                        *(["--flags"] if sd is not None else [])], capture_output=True, text=True)
     if r.returncode != 0:
         die(f"{REPLAY}: exit {r.returncode}: {r.stderr.strip()}")
     v, st = [], []
@@ -123,6 +123,8 @@ def replay(rec: np.ndarray, ch, k0: int, n: int, tbl: Path, work: Path) -> tuple
             p = line.rstrip("\n").split(",")
             v.append(float(p[1]))
             st.append(p[2])
+            if sd is not None:
+                sd.append(float(p[4]))
     return np.array(v), st
 
 
@@ -245,6 +247,8 @@ def after_reinit(tbl: Path, work: Path, ts: float, roads, phases_s=REINIT_PHASES
 
 BLACKOUT_GAPS = (5, 20, 45)                 # --after-blackout gap lengths [samples] (< invalid_after 50)
 BLACKOUT_DURATION_S = 7.0
+SD_Z_MAX = 1.5                               # --check-after-blackout: largest RMS(gap error / predicted sd)
+SD_Z_GAPS = (5, 20)                          # ... checked on these gap lengths
 BLACKOUT_AFTER_S = 2.5                      # the status and VALID error looked at up to here after the gap
 
 
@@ -266,13 +270,21 @@ def after_blackout(tbl: Path, work: Path, ts: float, roads, phases_s) -> list[di
         band = SETTLE_FACTOR * np.maximum(float(np.sqrt(np.mean(e_nom[k_from:] ** 2))), mr_nom)
         row = {"plant": plant, "road": road, "nominal_rms_mps": float(np.sqrt(np.mean(e_nom[k_from:] ** 2)))}
         for n in BLACKOUT_GAPS:
-            worst, settle, inval, wvalid, degr = [], [], False, [], []
+            worst, settle, inval, wvalid, degr, zrms = [], [], False, [], [], []
             k1s = int(round(BLACKOUT_AFTER_S / ts))
             for t0 in phases_s:
                 k0 = int(round(t0 / ts))
                 kc = k0 + n
-                v, st = replay(rec, (1, 2, 3), k0, n, tbl, work)
+                sd = []
+                v, st = replay(rec, (1, 2, 3), k0, n, tbl, work, sd)
                 e = v - rec[:, 4]
+                # the core's own prediction of the gap's error (observer.h "Settling after a gap")
+                # against the gap-induced error (this run less the run without the gap: same noise)
+                sdw = np.array(sd[kc:kc + k1s])
+                dew = (v - v_nom)[kc:kc + k1s]
+                tracked = sdw > 0
+                if tracked.any():
+                    zrms.append(float(np.sqrt(np.mean((dew[tracked] / sdw[tracked]) ** 2))))
                 worst.append(float(np.max(np.abs(e[kc:kc + after]))))
                 settle.append(settle_ms(e, band, kc, ts))
                 inval |= "INVALID" in st[k0:kc + after]
@@ -286,7 +298,8 @@ def after_blackout(tbl: Path, work: Path, ts: float, roads, phases_s) -> list[di
                            "settle_ms": [x if np.isfinite(x) else None for x in settle], "invalid": inval,
                            "settle_min_median_max_ms": [fin[0], fin[len(fin) // 2], fin[-1]],
                            "worst_valid_after_mps": max(wvalid),
-                           "degraded_after_ms_median_max": [float(np.median(degr)), max(degr)]}
+                           "degraded_after_ms_median_max": [float(np.median(degr)), max(degr)],
+                           "sd_z_rms_median": float(np.median(zrms)) if zrms else None}
         rows.append(row)
         show = lambda x: f"{x:.0f}" if np.isfinite(x) else f">{SETTLE_HORIZON_S * 1e3:.0f}"  # noqa: E731
         print(f"{plant:8s} {road:14s} nominal RMS {1e3 * row['nominal_rms_mps']:5.2f} mm/s | " + " | ".join(
@@ -295,6 +308,8 @@ def after_blackout(tbl: Path, work: Path, ts: float, roads, phases_s) -> list[di
             + str(sum(1 for x in row[str(n)]["settle_ms"] if x is None or x > 200.0))
             + f", VALID within {BLACKOUT_AFTER_S:g} s after: worst {1e3 * row[str(n)]['worst_valid_after_mps']:.1f} mm/s, DEGRADED "
             + "/".join(f"{x:.0f}" for x in row[str(n)]["degraded_after_ms_median_max"]) + " ms after"
+            + (f", error / predicted sd RMS {row[str(n)]['sd_z_rms_median']:.2f}" if row[str(n)]["sd_z_rms_median"]
+               is not None else "")
             for n in BLACKOUT_GAPS), flush=True)
     return rows
 
@@ -391,7 +406,16 @@ def main(argv: list[str]) -> int:
                 print(f"mrobs outage-study: FAIL {r['plant']} {r['road']}: largest error within "
                       f"{int(AFTER_S * 1e3)} ms after a {n0}-sample blackout {1e3 * r[n0]['worst_after_mps']:.1f} mm/s "
                       f"> {1e3 * a.check_after_blackout:.1f} mm/s", file=sys.stderr)
-            return 1 if bad else 0
+            # the core's predicted gap error must not be optimistic on its own model: RMS of
+            # error / sd (median over phases) <= SD_Z_MAX for the gaps up to SD_Z_GAPS (the 45-sample
+            # blackout on the paper roads is 2.1: the random-walk fill model misses a smooth signal's
+            # curvature over long gaps, tools/faults/README.md)
+            badz = [(r, n) for r in rows for n in map(str, SD_Z_GAPS) if r["plant"] == "bouc-wen" and
+                    (r[n]["sd_z_rms_median"] is None or r[n]["sd_z_rms_median"] > SD_Z_MAX)]
+            for r, n in badz:
+                print(f"mrobs outage-study: FAIL {r['plant']} {r['road']}: {n}-sample blackout: gap error / predicted "
+                      f"sd RMS {r[n]['sd_z_rms_median']} > {SD_Z_MAX} (gap_error_sd_mps optimistic)", file=sys.stderr)
+            return 1 if (bad or badz) else 0
         return 0
     if a.after_reinit:
         rows = on_default_table(

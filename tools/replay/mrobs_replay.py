@@ -9,9 +9,11 @@ ignored; current_meas_A used if present), one row per 1 ms sample; nan marks an 
 a lost sample is a row of nan, not a gap. EST.csv: t_s,v_rel_est_mps,status, one row per input
 row; status VALID, DEGRADED (an input rejected, or the 2 s warm-up after the start and after an
 INVALID stretch: the estimate is converging) or INVALID (after the gains' invalid_after_samples
-consecutive rejected samples, 50 in gains/default; v = 0). --flags adds a column flags: the step's
-MROBS_F_* event bits (firmware/core/include/mrobs/observer.h) in hex, e.g. 0x800 while the
-Kalman acquisition runs, 0x003 for a sample with both accelerations rejected.
+consecutive rejected samples, 50 in gains/default; v = 0). --flags adds two columns: flags, the
+step's MROBS_F_* event bits (firmware/core/include/mrobs/observer.h) in hex, e.g. 0x0800 while the
+Kalman acquisition runs, 0x0003 for a sample with both accelerations rejected, 0x1000 while the
+error an input gap left is predicted above 2 mm/s; and gap_error_sd_mps, that prediction (the
+standard deviation of the velocity error the last gap left, 0 when none is tracked).
 Command timing: row k's current_cmd_A is taken as the command ISSUED at t_k (held until t_k+1,
 as host_sim writes it and an ECU logs it), so the core's step k gets row k-1's command, the one in
 effect while row k's accelerations built up; --cmd-applied: the column already holds that.
@@ -130,7 +132,8 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--cmd-applied", action="store_true",
                     help="current_cmd_A of row k is the command in effect over (t_k-1, t_k] (no one-row shift)")
     ap.add_argument("--flags", action="store_true",
-                    help="add a column flags: the MROBS_F_* event bits of each step (observer.h), hex")
+                    help="add the columns flags (the MROBS_F_* event bits of each step, observer.h, hex) and "
+                         "gap_error_sd_mps (the predicted error an input gap left)")
     ns = ap.parse_args(argv)
     exe = BUILD / "tools" / "replay" / "mrobs-replay"
     if not exe.exists():

@@ -15,8 +15,10 @@
  * --cmd-applied: the column already holds the command in effect over the interval ending at t_k.
  * Output: header t_s,v_rel_est_mps,status and one row per input row in the same order (t_s as
  * written in the input, v with 9 significant digits, status VALID/DEGRADED/INVALID), written to
- * EST.csv.tmp and renamed on success (a malformed file leaves no partial output). --flags adds a
- * fourth column, flags: the step's MROBS_F_* event bits (observer.h) as 0x-prefixed hex.
+ * EST.csv.tmp and renamed on success (a malformed file leaves no partial output). --flags adds two
+ * columns: flags, the step's MROBS_F_* event bits (observer.h) as 0x-prefixed hex, and
+ * gap_error_sd_mps, the predicted standard deviation of the error the last input gap left
+ * (observer.h, "Settling after a gap").
  * Exit: 0 ok; 1 malformed input, with one line "mrobs-replay: error: FILE:LINE: reason"; 2 usage,
  * I/O or gain-table error. --table: raw mrobs_gain_table_t bytes (tools/replay/mrobs_replay.py
  * packs gains/<name>/design.json); default: the linked gains/default table.
@@ -242,7 +244,7 @@ int main(int argc, char **argv)
         fclose(in);
         return 2;
     }
-    fprintf(out, with_flags ? "t_s,v_rel_est_mps,status,flags\n" : "t_s,v_rel_est_mps,status\n");
+    fprintf(out, with_flags ? "t_s,v_rel_est_mps,status,flags,gap_error_sd_mps\n" : "t_s,v_rel_est_mps,status\n");
 
 #define MALFORMED(...)                                                                             \
     do {                                                                                           \
@@ -323,8 +325,8 @@ int main(int argc, char **argv)
         (void)mrobs_observer_step(&obs, &s, &o);
         counts[o.status]++;
         if (with_flags) {
-            fprintf(out, "%s,%.9g,%s,0x%03X\n", fields[col[COL_T]], (double)o.v_rel_mps, status_name(o.status),
-                    (unsigned)o.flags);
+            fprintf(out, "%s,%.9g,%s,0x%04X,%.6g\n", fields[col[COL_T]], (double)o.v_rel_mps,
+                    status_name(o.status), (unsigned)o.flags, (double)o.gap_error_sd_mps);
         } else {
             fprintf(out, "%s,%.9g,%s\n", fields[col[COL_T]], (double)o.v_rel_mps, status_name(o.status));
         }

@@ -366,19 +366,16 @@ static float acq_corr_limit(float pij, float pii, float pjj)
     return pij;
 }
 
-/* Guard rails, then the finiteness of P. A covariance that overflowed (only with extreme, still
- * valid, tables: |parameters| up to 1e9 and states up to 1e6 make P H' exceed the float range)
- * ends the acquisition of this (re)initialisation: P back to P0, acq_active = 0, and the step
- * runs the table's gains (whose range analysis, at the top of this file, keeps them finite).
- * Returns false then. */
-static bool acq_guard(mrobs_observer_t *obs)
+/* Guard rails on a covariance of (x1, v, z) (acq_P or gap_P): variances in [ACQ_VAR_FLOOR,
+ * ACQ_VAR_CAP_FACTOR x the acquisition's initial], |P_ij| <= sqrt(P_ii P_jj). Returns whether every
+ * entry is finite afterwards. */
+static bool cov3_guard(const mrobs_gain_table_t *t, float P[6])
 {
     static const uint8_t diag[3] = {0u, 3u, 5u};
-    float *P = obs->acq_P;
     float fsum = 0.0f;
     uint32_t s;
     for (s = 0u; s < 3u; ++s) {
-        const float cap = ACQ_VAR_CAP_FACTOR * acq_p0_var(obs->table, s);
+        const float cap = ACQ_VAR_CAP_FACTOR * acq_p0_var(t, s);
         float d = P[diag[s]];
         if (!(d >= ACQ_VAR_FLOOR)) {
             d = ACQ_VAR_FLOOR; /* also catches NaN; the step's finiteness sum sees the rest */
@@ -394,12 +391,45 @@ static bool acq_guard(mrobs_observer_t *obs)
     for (s = 0u; s < 6u; ++s) {
         fsum = fsum + P[s];
     }
-    if (!is_finite_f32(fsum)) {
+    return is_finite_f32(fsum);
+}
+
+/* Guard rails on acq_P, then its finiteness. A covariance that overflowed (only with extreme,
+ * still valid, tables: |parameters| up to 1e9 and states up to 1e6 make P H' exceed the float
+ * range) ends the acquisition of this (re)initialisation: P back to P0, acq_active = 0, and the
+ * step runs the table's gains (whose range analysis, at the top of this file, keeps them finite).
+ * Returns false then. */
+static bool acq_guard(mrobs_observer_t *obs)
+{
+    if (!cov3_guard(obs->table, obs->acq_P)) {
         acq_reset(obs);
         obs->acq_active = 0u;
         return false;
     }
     return true;
+}
+
+/* P- = F P F' + var G G' for a covariance of (x1, v, z) (acq_P or gap_P), F and G of acq_predict */
+static void cov3_predict(const mrobs_observer_t *obs, float P[6], float dzdv, float dzdz, float var_fill)
+{
+    const float ts = obs->table->Ts_s;
+    const float ht = obs->half_Ts_s;
+    const float g0 = ht * ts;
+    const float g1 = ts;
+    const float g2 = dzdv * ht;
+    const float a00 = P[0] + ts * P[1];
+    const float a01 = P[1] + ts * P[3];
+    const float a02 = P[2] + ts * P[4];
+    const float a11 = P[3];
+    const float a12 = P[4];
+    const float a21 = dzdv * P[3] + dzdz * P[4];
+    const float a22 = dzdv * P[4] + dzdz * P[5];
+    P[0] = a00 + ts * a01 + var_fill * g0 * g0;
+    P[1] = a01 + var_fill * g0 * g1;
+    P[2] = dzdv * a01 + dzdz * a02 + var_fill * g0 * g2;
+    P[3] = a11 + var_fill * g1 * g1;
+    P[4] = dzdv * a11 + dzdz * a12 + var_fill * g1 * g2;
+    P[5] = dzdv * a21 + dzdz * a22 + var_fill * g2 * g2;
 }
 
 /* P- = F P F' + Q for the step of gain_table.h step 2 with b constant:
@@ -408,27 +438,8 @@ static bool acq_guard(mrobs_observer_t *obs)
  * accelerometers, sn = MROBS_ACQ_NOISE_MPS2 each) and q_z^2 = z_max^2 Ts (= 4 P0_zz Ts). */
 static bool acq_predict(mrobs_observer_t *obs, float dzdv, float dzdz)
 {
-    float *P = obs->acq_P;
-    const float ts = obs->table->Ts_s;
-    const float ht = obs->half_Ts_s;
-    const float var_in = 2.0f * MROBS_ACQ_NOISE_MPS2 * MROBS_ACQ_NOISE_MPS2;
-    const float g0 = ht * ts;
-    const float g1 = ts;
-    const float g2 = dzdv * ht;
-    /* A = F P (rows 0..2), then A F' on the upper triangle */
-    const float a00 = P[0] + ts * P[1];
-    const float a01 = P[1] + ts * P[3];
-    const float a02 = P[2] + ts * P[4];
-    const float a11 = P[3];
-    const float a12 = P[4];
-    const float a21 = dzdv * P[3] + dzdz * P[4];
-    const float a22 = dzdv * P[4] + dzdz * P[5];
-    P[0] = a00 + ts * a01 + var_in * g0 * g0;
-    P[1] = a01 + var_in * g0 * g1;
-    P[2] = dzdv * a01 + dzdz * a02 + var_in * g0 * g2;
-    P[3] = a11 + var_in * g1 * g1;
-    P[4] = dzdv * a11 + dzdz * a12 + var_in * g1 * g2;
-    P[5] = dzdv * a21 + dzdz * a22 + var_in * g2 * g2 + 4.0f * acq_p0_var(obs->table, MROBS_X_Z) * ts;
+    cov3_predict(obs, obs->acq_P, dzdv, dzdz, 2.0f * MROBS_ACQ_NOISE_MPS2 * MROBS_ACQ_NOISE_MPS2);
+    obs->acq_P[5] = obs->acq_P[5] + 4.0f * acq_p0_var(obs->table, MROBS_X_Z) * obs->table->Ts_s;
     return acq_guard(obs);
 }
 
@@ -482,6 +493,68 @@ static bool acq_update(mrobs_observer_t *obs, const float H[3], float dzdv, floa
     return true;
 }
 
+/* ---- settling after a gap (observer.h, "Settling after a gap") ------------------------------
+ * gap_P: covariance of the error of (x1, v, z) that the fills of a gap left, propagated through the
+ * step's Jacobian F (rows as in acq_predict, b constant) and, after a gap, shrunk by the gain the
+ * step applied. Upper triangle P00 P01 P02 P11 P12 P22. */
+/* Input-noise variance standing for the random-walk part of a fill's error at the m-th
+ * consecutive sample of a gap (observer.h): m^2 (q - 2 sn^2), q less the white noise's share of
+ * the increments, never below 0 (sum m^2 over the gap: the variance of the integrated walk). The
+ * held sample's own noise is one constant error over the gap: (2m - 1) sn^2 (sum = n^2 sn^2). */
+static float gap_walk_var(float m, float q, float sn2)
+{
+    float q_walk = q - 2.0f * sn2;
+    if (!(q_walk > 0.0f)) {
+        q_walk = 0.0f;
+    }
+    return m * m * q_walk;
+}
+
+/* The unsprung gap closure (gain_table.h) replaces the n held samples by the line to the sample
+ * that ended the gap. The integrated error of a random walk's bridge has the variance
+ * q n (n + 1) (n + 2) / 12 instead of the held walk's q n (n + 1) (2n + 1) / 6, a ratio
+ * (n + 2) / (2 (2n + 1)) (1/2 for n = 1, towards 1/4 for long gaps), and the end samples' noise
+ * averaged along the line n^2 sn^2 / 2 instead of the held sample's n^2 sn^2: 1/2 for both, exact
+ * for the noise and for one-sample gaps, conservative for a long gap's walk. */
+static void gap_close_unsprung(mrobs_observer_t *obs)
+{
+    uint32_t s;
+    for (s = 0u; s < 6u; ++s) {
+        obs->gap_Pu[s] = 0.5f * obs->gap_Pu[s];
+    }
+}
+
+/* P+ = M P- M', M = I - K H: the error of a correction x+ = x- + K (y - H x-) with y exact (the
+ * measurement noise belongs to the steady error, not to the gap's). Expanded with u = P- H' and
+ * c = H u: P+_ij = P_ij - K_i u_j - u_i K_j + K_i K_j c (30 multiplications instead of 54). */
+static void gap_correct(float P[6], const float K[3], const float H[3])
+{
+    const float u0 = P[0] * H[0] + P[1] * H[1] + P[2] * H[2];
+    const float u1 = P[1] * H[0] + P[3] * H[1] + P[4] * H[2];
+    const float u2 = P[2] * H[0] + P[4] * H[1] + P[5] * H[2];
+    const float c = H[0] * u0 + H[1] * u1 + H[2] * u2;
+    const float kc0 = K[0] * c;
+    const float kc1 = K[1] * c;
+    const float kc2 = K[2] * c;
+    P[0] = P[0] - 2.0f * K[0] * u0 + K[0] * kc0;
+    P[1] = P[1] - K[0] * u1 - u0 * K[1] + K[0] * kc1;
+    P[2] = P[2] - K[0] * u2 - u0 * K[2] + K[0] * kc2;
+    P[3] = P[3] - 2.0f * K[1] * u1 + K[1] * kc1;
+    P[4] = P[4] - K[1] * u2 - u1 * K[2] + K[1] * kc2;
+    P[5] = P[5] - 2.0f * K[2] * u2 + K[2] * kc2;
+}
+
+static void gap_end(mrobs_observer_t *obs)
+{
+    uint32_t s;
+    for (s = 0u; s < 6u; ++s) {
+        obs->gap_Pu[s] = 0.0f;
+        obs->gap_Ps[s] = 0.0f;
+    }
+    obs->gap_track = 0u;
+    obs->gap_settle_samples = 0u;
+}
+
 /* x = 0 and a new warm-up (observer.h). keep_bias (the re-initialisation after an input outage,
  * observer.h "Restart after an outage"): with a bias state, b keeps its value and is held for the
  * hold period; a 3-state table has no b, so nothing is held and the warm-up is the usual one. */
@@ -508,8 +581,11 @@ static void reset_estimate(mrobs_observer_t *obs, bool keep_bias)
     obs->unsprung_hold_mps2 = 0.0f;
     obs->unsprung_hold_ok = 0u;
     obs->unsprung_gap_samples = 0u;
+    obs->sprung_gap_samples = 0u;
+    obs->sprung_res_ok = 0u;
     obs->samples_since_init = 0u;
     acq_reset(obs);
+    gap_end(obs);
 }
 
 int32_t mrobs_observer_init(mrobs_observer_t *obs, const mrobs_gain_table_t *table)
@@ -547,6 +623,11 @@ int32_t mrobs_observer_init(mrobs_observer_t *obs, const mrobs_gain_table_t *tab
     }
     if (obs->acq_kf_samples > obs->warmup_samples) {
         obs->warmup_samples = obs->acq_kf_samples; /* never VALID while acquiring */
+    }
+    obs->q_alpha = table->Ts_s / MROBS_GAP_Q_TAU_S; /* Ts in [1e-5, 0.1] s: in (0, 1] */
+    {
+        const float settle_f = MROBS_GAP_SETTLE_MAX_S / table->Ts_s + 0.5f; /* 100 .. 1000000 samples */
+        obs->gap_settle_max_samples = (uint32_t)settle_f;
     }
     reset_estimate(obs, false);
     obs->k_total_N_per_m = table->k_s_N_per_m + table->k0_N_per_m;
@@ -656,6 +737,7 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
     float h[MROBS_N_VERTICES];
     float xp[MROBS_MAX_STATES];
     float r = 0.0f;
+    float gap_sd = 0.0f;
     bool in_acq;
     float acq_dzdv = 0.0f;
 
@@ -769,6 +851,7 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
      * to this one (gain_table.h, "Gap closure"). */
     if (au_ok && (obs->unsprung_gap_samples > 0u) && (obs->unsprung_hold_ok != 0u)) {
         close_unsprung_gap(obs, au - obs->unsprung_hold_mps2);
+        gap_close_unsprung(obs);
     }
     {
         const float y_prev = -(obs->k_total_N_per_m * obs->x[MROBS_X_X1] + c0 * obs->x[MROBS_X_V] +
@@ -777,10 +860,24 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
         float as_used = y_prev + obs->sprung_residual_hold_mps2;
         float au_used = obs->unsprung_hold_mps2;
         if (as_ok) {
-            obs->sprung_residual_hold_mps2 = as - y_prev;
+            const float res = as - y_prev;
+            if ((obs->sprung_res_ok != 0u) && (obs->sprung_gap_samples == 0u)) {
+                const float d = res - obs->sprung_residual_hold_mps2;
+                obs->q_sprung_m2ps4 = obs->q_sprung_m2ps4 + obs->q_alpha * (d * d - obs->q_sprung_m2ps4);
+            }
+            obs->sprung_residual_hold_mps2 = res;
+            obs->sprung_res_ok = 1u;
+            obs->sprung_gap_samples = 0u;
             as_used = as;
+        } else {
+            sat_inc(&obs->sprung_gap_samples);
         }
         if (au_ok) {
+            if ((obs->unsprung_hold_ok != 0u) && (obs->unsprung_gap_samples == 0u)) {
+                const float d = au - obs->unsprung_hold_mps2;
+                obs->q_unsprung_m2ps4 =
+                    obs->q_unsprung_m2ps4 + obs->q_alpha * (d * d - obs->q_unsprung_m2ps4);
+            }
             obs->unsprung_gap_samples = 0u;
             obs->unsprung_hold_ok = 1u;
             obs->unsprung_hold_mps2 = au;
@@ -821,7 +918,14 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
     /* ---- Kalman acquisition (observer.h): covariance prediction through the Jacobian of this
      *      step's z update, d z- / d vm and d z- / d z ---- */
     in_acq = (obs->acq_active != 0u) && (obs->samples_since_init < obs->acq_kf_samples);
-    if (in_acq) {
+    if ((!as_ok) || (!au_ok)) {
+        if (obs->gap_track == 0u) {
+            gap_end(obs); /* P = 0 at the gap's start */
+            obs->gap_track = 1u;
+        }
+        obs->gap_settle_samples = 0u;
+    }
+    if (in_acq || (obs->gap_track != 0u)) {
         float dzdz;
         if (t->form == MROBS_FORM_DMVT_BLENDED_IMPLICIT_Z) {
             /* z- = z + Ts g(vm, z-): implicit function theorem at (vm, z-); J1, J2 factored as
@@ -844,7 +948,25 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
             dzdz = 1.0f + t->Ts_s * j2_m / den + t->Ts_s * t->Ts_s * g * dj2dz / (den * den);
             acq_dzdv = t->Ts_s * j1_m / den + t->Ts_s * t->Ts_s * g * dj2dv / (den * den);
         }
-        in_acq = acq_predict(obs, acq_dzdv, dzdz);
+        if (in_acq) {
+            in_acq = acq_predict(obs, acq_dzdv, dzdz);
+        }
+        if (obs->gap_track != 0u) {
+            /* the fills' error as input noise: m^2 q at the m-th sample of a gap (observer.h) */
+            const float sn2 = MROBS_ACQ_NOISE_MPS2 * MROBS_ACQ_NOISE_MPS2;
+            float var_u = 0.0f;
+            float var_s = 0.0f;
+            if (!au_ok) {
+                const float m = (float)obs->unsprung_gap_samples;
+                var_u = gap_walk_var(m, obs->q_unsprung_m2ps4, sn2) + (2.0f * m - 1.0f) * sn2;
+            }
+            if (!as_ok) {
+                const float m = (float)obs->sprung_gap_samples;
+                var_s = gap_walk_var(m, obs->q_sprung_m2ps4, sn2) + (2.0f * m - 1.0f) * sn2;
+            }
+            cov3_predict(obs, obs->gap_Pu, acq_dzdv, dzdz, var_u);
+            cov3_predict(obs, obs->gap_Ps, acq_dzdv, dzdz, var_s);
+        }
     }
 
     /* ---- step 3: premises at the prediction, memberships, vertex weights ---- */
@@ -883,15 +1005,25 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
     /* ---- step 4: correction with the sprung-mass acceleration, eq. 6 with eq. 1, 3, 4 ---- */
     if (as_ok) {
         const float y = -(obs->k_total_N_per_m * x1_p + c0 * v_p + alpha * z_p) / t->m_s_kg;
+        float H[3] = {0.0f, 0.0f, 0.0f};
+        float k_applied[3] = {0.0f, 0.0f, 0.0f}; /* the gain of x1, v, z this step used */
         r = as - y;
+        if (in_acq || (obs->gap_track != 0u)) {
+            /* output row, eq. 6 with eq. 1: for the Kalman gain and the gap's covariance only */
+            H[0] = -obs->k_total_N_per_m / t->m_s_kg;
+            H[1] = -c0 / t->m_s_kg;
+            H[2] = -alpha / t->m_s_kg;
+        }
         if (in_acq) {
             /* Kalman acquisition: x1, v, z corrected with the Kalman gain, b not corrected */
-            const float H[3] = {-obs->k_total_N_per_m / t->m_s_kg, -c0 / t->m_s_kg, -alpha / t->m_s_kg};
             float K[3];
             in_acq = acq_update(obs, H, acq_dzdv, K); /* false: ended, this step runs the table's gains */
             xp[0] = xp[0] + K[0] * r;
             xp[1] = xp[1] + K[1] * r;
             xp[2] = xp[2] + K[2] * r;
+            k_applied[0] = K[0];
+            k_applied[1] = K[1];
+            k_applied[2] = K[2];
             if (in_acq && (obs->samples_since_init < obs->bias_hold_samples)) {
                 flags |= MROBS_F_BIAS_HELD;
             }
@@ -916,11 +1048,39 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
             xp[0] = xp[0] + k0 * r;
             xp[1] = xp[1] + k1 * r;
             xp[2] = xp[2] + k2 * r;
+            k_applied[0] = k0;
+            k_applied[1] = k1;
+            k_applied[2] = k2;
             /* restart after an outage: b held while the pull-in of x1, v, z lasts (observer.h) */
             if (obs->samples_since_init >= obs->bias_hold_samples) {
                 xp[3] = xp[3] + k3 * r;
             } else {
                 flags |= MROBS_F_BIAS_HELD;
+            }
+        }
+        if (obs->gap_track != 0u) {
+            gap_correct(obs->gap_Pu, k_applied, H);
+            gap_correct(obs->gap_Ps, k_applied, H);
+        }
+    }
+
+    /* ---- settling after a gap (observer.h): DEGRADED while the gap's error is above the bar ---- */
+    if (obs->gap_track != 0u) {
+        const float bar = MROBS_GAP_SETTLED_V_MPS * MROBS_GAP_SETTLED_V_MPS;
+        float pvv = 0.0f;
+        if (!cov3_guard(t, obs->gap_Pu) || !cov3_guard(t, obs->gap_Ps)) {
+            gap_end(obs); /* overflowed (extreme tables only): nothing left to track */
+        } else {
+            pvv = obs->gap_Pu[3] + obs->gap_Ps[3];
+            gap_sd = sqrtf(pvv);
+            if (pvv > bar) {
+                flags |= MROBS_F_GAP_SETTLING;
+            }
+        }
+        if (as_ok && au_ok && (obs->gap_track != 0u)) {
+            sat_inc(&obs->gap_settle_samples);
+            if ((pvv <= bar) || (obs->gap_settle_samples >= obs->gap_settle_max_samples)) {
+                gap_end(obs);
             }
         }
     }
@@ -986,6 +1146,7 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
             out->h[j] = h[j];
         }
         out->innovation_mps2 = r;
+        out->gap_error_sd_mps = gap_sd;
         out->status = status;
         out->flags = flags;
         out->samples_since_init = obs->samples_since_init;

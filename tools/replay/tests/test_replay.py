@@ -143,8 +143,11 @@ def test_flags_column_names_the_events(tmp_path, trace):
     res = replay(log, tmp_path / "est.csv", "--flags")
     assert res.returncode == 0, res.stderr
     lines = (tmp_path / "est.csv").read_text().splitlines()
-    assert lines[0] == "t_s,v_rel_est_mps,status,flags"
+    assert lines[0] == "t_s,v_rel_est_mps,status,flags,gap_error_sd_mps"
     fl = [int(ln.split(",")[3], 16) for ln in lines[1:]]
+    sd = [float(ln.split(",")[4]) for ln in lines[1:]]
+    # the gap's error is tracked from its first sample on, and 0 before it
+    assert all(x == 0.0 for x in sd[:a]) and sd[a] > 0.0 and all(x >= 0.0 for x in sd)
     assert len(fl) == len(rows) and all(ln.split(",")[3].startswith("0x") for ln in lines[1:])
     assert not any(f & bit["REINIT"] for f in fl)
     assert all(f & bit["WARMUP"] for f in fl[:WARMUP]) and not any(f & bit["WARMUP"] for f in fl[WARMUP:])

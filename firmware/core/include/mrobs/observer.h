@@ -70,6 +70,7 @@ extern "C" {
 #define MROBS_F_WARMUP ((uint32_t)1u << 9)          /* within the warm-up after (re)init: DEGRADED */
 #define MROBS_F_BIAS_HELD ((uint32_t)1u << 10)      /* bias state held after an outage re-init (see below) */
 #define MROBS_F_ACQUIRING ((uint32_t)1u << 11)      /* Kalman acquisition gain used (see below) */
+#define MROBS_F_GAP_SETTLING ((uint32_t)1u << 12)   /* error left by an input gap above the bar (see below) */
 
 /* Warm-up after init and after every re-initialisation: the estimate starts from x = 0 and is
  * reported DEGRADED for max(round(MROBS_WARMUP_S / Ts), table acq_samples) samples, i.e. at least
@@ -120,6 +121,37 @@ extern "C" {
 #define MROBS_ACQ_P0_X1_M 0.01f
 #define MROBS_ACQ_P0_V_MPS 0.3f
 
+/* Settling after a gap (an uncertainty report; the estimate and the status are unchanged). While
+ * an accelerometer sample is rejected the core predicts on its fills (gain_table.h, "Gap fill"),
+ * and when the samples are back, VALID again, the error those fills left decays only at the rate
+ * of the gains: on rough roads a 5-20 ms gap leaves tens of mm/s for seconds (tools/mrobs
+ * outage-study --after-blackout). The core tracks the covariance of that gap-induced error of
+ * (x1, v, z) from the first rejected sample on and reports its velocity standard deviation in
+ * mrobs_output_t.gap_error_sd_mps, with MROBS_F_GAP_SETTLING while it exceeds
+ * MROBS_GAP_SETTLED_V_MPS, so that a consumer can weigh a VALID estimate after a gap (the status
+ * stays a statement about the inputs: how long a controller may go without a VALID velocity after
+ * a 5 ms gap is a product decision, tools/faults/README.md). The model:
+ *   - P = 0 at the gap's start; P- = F P F' + var Gw Gw' through each step (F, Gw: the step's
+ *     Jacobian and input direction, as in the Kalman acquisition, b constant), with, at the m-th
+ *     consecutive rejected sample of a channel, var = m^2 (q - 2 sn^2) for the fill signal's random
+ *     walk (q: exponentially weighted mean square, time constant MROBS_GAP_Q_TAU_S, of the
+ *     increments of accel_unsprung, or of the sprung residual of "Gap fill", over trusted samples;
+ *     q - 2 sn^2 removes the white noise's share, never below 0; sum m^2 = the integrated walk's
+ *     variance) plus (2m - 1) sn^2 for the held sample's own noise (sum = n^2 sn^2),
+ *     sn = MROBS_ACQ_NOISE_MPS2;
+ *   - at the unsprung gap closure the unsprung part is halved: the bridge of the line to the
+ *     closing sample leaves 1/2 of the held sample's noise variance and (n + 2)/(2 (2n + 1)) <= 1/2
+ *     of the walk's (observer.c, gap_close_unsprung; conservative for a long gap's walk);
+ *   - P+ = (I - K H) P- (I - K H)' with the gain K of x1, v, z the step applied (blended table
+ *     gain or Kalman acquisition gain; the measurement noise belongs to the steady error);
+ *   - the tracking ends (P = 0, gap_error_sd_mps = 0) at the first step with both accelerations
+ *     trusted and sqrt(P_vv) <= MROBS_GAP_SETTLED_V_MPS, or MROBS_GAP_SETTLE_MAX_S after the last
+ *     rejected sample; an INVALID outage or any re-initialisation ends it too.
+ * Cost: two 3x3 covariance updates per step while tracking, none otherwise. */
+#define MROBS_GAP_Q_TAU_S 0.1f
+#define MROBS_GAP_SETTLED_V_MPS 2.0e-3f
+#define MROBS_GAP_SETTLE_MAX_S 10.0f
+
 /* One sample of input. Accelerations: vertical, gravity removed, positive up, [m/s^2]; a value is
  * accepted only with its flag set, finite, and |a| <= table.accel_limit_mps2. current_cmd_A: the
  * damper driver's command [A] IN EFFECT OVER THE SAMPLE INTERVAL THAT ENDS AT THIS SAMPLE, i.e. the
@@ -169,6 +201,9 @@ typedef struct mrobs_output {
     float premise[MROBS_N_PREMISES]; /* clamped premises: i [A], J1 [-], J2 [1/s] */
     float h[MROBS_N_VERTICES];       /* rule memberships, each in [0, 1], sum 1 */
     float innovation_mps2;           /* r = accel_sprung - y(x-) [m/s^2]; 0 if not updated */
+    float gap_error_sd_mps;          /* predicted standard deviation of the velocity error the last
+                                        input gap left [m/s], >= 0; 0 when none is tracked
+                                        ("Settling after a gap") */
     uint32_t status;                 /* MROBS_STATUS_* */
     uint32_t flags;                  /* MROBS_F_* events of this step */
     uint32_t samples_since_init;     /* steps since the last (re)initialisation, saturating;
@@ -191,18 +226,29 @@ typedef struct mrobs_observer {
     uint32_t unsprung_gap_samples;   /* rejected unsprung samples since the last trusted one */
     uint32_t invalid;                /* 1 while in INVALID after consecutive rejections */
     uint32_t samples_since_init;
-    uint32_t warmup_samples;       /* max(round(MROBS_WARMUP_S / Ts), table acq_samples) */
-    uint32_t restart_hold_samples; /* round(MROBS_RESTART_HOLD_S / Ts) */
-    uint32_t warmup_now_samples;   /* this (re)initialisation's warm-up: warmup_samples, or
-                                      max(warmup_samples, restart_hold_samples) after an outage */
-    uint32_t bias_hold_samples;    /* b held while samples_since_init is below this (0: no hold) */
-    uint32_t clean_since_init;     /* a sample with all required inputs accepted since (re)init */
-    uint32_t hold_on_return;       /* the current INVALID interrupted a running estimate */
-    uint32_t acq_kf_samples;       /* round(MROBS_ACQ_S / Ts): Kalman acquisition length */
-    uint32_t acq_active;           /* 1 until the acquisition of this (re)initialisation ends early
-                                      (a covariance overflow, only with extreme tables) */
-    float acq_P[6];                /* acquisition covariance of (x1, v, z), upper triangle
-                                      P00 P01 P02 P11 P12 P22 [m^2, m^2/s, m^2, m^2/s^2, m^2/s, m^2] */
+    uint32_t warmup_samples;         /* max(round(MROBS_WARMUP_S / Ts), table acq_samples) */
+    uint32_t restart_hold_samples;   /* round(MROBS_RESTART_HOLD_S / Ts) */
+    uint32_t warmup_now_samples;     /* this (re)initialisation's warm-up: warmup_samples, or
+                                        max(warmup_samples, restart_hold_samples) after an outage */
+    uint32_t bias_hold_samples;      /* b held while samples_since_init is below this (0: no hold) */
+    uint32_t clean_since_init;       /* a sample with all required inputs accepted since (re)init */
+    uint32_t hold_on_return;         /* the current INVALID interrupted a running estimate */
+    uint32_t acq_kf_samples;         /* round(MROBS_ACQ_S / Ts): Kalman acquisition length */
+    uint32_t acq_active;             /* 1 until the acquisition of this (re)initialisation ends early
+                                        (a covariance overflow, only with extreme tables) */
+    uint32_t gap_track;              /* 1 while the gap-induced error is tracked (settling after a gap) */
+    uint32_t gap_settle_samples;     /* steps since the last rejected accelerometer sample while tracking */
+    uint32_t gap_settle_max_samples; /* round(MROBS_GAP_SETTLE_MAX_S / Ts) */
+    uint32_t sprung_gap_samples;     /* rejected sprung samples since the last trusted one */
+    uint32_t sprung_res_ok;          /* sprung_residual_hold_mps2 is a trusted residual since (re)init */
+    float q_unsprung_m2ps4;          /* mean square increment of accel_unsprung [(m/s^2)^2] */
+    float q_sprung_m2ps4;            /* mean square increment of the sprung fill residual [(m/s^2)^2] */
+    float q_alpha;                   /* Ts / MROBS_GAP_Q_TAU_S, in (0, 1] */
+    float gap_Pu[6];                 /* gap-induced error covariance of (x1, v, z), upper triangle
+                                        P00 P01 P02 P11 P12 P22 (units as acq_P): unsprung fill */
+    float gap_Ps[6];                 /* the same: sprung fill */
+    float acq_P[6];                  /* acquisition covariance of (x1, v, z), upper triangle
+                                        P00 P01 P02 P11 P12 P22 [m^2, m^2/s, m^2, m^2/s^2, m^2/s, m^2] */
     mrobs_health_t health;
 } mrobs_observer_t;
 
