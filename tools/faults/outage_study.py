@@ -185,6 +185,17 @@ def moving_rms(e: np.ndarray) -> np.ndarray:
     return np.array(mrobs_faults.moving_rms(e.tolist(), SETTLE_WINDOW))
 
 
+def nominal_band(rec: np.ndarray, tbl: Path, work: Path, k_from: int) -> tuple[np.ndarray, np.ndarray, float]:
+    """The run without the fault: its estimate, the recovery band (SETTLE_FACTOR x max(its RMS error
+    from k_from on, its moving RMS at each sample)) and that RMS error [m/s]."""
+    v_nom, _ = replay(rec, 2, 0, 0, tbl, work)
+    e_nom = v_nom - rec[:, 4]
+    mr_nom = moving_rms(e_nom)
+    mr_nom[~np.isfinite(mr_nom)] = 0.0
+    rms = float(np.sqrt(np.mean(e_nom[k_from:] ** 2)))
+    return v_nom, SETTLE_FACTOR * np.maximum(rms, mr_nom), rms
+
+
 def settle_ms(e: np.ndarray, band: np.ndarray, kc: int, ts: float) -> float:
     """Time from sample kc until the moving RMS of e stays within band for the rest of
     SETTLE_HORIZON_S [ms]; inf if it is outside the band at the end of the horizon."""
@@ -206,12 +217,7 @@ def after_reinit(tbl: Path, work: Path, ts: float, roads, phases_s=REINIT_PHASES
     for plant, road, sens in [(p, r, s) for p in PLANTS for r in roads for s in SENSORS]:
         rec = simulate(road, plant, work / "sim.csv", REINIT_DURATION_S, SENSORS[sens])
         worst, rms, valid_ms, wins, settle = [], [], [], [], []
-        v_nom, _ = replay(rec, 2, 0, 0, tbl, work)
-        e_nom = v_nom - rec[:, 4]
-        k_from = int(round(phases_s[0] / ts))
-        mr_nom = moving_rms(e_nom)
-        mr_nom[~np.isfinite(mr_nom)] = 0.0
-        band = SETTLE_FACTOR * np.maximum(float(np.sqrt(np.mean(e_nom[k_from:] ** 2))), mr_nom)
+        v_nom, band, rms_nom = nominal_band(rec, tbl, work, int(round(phases_s[0] / ts)))
         for t0 in phases_s:
             k0 = int(round(t0 / ts))
             kc = k0 + REINIT_GAP                       # first sample back: the re-initialisation
@@ -262,13 +268,8 @@ def after_blackout(tbl: Path, work: Path, ts: float, roads, phases_s) -> list[di
     after = int(round(AFTER_S / ts))
     for plant, road in [(p, r) for p in PLANTS for r in roads]:
         rec = simulate(road, plant, work / "sim.csv", BLACKOUT_DURATION_S)
-        v_nom, _ = replay(rec, 2, 0, 0, tbl, work)
-        e_nom = v_nom - rec[:, 4]
-        k_from = int(round(phases_s[0] / ts))
-        mr_nom = moving_rms(e_nom)
-        mr_nom[~np.isfinite(mr_nom)] = 0.0
-        band = SETTLE_FACTOR * np.maximum(float(np.sqrt(np.mean(e_nom[k_from:] ** 2))), mr_nom)
-        row = {"plant": plant, "road": road, "nominal_rms_mps": float(np.sqrt(np.mean(e_nom[k_from:] ** 2)))}
+        v_nom, band, rms_nom = nominal_band(rec, tbl, work, int(round(phases_s[0] / ts)))
+        row = {"plant": plant, "road": road, "nominal_rms_mps": rms_nom}
         for n in BLACKOUT_GAPS:
             worst, settle, inval, wvalid, degr, zrms = [], [], False, [], [], []
             k1s = int(round(BLACKOUT_AFTER_S / ts))
