@@ -366,7 +366,7 @@ static float acq_corr_limit(float pij, float pii, float pjj)
     return pij;
 }
 
-/* Guard rails on a covariance of (x1, v, z) (acq_P or gap_P): variances in [ACQ_VAR_FLOOR,
+/* Guard rails on a covariance of (x1, v, z) (acq_P, gap_Pu or gap_Ps): variances in [ACQ_VAR_FLOOR,
  * ACQ_VAR_CAP_FACTOR x the acquisition's initial], |P_ij| <= sqrt(P_ii P_jj). Returns whether every
  * entry is finite afterwards. */
 static bool cov3_guard(const mrobs_gain_table_t *t, float P[6])
@@ -409,7 +409,7 @@ static bool acq_guard(mrobs_observer_t *obs)
     return true;
 }
 
-/* P- = F P F' + var G G' for a covariance of (x1, v, z) (acq_P or gap_P), F and G of acq_predict */
+/* P- = F P F' + var G G' for a covariance of (x1, v, z) (acq_P, gap_Pu, gap_Ps): F, G of acq_predict */
 static void cov3_predict(const mrobs_observer_t *obs, float P[6], float dzdv, float dzdz, float var_fill)
 {
     const float ts = obs->table->Ts_s;
@@ -494,9 +494,9 @@ static bool acq_update(mrobs_observer_t *obs, const float H[3], float dzdv, floa
 }
 
 /* ---- settling after a gap (observer.h, "Settling after a gap") ------------------------------
- * gap_P: covariance of the error of (x1, v, z) that the fills of a gap left, propagated through the
- * step's Jacobian F (rows as in acq_predict, b constant) and, after a gap, shrunk by the gain the
- * step applied. Upper triangle P00 P01 P02 P11 P12 P22. */
+ * gap_Pu, gap_Ps: covariances of the error of (x1, v, z) that the unsprung and the sprung fill of a
+ * gap left, propagated through the step's Jacobian F (cov3_predict, b constant) and shrunk by the
+ * gain each step applied (gap_correct). Upper triangle P00 P01 P02 P11 P12 P22. */
 /* Input-noise variance standing for the random-walk part of a fill's error at the m-th
  * consecutive sample of a gap (observer.h): m^2 (q - 2 sn^2), q less the white noise's share of
  * the increments, never below 0 (sum m^2 over the gap: the variance of the integrated walk). The
@@ -952,7 +952,7 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
             in_acq = acq_predict(obs, acq_dzdv, dzdz);
         }
         if (obs->gap_track != 0u) {
-            /* the fills' error as input noise: m^2 q at the m-th sample of a gap (observer.h) */
+            /* the fills' errors as input noise at the m-th sample of a gap (observer.h) */
             const float sn2 = MROBS_ACQ_NOISE_MPS2 * MROBS_ACQ_NOISE_MPS2;
             float var_u = 0.0f;
             float var_s = 0.0f;
@@ -1064,7 +1064,7 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
         }
     }
 
-    /* ---- settling after a gap (observer.h): DEGRADED while the gap's error is above the bar ---- */
+    /* ---- settling after a gap (observer.h): the gap's error reported, flagged above the bar ---- */
     if (obs->gap_track != 0u) {
         const float bar = MROBS_GAP_SETTLED_V_MPS * MROBS_GAP_SETTLED_V_MPS;
         float pvv = 0.0f;
