@@ -49,6 +49,7 @@ SIG(observer_output, current_e2e_error)
 SIG(observer_output, sensor_fault)
 SIG(observer_output, output_clipped)
 SIG(observer_output, sample_counter)
+SIG(observer_output, gap_error_class)
 SIG(observer_diag, status)
 SIG(observer_diag, sprung_crc_errors)
 SIG(observer_diag, sprung_seq_errors)
@@ -79,7 +80,8 @@ static const sig_t k_output[] = {
     ENTRY(observer_output, unsprung_invalid), ENTRY(observer_output, current_invalid),
     ENTRY(observer_output, sprung_e2e_error), ENTRY(observer_output, unsprung_e2e_error),
     ENTRY(observer_output, current_e2e_error), ENTRY(observer_output, sensor_fault),
-    ENTRY(observer_output, output_clipped),   ENTRY(observer_output, sample_counter)};
+    ENTRY(observer_output, output_clipped),   ENTRY(observer_output, sample_counter),
+    ENTRY(observer_output, gap_error_class)};
 static const sig_t k_diag[] = {
     ENTRY(observer_diag, status),              ENTRY(observer_diag, sprung_crc_errors),
     ENTRY(observer_diag, sprung_seq_errors),   ENTRY(observer_diag, sprung_lost),

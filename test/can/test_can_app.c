@@ -10,7 +10,8 @@
  *   - a gain table the core rejects -> CONFIG_FAULT in every output, still one per step;
  *   - mrobs_app_task() with a port: bounded draining under a frame flood, tx errors counted;
  *   - the stuck-sensor monitor: the Nth equal value in a row (N = cfg.stuck_after_samples) and
- *     every further one is SensorFault + *Invalid, the first changed value is good again.
+ *     every further one is SensorFault + *Invalid, the first changed value is good again;
+ *   - GapErrorClass: the core's predicted gap error on the log2 scale of the DBC, every frame.
  * Frames are built and read with the cantools-generated code (checked against cantools'
  * Python encoder by test_codec_vectors.py) and the E2E layer (test_can_e2e).
  */
@@ -941,6 +942,78 @@ static void test_timeline_frozen_counter(void)
     CHECK(fabs((double)app.out.v_rel_mps - g_tl_v[TL_N - 1u]) < 0.005);
 }
 
+/* ObserverOutput.GapErrorClass. The class function against a double-precision reference
+ * (c = 0 at or below the bound, else the smallest c with sd <= bound 2^c, capped at 15) on a
+ * log sweep and on every class edge with its float neighbours; then a blackout of both
+ * accelerometers (GAP_N samples) on the timeline's noise-free quarter-car road: every frame
+ * carries the class of the core output it was built from, the class is 0 on every frame before
+ * the gap (nothing to report), and after it the class tells the real error: |v_hat - v| never
+ * exceeds twice the class's upper edge 2^(c+1) mm/s (the class is a standard deviation; the
+ * error the gap left is 5-13 mm/s here for more than a second, the certified gains' slow decay,
+ * tools/faults/README.md). */
+static uint32_t gap_class_reference(double sd_mps)
+{
+    if (sd_mps != sd_mps) { /* NaN */
+        return 15u;
+    }
+    for (uint32_t c = 0u; c < 15u; ++c) {
+        if (sd_mps <= (double)MROBS_APP_GAP_CLASS0_MPS * (double)(1u << c)) {
+            return c;
+        }
+    }
+    return 15u;
+}
+
+#define GAP_N 45u    /* < the table's invalid_after_samples (50): no re-initialisation */
+#define GAP_AT 1200u /* in the core's warm-up (INIT), after the Kalman acquisition: ~1.1 s to settle */
+static void test_gap_error_class(void)
+{
+    static mrobs_app_t app;
+    struct mrobs_can_observer_output_t o;
+    uint32_t k, bad = 0u, max_class = 0u;
+    double worst_ratio = 0.0;
+    for (uint32_t c = 0u; c <= 15u; ++c) {
+        const float edge = MROBS_APP_GAP_CLASS0_MPS * (float)(1u << c);
+        const float around[3] = {nextafterf(edge, 0.0f), edge, nextafterf(edge, INFINITY)};
+        for (uint32_t j = 0u; j < 3u; ++j) {
+            bad += (mrobs_app_gap_error_class(around[j]) != gap_class_reference((double)around[j])) ? 1u : 0u;
+        }
+    }
+    for (int e = -400; e <= 400; ++e) { /* 1e-8 .. 1e8 m/s */
+        const float sd = powf(10.0f, (float)e / 50.0f);
+        bad += (mrobs_app_gap_error_class(sd) != gap_class_reference((double)sd)) ? 1u : 0u;
+    }
+    CHECK(bad == 0u);
+    CHECK(mrobs_app_gap_error_class(0.0f) == 0u);
+    CHECK(mrobs_app_gap_error_class(MROBS_GAP_SETTLED_V_MPS) == 0u); /* the core's flag bar: no flag, class 0 */
+    CHECK(mrobs_app_gap_error_class(-1.0f) == 0u);
+    CHECK(mrobs_app_gap_error_class(NAN) == 15u);
+    CHECK(mrobs_app_gap_error_class(INFINITY) == 15u);
+
+    tl_init(&app, MROBS_APP_LATE_WINDOW_MAX);
+    for (k = 0u; k < TL_N; ++k) {
+        const int in_gap = (k >= GAP_AT) && (k < GAP_AT + GAP_N);
+        tl_tick(&app, k, &k, in_gap ? 0u : 1u, &o);
+        CHECK(o.gap_error_class == mrobs_app_gap_error_class(app.out.gap_error_sd_mps));
+        CHECK(((app.out.flags & MROBS_F_GAP_SETTLING) != 0u) == (o.gap_error_class != 0u));
+        if (k < GAP_AT) {
+            CHECK(o.gap_error_class == 0u);
+        } else {
+            max_class = (o.gap_error_class > max_class) ? o.gap_error_class : max_class;
+        }
+        if (k >= GAP_AT + GAP_N) {
+            const double edge_mps = (double)MROBS_APP_GAP_CLASS0_MPS * (double)(1u << o.gap_error_class);
+            const double ratio = fabs((double)app.out.v_rel_mps - g_tl_v[k]) / edge_mps;
+            worst_ratio = (ratio > worst_ratio) ? ratio : worst_ratio;
+        }
+    }
+    printf("gap error class: largest %u during/after a %u-sample blackout, class %u at the end; "
+           "largest |error| after it / class upper edge %.2f (bar 2)\n",
+           max_class, GAP_N, o.gap_error_class, worst_ratio);
+    CHECK(max_class >= 2u);
+    CHECK(worst_ratio <= 2.0);
+}
+
 int main(void)
 {
     test_gain_table_make(&g_table);
@@ -957,6 +1030,7 @@ int main(void)
     test_timeline_steady_delay();
     test_timeline_slip_and_loss();
     test_timeline_frozen_counter();
+    test_gap_error_class();
     if (g_fail != 0) {
         printf("test_can_app: %d check(s) failed\n", g_fail);
         return 1;

@@ -123,6 +123,7 @@ def test_record_is_the_bus(run, case):
             ("SprungInvalid", "UnsprungInvalid", "CurrentInvalid", "SprungE2eError", "UnsprungE2eError",
              "CurrentE2eError", "SensorFault", "OutputClipped")))
         assert flags == int(r["input_flags"]), r["k"]
+        assert int(d["GapErrorClass"]) == int(r["gap_error_class"]), r["k"]
         assert abs(float(d["RelVelocity"]) - float(r["v_rel_est_mps"])) < 0.5e-4, r["k"]
         n += 1
     assert n > 400

@@ -24,7 +24,7 @@
  * the core's output bit for bit against a second core that the model re-runs from the last final
  * state every tick (the app re-runs only when a late frame needs it: an error in its snapshot or
  * incremental bookkeeping shows as a different estimate), and the output frame byte by byte (id, length, FD/BRS, CRC, alive counter, status, the
- * eight input flags, SampleCounter, RelVelocity within half an LSB of the clipped estimate); the
+ * eight input flags, SampleCounter, GapErrorClass (from the core's gap_error_sd_mps in double), RelVelocity within half an LSB of the clipped estimate); the
  * diag frame's period, CRC and error counters; every core output finite. Each raw frame also
  * goes through the generated unpack/pack of its message on its own, at its own length (see
  * codec_check), and through the FD length <-> DLC table. */
@@ -510,6 +510,19 @@ static void step_and_check(mrobs_app_t *app, ref_app_t *m, uint32_t now)
     FUZZ_REQUIRE(out.data[6] == flags, "input flags byte 0x%02x, want 0x%02x", out.data[6], (unsigned)flags);
     FUZZ_REQUIRE((out.data[7] & 0x0Fu) == sample_counter, "SampleCounter %u, want %u", out.data[7] & 0x0Fu,
                  (unsigned)sample_counter);
+    {
+        /* GapErrorClass (DBC, app.h): log2 classes of the core's gap_error_sd_mps, in double here */
+        const double sd = (double)mo.gap_error_sd_mps;
+        unsigned want_class = 15u;
+        for (unsigned c = 0u; c < 15u; ++c) {
+            if (sd <= (double)MROBS_GAP_SETTLED_V_MPS * (double)(1u << c)) {
+                want_class = c;
+                break;
+            }
+        }
+        FUZZ_REQUIRE((unsigned)(out.data[7] >> 4) == want_class, "GapErrorClass %u for a gap error of %.9g m/s, want %u",
+                     (unsigned)(out.data[7] >> 4), sd, want_class);
+    }
     const double v_clip = fmin(fmax(v, -3.2768), 3.2767);
     const double v_sent = (double)(int16_t)le16(&out.data[2]) * 0.0001;
     FUZZ_REQUIRE(fabs(v_sent - v_clip) <= 0.5e-4 + 1e-9, "RelVelocity %.6f for an estimate of %.6f", v_sent,

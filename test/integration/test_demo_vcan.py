@@ -46,7 +46,7 @@ ID_OUT, ID_DIAG = 0x110, 0x610
 
 HEX_COLS = ("tx_sprung", "tx_unsprung", "tx_cmd", "rx_output")
 INT_COLS = ("k", "counter", "rx", "status", "input_flags", "sample_counter", "latency_us", "tx_sprung_ts_ns",
-            "tx_unsprung_ts_ns", "tx_cmd_ts_ns", "rx_ts_ns")
+            "tx_unsprung_ts_ns", "tx_cmd_ts_ns", "rx_ts_ns", "gap_error_class")
 
 
 class Record:
@@ -192,6 +192,7 @@ def test_candump_outputs_equal_what_host_sim_scored(run):
         assert sig["SampleCounter"] == row["counter"], f"sample {row['k']}: output for another sample"
         assert sig["RelVelocity"] == pytest.approx(row["v_rel_est_mps"], abs=1e-9)
         assert sig["Status"] == row["status"]
+        assert sig["GapErrorClass"] == row["gap_error_class"]
     diag = [m for m in msgs if m.arbitration_id == ID_DIAG]
     assert len(diag) == run["summary"]["frames"]["from_ecu"]["diag_received"]
 

@@ -23,6 +23,10 @@ from host_sim's record of every ObserverOutput frame:
                 fault start to recovery: within the case's bound; INVALID outputs must be exactly 0;
   recovered_ms  first time after the fault cleared from which the 20 ms moving RMS error (W_MS) stays within
                 2x the fault-free run's (same scenario, seed, mode): <= 200 ms.
+Reported, not judged: gap_error_class_max, the largest ObserverOutput.GapErrorClass from the fault
+on (the core's predicted error an input gap left, log2 classes: 0 <= 2 mm/s, c <= 2^(c+1) mm/s),
+and max_err_valid_class0_mps, the largest error of a VALID class-0 output from the fault's end to
+recovery (what a controller trusting VALID + class 0 would have used).
 Prints a table with progress, writes --json FILE as {"cases": [...]}, exits 0 when every case
 passed, 1 when one failed (one line per failed case naming it and the reason), 2 when the
 campaign could not run.
@@ -311,11 +315,14 @@ def hostsim_args(case: dict, duration: float, seed: int) -> list[str]:
 def read_record(path: Path) -> dict:
     with open(path, newline="") as f:
         rows = sorted(csv.DictReader(f), key=lambda r: int(r["k"]))
-    ints = ("k", "rx", "status", "input_flags", "sample_counter", "fault_flags", "rx_ts_ns", "tick_ns")
-    rec = {c: [int(r[c]) if c in ints else float(r[c]) for r in rows]
-           for c in ("k", "t_s", "rx", "status", "input_flags", "sample_counter", "v_rel_true_mps",
-                     "v_rel_est_mps", "x_rel_est_m", "fault_flags", "rx_ts_ns", "tick_ns",
-                     "accel_sprung_mps2", "accel_unsprung_mps2")}
+    ints = ("k", "rx", "status", "input_flags", "sample_counter", "fault_flags", "rx_ts_ns", "tick_ns",
+            "gap_error_class")
+    cols = ["k", "t_s", "rx", "status", "input_flags", "sample_counter", "v_rel_true_mps", "v_rel_est_mps",
+            "x_rel_est_m", "fault_flags", "rx_ts_ns", "tick_ns", "accel_sprung_mps2", "accel_unsprung_mps2",
+            "gap_error_class"]
+    if rows and "gap_error_class" not in rows[0]:
+        die(f"{path}: no gap_error_class column (a record of an older mrobs-hostsim: rebuild, run again)")
+    rec = {c: [int(r[c]) if c in ints else float(r[c]) for r in rows] for c in cols}
     return rec
 
 
@@ -595,6 +602,18 @@ def evaluate(case: dict, rec: dict, nom: Nominal, design: dict, extra: dict | No
         k_from, k_stop = k_clear, k_end   # the new process: its outputs once usable (after INIT)
     usable = [abs(err[i]) for i in range(k_from, k_stop) if err[i] is not None and est[i][1] in (1, 2)]
     res["max_err_degraded_mps"] = max(usable) if usable else 0.0
+    # what the bus told the consumer about the error an input gap left (ObserverOutput.GapErrorClass,
+    # firmware/can/mrobs.dbc): the largest class from the fault on, and the largest error of a VALID
+    # output with class 0 ("settled": predicted <= 2 mm/s) from the fault's end to recovery
+    gcls = rec.get("gap_error_class")
+    if gcls is not None:
+        def row_of(j):
+            return est[j][4] if len(est[j]) > 4 else j
+        cls_seen = [gcls[row_of(j)] for j in range(k_fault, n) if est[j] is not None]
+        res["gap_error_class_max"] = max(cls_seen) if cls_seen else 0
+        settled = [abs(err[j]) for j in range(min(k_clear, n), k_stop) if err[j] is not None and est[j][1] == 1
+                   and gcls[row_of(j)] == 0]
+        res["max_err_valid_class0_mps"] = max(settled) if settled else 0.0
     gap_ms = max((b - a for a, b in clusters(affected, 2 | 4 | 8 | 16)), default=max(1, k_clear - k_fault))
     if ex["err"] == "linkdown":
         gap_ms = (k_clear - k_fault)
@@ -801,10 +820,13 @@ def fmt(v, unit="", scale=1.0, nd=0):
 
 
 def print_table(results: list[dict]) -> None:
-    hdr = ("case", "expected", "detected", "detect_ms", "nan_outputs", "recovered_ms", "max err degraded", "bound", "pass")
+    hdr = ("case", "expected", "detected", "detect_ms", "nan_outputs", "recovered_ms", "max err degraded", "bound",
+           "gap class", "VALID class-0 err", "pass")
     rows = [(r["name"], r["expected"], "yes" if r["detected"] else "no", fmt(r["detect_ms"]), str(r["nan_outputs"]),
              fmt(r["recovered_ms"]), fmt(r["max_err_degraded_mps"], " mm/s", 1e3, 2),
-             fmt(r["err_bound_mps"], " mm/s", 1e3, 2), "PASS" if r["pass"] else "FAIL") for r in results]
+             fmt(r["err_bound_mps"], " mm/s", 1e3, 2), fmt(r.get("gap_error_class_max")),
+             fmt(r.get("max_err_valid_class0_mps"), " mm/s", 1e3, 2), "PASS" if r["pass"] else "FAIL")
+            for r in results]
     w = [max(len(h), *(len(x[i]) for x in rows)) for i, h in enumerate(hdr)]
     line = lambda x: "  ".join(s.ljust(w[i]) for i, s in enumerate(x))  # noqa: E731
     print(line(hdr))

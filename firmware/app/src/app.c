@@ -352,6 +352,19 @@ static uint32_t app_status(const mrobs_app_t *app, uint32_t core_status)
     return MROBS_APP_STATUS_VALID;
 }
 
+uint32_t mrobs_app_gap_error_class(float sd_mps)
+{
+    /* exact comparisons against doubling bounds (no log2f: the class edges are the documented
+     * powers of two whatever the libm), at most 15 iterations; NaN fails every "<=" */
+    float bound_mps = MROBS_APP_GAP_CLASS0_MPS;
+    uint32_t c = 0u;
+    while ((c < MROBS_APP_GAP_CLASS_MAX) && !(sd_mps <= bound_mps)) {
+        bound_mps *= 2.0f;
+        ++c;
+    }
+    return c;
+}
+
 static void build_output(mrobs_app_t *app, uint32_t sample_counter, mrobs_can_frame_t *f)
 {
     struct mrobs_can_observer_output_t m;
@@ -375,6 +388,7 @@ static void build_output(mrobs_app_t *app, uint32_t sample_counter, mrobs_can_fr
     m.sensor_fault = bit_u8(in, MROBS_APP_IN_SENSOR_FAULT);
     m.output_clipped = bit_u8(clipped, UINT32_MAX);
     m.sample_counter = (uint8_t)sample_counter;
+    m.gap_error_class = (uint8_t)mrobs_app_gap_error_class(app->out.gap_error_sd_mps);
     (void)memset(f, 0, sizeof(*f));
     f->id = MROBS_CAN_OBSERVER_OUTPUT_FRAME_ID;
     f->len = (uint8_t)MROBS_CAN_OBSERVER_OUTPUT_LENGTH;

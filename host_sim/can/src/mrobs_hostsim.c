@@ -146,6 +146,7 @@ typedef struct {
     uint8_t rx_data[8];
     int64_t rx_ts_ns;
     uint32_t status, flags, sample_counter;
+    uint32_t gap_error_class; /* ObserverOutput.GapErrorClass */
     double v_est, x_est;
     int64_t latency_us;
     uint32_t fault_flags; /* FF_*: what the fault did to this sample */
@@ -333,12 +334,12 @@ static void finalize(ctx_t *cx, sample_t *s)
         }
         fprintf(cx->rec,
                 "%" PRIu64 ",%.6f,%u,%.6g,%.6g,%.9g,%.6g,%s,%s,%s,%" PRId64 ",%" PRId64 ",%" PRId64
-                ",%.9g,%.9g,%.9g,%d,%s,%" PRId64 ",%u,%u,%u,%.6g,%.6g,%" PRId64 ",%u,%" PRId64 "\n",
+                ",%.9g,%.9g,%.9g,%d,%s,%" PRId64 ",%u,%u,%u,%.6g,%.6g,%" PRId64 ",%u,%" PRId64 ",%u\n",
                 s->k, s->t_s, (unsigned)s->counter, s->a_s_bus, s->a_u_bus, s->cmd_A, s->cmd_bus_A, tx0, tx1,
                 tx2, s->tx_ts_ns[0], s->tx_ts_ns[1], s->tx_ts_ns[2], o->v_rel_true_mps, o->x_rel_true_m,
                 o->current_true_A, s->rx, rxh, s->rx ? s->rx_ts_ns : (int64_t)0, s->status, s->flags,
                 s->sample_counter, s->rx ? s->v_est : 0.0, s->rx ? s->x_est : 0.0, s->rx ? s->latency_us : -1,
-                s->fault_flags, s->tick_ns);
+                s->fault_flags, s->tick_ns, s->gap_error_class);
     }
 #ifdef MROBS_HAVE_LCM
     if (cx->log || cx->live) {
@@ -368,6 +369,7 @@ static void finalize(ctx_t *cx, sample_t *s)
         e.status = (int8_t)s->status;
         e.input_flags = (int16_t)s->flags;
         e.sample_counter = (int8_t)s->sample_counter;
+        e.gap_error_class = (int8_t)s->gap_error_class;
         e.v_rel_mps = s->rx ? s->v_est : 0.0;
         e.x_rel_m = s->rx ? s->x_est : 0.0;
         e.v_rel_true_mps = o->v_rel_true_mps;
@@ -532,6 +534,7 @@ static int handle_frame(const mrobs_can_frame_t *f, int64_t ts_ns, int own, uint
     s->rx_ts_ns = ts_ns;
     s->status = m.status;
     s->sample_counter = m.sample_counter;
+    s->gap_error_class = m.gap_error_class;
     s->flags = (uint32_t)m.sprung_invalid | ((uint32_t)m.unsprung_invalid << 1) |
                ((uint32_t)m.current_invalid << 2) | ((uint32_t)m.sprung_e2e_error << 3) |
                ((uint32_t)m.unsprung_e2e_error << 4) | ((uint32_t)m.current_e2e_error << 5) |
@@ -1018,7 +1021,7 @@ int main(int argc, char **argv)
         fputs("k,t_s,counter,accel_sprung_mps2,accel_unsprung_mps2,current_cmd_A,current_cmd_bus_A,"
               "tx_sprung,tx_unsprung,tx_cmd,tx_sprung_ts_ns,tx_unsprung_ts_ns,tx_cmd_ts_ns,"
               "v_rel_true_mps,x_rel_true_m,current_true_A,rx,rx_output,rx_ts_ns,status,input_flags,"
-              "sample_counter,v_rel_est_mps,x_rel_est_m,latency_us,fault_flags,tick_ns\n",
+              "sample_counter,v_rel_est_mps,x_rel_est_m,latency_us,fault_flags,tick_ns,gap_error_class\n",
               cx.rec);
     }
     signal(SIGINT, on_signal);

@@ -86,6 +86,14 @@ extern "C" {
 #define MROBS_APP_IN_SENSOR_FAULT (1u << 6)
 #define MROBS_APP_IN_OUTPUT_CLIPPED (1u << 7)
 
+/* ObserverOutput.GapErrorClass (DBC): the core's predicted standard deviation of the velocity
+ * error left by an input gap (mrobs_output_t.gap_error_sd_mps, observer.h "Settling after a
+ * gap"), on a log2 scale a controller can compare with its own need: 0 when at most
+ * MROBS_APP_GAP_CLASS0_MPS (= MROBS_GAP_SETTLED_V_MPS, the core's MROBS_F_GAP_SETTLING bar) or
+ * none tracked, c = 1..14 for (2^c, 2^(c+1)] mm/s, 15 above 2^15 mm/s. */
+#define MROBS_APP_GAP_CLASS0_MPS MROBS_GAP_SETTLED_V_MPS
+#define MROBS_APP_GAP_CLASS_MAX 15u
+
 /* Channels. */
 #define MROBS_APP_CH_SPRUNG 0u
 #define MROBS_APP_CH_UNSPRUNG 1u
@@ -245,6 +253,11 @@ int32_t mrobs_app_init(mrobs_app_t *app, const mrobs_gain_table_t *table, const 
  * ignored. NULL -> no effect. */
 void mrobs_app_rx_frame(mrobs_app_t *app, const mrobs_can_frame_t *frame, uint32_t now_us);
 
+/* GapErrorClass of a predicted gap error [m/s] (above): the smallest c in 0..15 with
+ * sd_mps <= MROBS_APP_GAP_CLASS0_MPS * 2^c, 15 if none. Bad input: a negative value gives 0 (the
+ * core never reports one), NaN gives 15 (an error of unknown size is not a small one). */
+uint32_t mrobs_app_gap_error_class(float sd_mps);
+
 /* Channels with a fresh accepted frame (bit MROBS_APP_CH_*), for lock-step schedulers. */
 uint32_t mrobs_app_fresh_mask(const mrobs_app_t *app);
 
@@ -260,7 +273,8 @@ uint32_t mrobs_app_fresh_mask(const mrobs_app_t *app);
  * Writes the ObserverOutput frame to *out_frame (status of the last core step; an *Invalid or
  * SensorFault bit if the last core step, or a core step for a sample new in this tick, lacked
  * that input: a re-run reports nothing the earlier frames did not; SampleCounter = the sprung
- * alive counter of the last core step's sample, 15 if it had none), and when due the
+ * alive counter of the last core step's sample, 15 if it had none; GapErrorClass =
+ * mrobs_app_gap_error_class() of the last core step's gap_error_sd_mps), and when due the
  * ObserverDiag frame to *diag_frame (then returns 1, else 0; diag_frame may be NULL to never
  * produce it). app or out_frame NULL -> returns 0, nothing written. */
 uint32_t mrobs_app_step(mrobs_app_t *app, uint32_t now_us, mrobs_can_frame_t *out_frame,
