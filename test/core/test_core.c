@@ -927,8 +927,9 @@ static uint32_t xs32(uint32_t *s)
  * Ts^2 var), acquisition off, an unsprung signal whose increments are all +-d (so q = d^2 after
  * the exponential mean has converged, computed with the same recursion), an unsprung-only gap of
  * n samples. Then sd at the m-th gap sample = Ts sqrt(sum_{i<=m} i^2 (q - 2 sn^2) + (2i - 1) sn^2),
- * at the closure both parts times 1/2 (observer.c, gap_close_unsprung), and with
- * zero gains it never decays, so the tracking ends at the cap, MROBS_GAP_SETTLE_MAX_S after the
+ * at the closure both parts times 1/2 (observer.c, gap_close_unsprung; in a second zero-gains run
+ * the closing sample jumps by 1 m/s^2 and the walk part is first rescaled to the gap's own
+ * q_gap = (d^2 - 2 sn^2) / (n + 1)), and with zero gains it never decays, so the tracking ends at the cap, MROBS_GAP_SETTLE_MAX_S after the
  * gap. Tolerance 1e-4 relative: a few hundred float roundings of numbers of one sign. Also: 0 and
  * no flag before any gap, the flag exactly above MROBS_GAP_SETTLED_V_MPS, an outage (INVALID)
  * ends it, and with the test table's real gains it ends by itself, before the cap. */
@@ -939,10 +940,15 @@ static void test_gap_error_sd(void)
     mrobs_output_t out;
     const double d = 0.2, sn2 = (double)MROBS_ACQ_NOISE_MPS2 * (double)MROBS_ACQ_NOISE_MPS2;
     const uint32_t n = 10u, pre = 3000u;
-    uint32_t k, j, s, ok_pre = 1u, ok_gap = 1u, ok_flag = 1u, gains;
-    double q = 0.0, alpha, pw = 0.0, pn = 0.0, worst = 0.0;
+    uint32_t k, j, s, ok_pre = 1u, ok_gap = 1u, ok_flag = 1u, gains, c;
+    double q = 0.0, alpha, pw = 0.0, pn = 0.0, worst = 0.0, scale_closure = 0.0;
     float au = 0.0f;
-    for (gains = 0u; gains <= 1u; ++gains) {
+    /* c = 0: zero gains, the closing sample equals the held one; c = 1: zero gains, the closing
+     * sample jumps by 1 m/s^2 (q_gap = (1 - 2 sn^2) / (n + 1) > q - 2 sn^2: the rescaling);
+     * c = 2: the test table's real gains */
+    for (c = 0u; c <= 2u; ++c) {
+        const double jump = (c == 1u) ? 1.0 : 0.0;
+        gains = (c == 2u) ? 1u : 0u;
         test_table_make(&t, 4u);
         if (gains == 0u) {
             for (j = 0; j < MROBS_N_VERTICES; ++j) {
@@ -971,7 +977,7 @@ static void test_gap_error_sd(void)
         pw = 0.0;
         pn = 0.0;
         for (k = 0; k <= n; ++k) {
-            mrobs_input_t in = clean(0.3f * sinf(0.01f * (float)(pre + k)), au, 0.2f);
+            mrobs_input_t in = clean(0.3f * sinf(0.01f * (float)(pre + k)), (k < n) ? au : (float)((double)au + jump), 0.2f);
             const double m = (double)(k + 1u);
             double want;
             if (k < n) {
@@ -979,7 +985,18 @@ static void test_gap_error_sd(void)
                 pw += m * m * ((q - 2.0 * sn2) > 0.0 ? (q - 2.0 * sn2) : 0.0);
                 pn += (2.0 * m - 1.0) * sn2;
             } else {
-                pw *= 0.5; /* the closure */
+                /* the closure (observer.c, gap_close_unsprung): the walk rescaled to the gap's own
+                 * end-to-end change when that implies more, then both parts halved */
+                const double qw = (q - 2.0 * sn2) > 0.0 ? (q - 2.0 * sn2) : 0.0;
+                const double dd = (double)(float)((double)au + jump) - (double)au;
+                const double qg = (dd * dd - 2.0 * sn2) / (double)(n + 1u);
+                if (qg > qw) {
+                    pw = qg * (double)n * (double)(n + 1u) * (double)(2u * n + 1u) / 6.0;
+                }
+                if (c == 1u) {
+                    scale_closure = qg / qw;
+                }
+                pw *= 0.5;
                 pn *= 0.5;
             }
             want = (double)t.Ts_s * sqrt(pw + pn);
@@ -992,6 +1009,7 @@ static void test_gap_error_sd(void)
             ok_flag &= (uint32_t)(((out.flags & MROBS_F_GAP_SETTLING) != 0u) ==
                                   (out.gap_error_sd_mps > MROBS_GAP_SETTLED_V_MPS));
         }
+        au = (float)((double)au + jump); /* the signal goes on from the closing sample */
         if (gains == 0u) {
             CHECK((out.gap_error_sd_mps > MROBS_GAP_SETTLED_V_MPS), "the case crosses the bar (sd %.3g m/s)", (double)out.gap_error_sd_mps);
             /* zero gains: no decay, so the cap ends it, round(MROBS_GAP_SETTLE_MAX_S / Ts) after the gap */
@@ -1045,7 +1063,9 @@ static void test_gap_error_sd(void)
     CHECK(ok_pre != 0u, "no gap yet: sd 0, no GAP_SETTLING");
     CHECK(ok_gap != 0u, "sd through the gap and at the closure = the documented model (worst %.2g relative)", worst);
     CHECK(ok_flag != 0u, "GAP_SETTLING exactly when sd > MROBS_GAP_SETTLED_V_MPS");
-    test_printf("gap error sd: zero gains, %u-sample unsprung gap: model within %.2g relative\n", (unsigned)n, worst);
+    CHECK(scale_closure > 2.0, "the jump case exercises the rescaling (q_gap / q_walk %.2f)", scale_closure);
+    test_printf("gap error sd: zero gains, %u-sample unsprung gap (closing sample held / jumping, q_gap / q_walk "
+                "%.2f): model within %.2g relative\n", (unsigned)n, scale_closure, worst);
 }
 
 static void test_bounds(void)

@@ -153,6 +153,8 @@ uint32_t golden_output_crc(uint32_t crc, const mrobs_output_t *out)
     crc = golden_crc_update(crc, &out->innovation_mps2, sizeof out->innovation_mps2);
     crc = golden_crc_update(crc, &out->status, sizeof out->status);
     crc = golden_crc_update(crc, &out->flags, sizeof out->flags);
+    /* the reported gap error (observer.h "Settling after a gap"), pinned host vs Cortex-M4F too */
+    crc = golden_crc_update(crc, &out->gap_error_sd_mps, sizeof out->gap_error_sd_mps);
     return crc;
 }
 

@@ -80,7 +80,7 @@ void golden_close(golden_reader_t *r);
 uint32_t golden_crc_update(uint32_t crc, const void *data, uint32_t len);
 
 /* Running CRC over the parts of each output that the golden fixes: x[4], current_A, premise[3],
- * h[8], innovation, status, flags. Start with crc = 0. */
+ * h[8], innovation, status, flags, gap_error_sd_mps. Start with crc = 0. */
 uint32_t golden_output_crc(uint32_t crc, const mrobs_output_t *out);
 
 /* Input of one row, all required channels flagged valid (the core rejects NaN/Inf/range). */

@@ -300,7 +300,8 @@ def after_blackout(tbl: Path, work: Path, ts: float, roads, phases_s) -> list[di
                            "settle_min_median_max_ms": [fin[0], fin[len(fin) // 2], fin[-1]],
                            "worst_valid_after_mps": max(wvalid),
                            "degraded_after_ms_median_max": [float(np.median(degr)), max(degr)],
-                           "sd_z_rms_median": float(np.median(zrms)) if zrms else None}
+                           "sd_z_rms_median": float(np.median(zrms)) if zrms else None,
+                           "sd_z_rms_max": float(np.max(zrms)) if zrms else None}
         rows.append(row)
         show = lambda x: f"{x:.0f}" if np.isfinite(x) else f">{SETTLE_HORIZON_S * 1e3:.0f}"  # noqa: E731
         print(f"{plant:8s} {road:14s} nominal RMS {1e3 * row['nominal_rms_mps']:5.2f} mm/s | " + " | ".join(
@@ -309,8 +310,8 @@ def after_blackout(tbl: Path, work: Path, ts: float, roads, phases_s) -> list[di
             + str(sum(1 for x in row[str(n)]["settle_ms"] if x is None or x > 200.0))
             + f", VALID within {BLACKOUT_AFTER_S:g} s after: worst {1e3 * row[str(n)]['worst_valid_after_mps']:.1f} mm/s, DEGRADED "
             + "/".join(f"{x:.0f}" for x in row[str(n)]["degraded_after_ms_median_max"]) + " ms after"
-            + (f", error / predicted sd RMS {row[str(n)]['sd_z_rms_median']:.2f}" if row[str(n)]["sd_z_rms_median"]
-               is not None else "")
+            + (f", error / predicted sd RMS {row[str(n)]['sd_z_rms_median']:.2f} (worst phase "
+               f"{row[str(n)]['sd_z_rms_max']:.2f})" if row[str(n)]["sd_z_rms_median"] is not None else "")
             for n in BLACKOUT_GAPS), flush=True)
     return rows
 

@@ -369,13 +369,13 @@ static float acq_corr_limit(float pij, float pii, float pjj)
 /* Guard rails on a covariance of (x1, v, z) (acq_P, gap_Pu or gap_Ps): variances in [ACQ_VAR_FLOOR,
  * ACQ_VAR_CAP_FACTOR x the acquisition's initial], |P_ij| <= sqrt(P_ii P_jj). Returns whether every
  * entry is finite afterwards. */
-static bool cov3_guard(const mrobs_gain_table_t *t, float P[6])
+static bool cov3_guard(const mrobs_observer_t *obs, float P[6])
 {
     static const uint8_t diag[3] = {0u, 3u, 5u};
     float fsum = 0.0f;
     uint32_t s;
     for (s = 0u; s < 3u; ++s) {
-        const float cap = ACQ_VAR_CAP_FACTOR * acq_p0_var(t, s);
+        const float cap = obs->cov_cap[s]; /* ACQ_VAR_CAP_FACTOR x acq_p0_var, set at init */
         float d = P[diag[s]];
         if (!(d >= ACQ_VAR_FLOOR)) {
             d = ACQ_VAR_FLOOR; /* also catches NaN; the step's finiteness sum sees the rest */
@@ -401,7 +401,7 @@ static bool cov3_guard(const mrobs_gain_table_t *t, float P[6])
  * Returns false then. */
 static bool acq_guard(mrobs_observer_t *obs)
 {
-    if (!cov3_guard(obs->table, obs->acq_P)) {
+    if (!cov3_guard(obs, obs->acq_P)) {
         acq_reset(obs);
         obs->acq_active = 0u;
         return false;
@@ -515,12 +515,40 @@ static float gap_walk_var(float m, float q, float sn2)
  * q n (n + 1) (n + 2) / 12 instead of the held walk's q n (n + 1) (2n + 1) / 6, a ratio
  * (n + 2) / (2 (2n + 1)) (1/2 for n = 1, towards 1/4 for long gaps), and the end samples' noise
  * averaged along the line n^2 sn^2 / 2 instead of the held sample's n^2 sn^2: 1/2 for both, exact
- * for the noise and for one-sample gaps, conservative for a long gap's walk. */
-static void gap_close_unsprung(mrobs_observer_t *obs)
+ * for the noise and for one-sample gaps, conservative for a long gap's walk.
+ * The walk's intensity is the running q until the gap; the gap's own end-to-end change d (the
+ * closing sample less the held one, E d^2 = (n + 1) q_walk + 2 sn^2 for a walk) is a second,
+ * one-sample estimate of it, q_gap = (d^2 - 2 sn^2) / (n + 1). A smooth road's accelerations change
+ * by less than the noise from one sample to the next, so q_walk is 0 there, yet over 20-45 samples
+ * they kink (the damper force at a velocity reversal) by tenths of m/s^2, which the line does not
+ * follow: the bridge then leaves 2-3x the error the running q predicts (tools/faults/README.md,
+ * "Calibration"). So when q_gap > q_walk the unsprung part is rescaled to q_gap, the ratio of the
+ * two input-variance sums of observer.h's model (walk sum m^2 = n (n + 1) (2n + 1) / 6, noise
+ * n^2 sn^2), before the halving. d cannot tell a kink from a ramp (which the line removes exactly;
+ * d less the pre-gap mean slope did no better: the slope of a 2-4 Hz road changes within the mean's
+ * 0.1 s), so this errs on the safe side. Both sums are > 0 for n >= 1; d is the difference of two
+ * trusted (finite, range-checked) samples. */
+static void gap_close_unsprung(mrobs_observer_t *obs, float d_mps2)
 {
     uint32_t s;
+    const float sn2 = MROBS_ACQ_NOISE_MPS2 * MROBS_ACQ_NOISE_MPS2;
+    const float n = (float)obs->unsprung_gap_samples;
+    const float d2 = d_mps2 * d_mps2 - 2.0f * sn2; /* (n + 1) q_gap */
+    float qn1 = obs->q_unsprung_m2ps4 - 2.0f * sn2;
+    float f = 0.5f;
+    if (!(qn1 > 0.0f)) {
+        qn1 = 0.0f;
+    }
+    qn1 = qn1 * (n + 1.0f); /* (n + 1) q_walk */
+    if (d2 > qn1) {
+        /* (q_gap W + N) / (q_walk W + N), numerator and denominator divided by n: q W / n =
+         * (n + 1) q t with t = (2n + 1) / 6, N / n = n sn^2 (one division, only on this path) */
+        const float t = (n + n + 1.0f) * (1.0f / 6.0f);
+        const float ns = n * sn2;
+        f = 0.5f * (d2 * t + ns) / (qn1 * t + ns);
+    }
     for (s = 0u; s < 6u; ++s) {
-        obs->gap_Pu[s] = 0.5f * obs->gap_Pu[s];
+        obs->gap_Pu[s] = f * obs->gap_Pu[s];
     }
 }
 
@@ -601,6 +629,12 @@ int32_t mrobs_observer_init(mrobs_observer_t *obs, const mrobs_gain_table_t *tab
         return err; /* obs->table stays NULL: step reports INVALID */
     }
     obs->table = table;
+    {
+        uint32_t s;
+        for (s = 0u; s < 3u; ++s) {
+            obs->cov_cap[s] = ACQ_VAR_CAP_FACTOR * acq_p0_var(table, s); /* cov3_guard's, once */
+        }
+    }
     obs->i_A = 0.0f;
     obs->u_hold_A = 0.0f;
     obs->invalid = 0u;
@@ -851,7 +885,7 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
      * to this one (gain_table.h, "Gap closure"). */
     if (au_ok && (obs->unsprung_gap_samples > 0u) && (obs->unsprung_hold_ok != 0u)) {
         close_unsprung_gap(obs, au - obs->unsprung_hold_mps2);
-        gap_close_unsprung(obs);
+        gap_close_unsprung(obs, au - obs->unsprung_hold_mps2);
     }
     {
         const float y_prev = -(obs->k_total_N_per_m * obs->x[MROBS_X_X1] + c0 * obs->x[MROBS_X_V] +
@@ -1068,7 +1102,7 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
     if (obs->gap_track != 0u) {
         const float bar = MROBS_GAP_SETTLED_V_MPS * MROBS_GAP_SETTLED_V_MPS;
         float pvv = 0.0f;
-        if (!cov3_guard(t, obs->gap_Pu) || !cov3_guard(t, obs->gap_Ps)) {
+        if (!cov3_guard(obs, obs->gap_Pu) || !cov3_guard(obs, obs->gap_Ps)) {
             gap_end(obs); /* overflowed (extreme tables only): nothing left to track */
         } else {
             pvv = obs->gap_Pu[3] + obs->gap_Ps[3];

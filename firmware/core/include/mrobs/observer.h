@@ -141,7 +141,13 @@ extern "C" {
  *     sn = MROBS_ACQ_NOISE_MPS2;
  *   - at the unsprung gap closure the unsprung part is halved: the bridge of the line to the
  *     closing sample leaves 1/2 of the held sample's noise variance and (n + 2)/(2 (2n + 1)) <= 1/2
- *     of the walk's (observer.c, gap_close_unsprung; conservative for a long gap's walk);
+ *     of the walk's (observer.c, gap_close_unsprung; conservative for a long gap's walk); before
+ *     that, if the gap's own end-to-end change d (closing sample - held sample) implies a larger
+ *     walk, q_gap = (d^2 - 2 sn^2) / (n + 1) > q - 2 sn^2, the unsprung part is scaled by
+ *     (q_gap W + N) / ((q - 2 sn^2) W + N), W = n (n + 1) (2n + 1) / 6, N = n^2 sn^2 (the input sums
+ *     above): a smooth signal that kinks over the gap (the damper force at a velocity reversal)
+ *     shows in d, not in its 1 ms increments; d cannot tell a kink from a ramp, which the line
+ *     removes exactly, so this errs on the safe side (tools/faults/README.md, "Calibration");
  *   - P+ = (I - K H) P- (I - K H)' with the gain K of x1, v, z the step applied (blended table
  *     gain or Kalman acquisition gain; the measurement noise belongs to the steady error);
  *   - the tracking ends (P = 0, gap_error_sd_mps = 0) at the first step with both accelerations
@@ -249,6 +255,8 @@ typedef struct mrobs_observer {
     float gap_Ps[6];                 /* the same: sprung fill */
     float acq_P[6];                  /* acquisition covariance of (x1, v, z), upper triangle
                                         P00 P01 P02 P11 P12 P22 [m^2, m^2/s, m^2, m^2/s^2, m^2/s, m^2] */
+    float cov_cap[3];                /* caps of the x1, v, z variances of acq_P, gap_Pu, gap_Ps (100 x
+                                        the acquisition's initial ones), from the table at init */
     mrobs_health_t health;
 } mrobs_observer_t;
 
