@@ -37,9 +37,10 @@ import mrobs_faults as mf  # noqa: E402  (the campaign's own case timing: faults
 
 K_FAULT = int(round(mf.fault_t0(mf.LS, mf.core_warmup_s()) * 1000))   # 2500 with the 2 s warm-up
 OUT = BUILD / "test" / "faults" / "quick"
-QUICK = {"loss_random_1pct", "loss_burst_5ms_sprung", "loss_cmd_50ms", "crc_random_2pct",
-         "duplicate_sprung_100ms", "vcan_down_5ms", "gain_table_crc", "replay_nan_garbage"}
-LOCKSTEP = ("loss_random_1pct", "loss_burst_5ms_sprung", "loss_cmd_50ms", "crc_random_2pct")
+QUICK = {"loss_random_1pct", "loss_burst_5ms_sprung", "loss_burst_20ms_unsprung", "loss_cmd_50ms",
+         "crc_random_2pct", "duplicate_sprung_100ms", "vcan_down_5ms", "gain_table_crc", "replay_nan_garbage"}
+LOCKSTEP = ("loss_random_1pct", "loss_burst_5ms_sprung", "loss_burst_20ms_unsprung", "loss_cmd_50ms",
+            "crc_random_2pct")
 # Known misses. loss_burst_5ms_sprung (lock-step, deterministic) left this list with the core's
 # model-based gap fill (2026-12-20: it recovers at 0 ms). vcan_down_5ms (real time: both channels
 # missing for 5 ms, the unsprung one held) depends on where the link-down falls in the ECU's step
@@ -165,6 +166,24 @@ def test_deterministic_before_the_fault(run):
             if int(r["k"]) >= K_FAULT:
                 break
             assert r["rx_output"] == nom[r["k"]]["rx_output"], (case, r["k"])
+
+
+def test_gap_error_class_reaches_the_bus(run):
+    """ObserverOutput.GapErrorClass over vcan0, decoded by cantools from the captured bytes: 0 in
+    every output of the fault-free run and before the fault (no gap: nothing to report), and after a
+    20 ms unsprung burst >= 1 (the core's predicted error the gap left above 2 mm/s: 20 held
+    samples of a 2 Hz road's unsprung acceleration; the campaign measures class 2, README)."""
+    out_msg = DBC.get_message_by_name("ObserverOutput")
+
+    def classes(case):
+        return [(int(r["k"]), int(out_msg.decode(bytes.fromhex(r["rx_output"]), decode_choices=False)
+                                  ["GapErrorClass"])) for r in rows(case) if r["rx"] == "1"]
+    nom = classes("nominal_lockstep")
+    assert len(nom) > 400 and all(c == 0 for _, c in nom)
+    got = classes("loss_burst_20ms_unsprung")
+    assert all(c == 0 for k, c in got if k < K_FAULT)
+    after = [c for k, c in got if K_FAULT + 20 <= k < K_FAULT + 1000]
+    assert after and max(after) >= 1, max(after or [0])
 
 
 def test_config_fault_outputs(run):

@@ -176,7 +176,8 @@ def cases(warmup_s: float | None = None) -> list[dict]:
                        dur=ms / 1000,
                        # in --quick; with the dyno-fit gains (small certified gains, ~6 s time
                        # constant) even a 5 ms gap misses the 200 ms recovery bar (README, results)
-                       quick=(ms == 5 and ch == "sprung"),
+                       # 20 ms unsprung: the quick test's case for ObserverOutput.GapErrorClass
+                       quick=(ms == 5 and ch == "sprung") or (ms == 20 and ch == "unsprung"),
                        # INVALID beyond the channel's limit (gain_table.h, outage limits: a sprung-only
                        # gap runs on the model fill for SPRUNG_FILL_MAX samples): a re-init, whose
                        # warm-up WR (the outage restart's, observer.h) must fit in the run too
