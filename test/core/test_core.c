@@ -874,10 +874,11 @@ static void test_gap_closure(void)
         (void)mrobs_observer_init(&ref, &t);
         CHECK(mrobs_observer_set_acquisition(&ref, 0.0f) == MROBS_OK, "acquisition off: the plain step");
         for (k = 0; k < k0 + n + 50u; ++k) {
-            /* unsprung: 0, then a ramp of 0.5 m/s^2 per sample from k0 - 10 to k0 + n + 1 (linear
-             * through the gap and its two neighbours), then 0 again; sprung: smooth. The states
-             * stay inside their clamps (|v| < 0.7 m/s, |x1| < 0.05 m). */
-            const float au = ((k + 10u >= k0) && (k <= k0 + n + 1u)) ? 0.5f * (float)(k + 10u - k0) : 0.0f;
+            /* unsprung: 0, then a ramp of 0.5 m/s^2 per sample from k0 - 10 to k0 + n + 3 (linear
+             * through the gap and the neighbours whose slopes "Gap slopes" reads, so the slope
+             * correction is 0 too), then 0 again; sprung: smooth. The states stay inside their
+             * clamps (|v| < 0.7 m/s, |x1| < 0.05 m). */
+            const float au = ((k + 10u >= k0) && (k <= k0 + n + 3u)) ? 0.5f * (float)(k + 10u - k0) : 0.0f;
             mrobs_input_t in = clean((float)(0.8 * sin(0.01 * (double)k)), au, 0.0f);
             (void)mrobs_observer_step(&ref, &in, &orf);
             if ((k >= k0) && (k < k0 + n)) {
@@ -907,6 +908,160 @@ static void test_gap_closure(void)
         in.valid_flags |= MROBS_IN_UNSPRUNG_OK;
         (void)mrobs_observer_step(&ga, &in, &oa);
         CHECK(isfinite(oa.x[MROBS_X_V]) && ga.unsprung_gap_samples == 0u, "first trusted sample after init");
+    }
+}
+
+/* Gap slopes (gain_table.h): two steps after an unsprung gap closure the fill is the line plus
+ * w^2 (cubic Hermite - line), w from the running mean squares of the first and second differences.
+ * Reference, in double: the same exponential means over the trusted samples, the Hermite fill of
+ * the documented slopes, and a second observer fed that fill as trusted samples. With all gains 0
+ * the step is pure integration, so the two must agree to float rounding (1e-6 m/s, 1e-7 m: as
+ * test_gap_closure). Three signals: a parabola (no walk: w = the noise shrinkage alone, > 0.8;
+ * against the run without the gap the run must be off by the fill's own error, analytically
+ * (1 - w (1 + 2 / (n + 1))) of the line's), the parabola plus a +-0.25 m/s^2 alternation (a rough
+ * signal: q2 ~ 4 q, w = 0, the line stays) and plus a 0.03 m/s^2 one (0 < w < 1). Each checks that a wrong weight would show: |w^2 - 0| or |1 - w^2| times the
+ * Hermite correction is at least 20x the tolerance. */
+static double slope_sig(uint32_t k, uint32_t kind, uint32_t k0, uint32_t n)
+{
+    /* a parabola of curvature 0.008 m/s^2 per sample^2 around the gap's middle, held constant
+     * before k0 - 60 (the kink there adds 0.004 to q2, below its noise floor 6 sn^2 = 0.0054), plus
+     * an alternation; |au| <= 26 m/s^2 */
+    const double kw = (double)k0 - 60.0;
+    const double x = (((double)k < kw) ? kw : (double)k) - ((double)k0 + 0.5 * (double)n);
+    const double alt = ((k & 1u) != 0u) ? 1.0 : -1.0;
+    const double amp = (kind == 0u) ? 0.0 : ((kind == 1u) ? 0.25 : 0.03);
+    return 0.004 * x * x + amp * alt;
+}
+
+static void test_gap_slopes(void)
+{
+    mrobs_gain_table_t t;
+    mrobs_observer_t ga, ref, nog;
+    mrobs_output_t oa, orf, ong;
+    uint32_t k, gi, s, kind;
+    const uint32_t gaps[3] = {7u, 20u, 40u};
+    const double sn2 = (double)MROBS_ACQ_NOISE_MPS2 * (double)MROBS_ACQ_NOISE_MPS2;
+    test_table_make(&t, 4u);
+    for (k = 0; k < MROBS_N_VERTICES; ++k) {
+        for (s = 0; s < MROBS_MAX_STATES; ++s) {
+            t.gain[k][s] = 0.0f;
+        }
+    }
+    test_table_seal(&t);
+    CHECK(mrobs_table_check(&t, NULL) == MROBS_OK, "zero-gain table refused");
+    for (kind = 0u; kind < 3u; ++kind) {
+        for (gi = 0u; gi < 3u; ++gi) {
+            const uint32_t n = gaps[gi];
+            const uint32_t k0 = 300u; /* the gap is samples k0 .. k0 + n - 1, closure at kc */
+            const uint32_t kc = k0 + n;
+            const double N = (double)(n + 1u);
+            double q1 = 0.0, q2 = 0.0, w = 0.0, e1, qw, s0, s1, h, d, w_noise, corr_v = 0.0, res_true = 0.0;
+            double res_line = 0.0;
+            double fill[64];
+            float dv = 0.0f, dx = 0.0f, dv_true = 0.0f;
+            uint32_t j;
+            /* the core's means (observer.c): q1 over increments of consecutive trusted samples up
+             * to kc + 1 (the correction runs at kc + 2, before that sample's update), q2 over
+             * second differences of three consecutive ones (none across the gap) */
+            for (k = 1u; k <= kc + 1u; ++k) {
+                const int in_gap = (k >= k0) && (k < kc);
+                const int prev_ok = !((k - 1u >= k0) && (k - 1u < kc));
+                if (in_gap || !prev_ok) {
+                    continue;
+                }
+                {
+                    const double dd = slope_sig(k, kind, k0, n) - slope_sig(k - 1u, kind, k0, n);
+                    q1 += 0.01 * (dd * dd - q1);
+                    if ((k >= 2u) && !((k - 2u >= k0) && (k - 2u < kc))) {
+                        const double d2 = dd - (slope_sig(k - 1u, kind, k0, n) - slope_sig(k - 2u, kind, k0, n));
+                        q2 += 0.01 * (d2 * d2 - q2);
+                    }
+                }
+            }
+            e1 = q1 - 2.0 * sn2;
+            qw = 0.5 * (q2 - 6.0 * sn2);
+            if (qw < 0.0) {
+                qw = 0.0;
+            }
+            if ((e1 > 0.0) && (qw < e1)) {
+                w = (1.0 - qw / e1) * (1.0 - qw / e1);
+            }
+            h = slope_sig(k0 - 1u, kind, k0, n);
+            d = slope_sig(kc, kind, k0, n) - h;
+            s0 = 0.5 * (h - slope_sig(k0 - 3u, kind, k0, n)) * N;   /* T s0 [m/s^2] */
+            s1 = 0.5 * (slope_sig(kc + 2u, kind, k0, n) - slope_sig(kc, kind, k0, n)) * N;
+            /* the noise shrinkage: 1 - (noise variance of T (s0 - s1)) / (T (s0 - s1))^2, >= 0 */
+            w_noise = ((s0 - s1) * (s0 - s1) > sn2 * N * N) ? 1.0 - sn2 * N * N / ((s0 - s1) * (s0 - s1)) : 0.0;
+            w *= w_noise;
+            for (j = 1u; j <= n; ++j) {
+                const double u = (double)j / N;
+                const double line = h + d * u;
+                const double herm = (2.0 * u * u * u - 3.0 * u * u + 1.0) * h + (u * u * u - 2.0 * u * u + u) * s0 +
+                                    (3.0 * u * u - 2.0 * u * u * u) * (h + d) + (u * u * u - u * u) * s1;
+                fill[j - 1u] = line + w * (herm - line);
+                corr_v += 1e-3 * (herm - line);
+                res_true += 1e-3 * (fill[j - 1u] - slope_sig(k0 + j - 1u, kind, k0, n));
+                res_line += 1e-3 * (line - slope_sig(k0 + j - 1u, kind, k0, n));
+            }
+            (void)mrobs_observer_init(&ga, &t);
+            (void)mrobs_observer_init(&ref, &t);
+            (void)mrobs_observer_init(&nog, &t);
+            CHECK(mrobs_observer_set_acquisition(&ga, 0.0f) == MROBS_OK, "acquisition off");
+            CHECK(mrobs_observer_set_acquisition(&ref, 0.0f) == MROBS_OK, "acquisition off");
+            CHECK(mrobs_observer_set_acquisition(&nog, 0.0f) == MROBS_OK, "acquisition off");
+            for (k = 0; k < kc + 30u; ++k) {
+                /* sprung = unsprung + a slow sine: v stays below 0.5 m/s, x1 below 0.1 m */
+                const double au = slope_sig(k, kind, k0, n);
+                const float as = (float)(au + 0.5 * sin(0.01 * (double)k));
+                mrobs_input_t in = clean(as, (float)au, 0.0f);
+                (void)mrobs_observer_step(&nog, &in, &ong);
+                if ((k >= k0) && (k < kc)) {
+                    in.accel_unsprung_mps2 = (float)fill[k - k0];
+                }
+                (void)mrobs_observer_step(&ref, &in, &orf);
+                in.accel_unsprung_mps2 = (float)au;
+                if ((k >= k0) && (k < kc)) {
+                    in.valid_flags &= ~MROBS_IN_UNSPRUNG_OK;
+                }
+                (void)mrobs_observer_step(&ga, &in, &oa);
+                if (k >= kc + 2u) {
+                    dv = fmaxf(dv, fabsf(oa.x[MROBS_X_V] - orf.x[MROBS_X_V]));
+                    dx = fmaxf(dx, fabsf(oa.x[MROBS_X_X1] - orf.x[MROBS_X_X1]));
+                    dv_true = fmaxf(dv_true, fabsf(oa.x[MROBS_X_V] - ong.x[MROBS_X_V]));
+                }
+            }
+            CHECK(dv < 1e-6f, "kind %u gap %u: |dv| %g against the double reference (w %.3f)", (unsigned)kind,
+                  (unsigned)n, (double)dv, w);
+            CHECK(dx < 1e-7f, "kind %u gap %u: |dx1| %g against the double reference", (unsigned)kind, (unsigned)n,
+                  (double)dx);
+            if (kind == 0u) {
+                /* against the run without the gap: what is left is the fill's own error, computed
+                 * above in double (the central differences' slopes sit one sample inside the gap's
+                 * ends, f'' Ts off for a parabola), and it is a small part of the line's */
+                CHECK(fabs(w - w_noise) < 1e-9 && w > 0.8, "parabola: w %.4f, want the noise shrinkage %.4f alone",
+                      w, w_noise);
+                CHECK(fabs((double)dv_true - fabs(res_true)) < 1e-6, "parabola gap %u: |dv| %g against the run "
+                      "without the gap, want the fill's own error %.3g", (unsigned)n, (double)dv_true, fabs(res_true));
+                CHECK(fabs(res_true / res_line - (1.0 - w * (1.0 + 2.0 / N))) < 1e-3,
+                      "parabola gap %u: fill error %.3g m/s, want (1 - w (1 + 2 / (n + 1))) of the line's %.3g",
+                      (unsigned)n, res_true, res_line);
+            } else if (kind == 1u) {
+                CHECK(w < 1e-3, "alternating +-0.25: w %.4f, want 0", w);
+            } else {
+                CHECK(w > 0.05 && w < 0.95, "alternating +-0.03: w %.4f, want inside (0, 1)", w);
+            }
+            /* discrimination: the weight's effect on v, against the tolerance (n = 7's is small) */
+            if (n >= 20u) {
+                const double lever = (kind == 0u) ? fabs(corr_v) : ((kind == 1u) ? fabs(corr_v) : fabs(corr_v) * w);
+                CHECK(lever > 2e-5, "kind %u gap %u: the Hermite correction %.3g m/s is visible", (unsigned)kind,
+                      (unsigned)n, lever);
+            }
+            if (n == 40u) {
+                printf("  gap slopes: kind %u (w %.3f), 40 samples: |dv| %.2g m/s, |dx1| %.2g m; Hermite - line "
+                       "%.3g m/s; fill error %.3g m/s (line's %.3g)\n", (unsigned)kind, w, (double)dv, (double)dx,
+                       corr_v, res_true, res_line);
+            }
+        }
     }
 }
 
@@ -1485,7 +1640,7 @@ static int run(int argc, const char **argv)
     if (all || strcmp(g, "tables") == 0) { test_tables(); ran = 1; }
     if (all || strcmp(g, "samples") == 0) { test_samples(); ran = 1; }
     if (all || strcmp(g, "status") == 0) { test_status(); test_restart_keeps_bias(); test_warm_start(); ran = 1; }
-    if (all || strcmp(g, "outage") == 0) { test_outage_limits(); test_gap_closure(); test_gap_error_sd(); ran = 1; }
+    if (all || strcmp(g, "outage") == 0) { test_outage_limits(); test_gap_closure(); test_gap_slopes(); test_gap_error_sd(); ran = 1; }
     if (all || strcmp(g, "bounds") == 0) { test_bounds(); ran = 1; }
     if (all || strcmp(g, "fuzz") == 0) {
         test_fuzz((argc > 2) ? (uint32_t)strtoul(argv[2], NULL, 10) : 2000000u);

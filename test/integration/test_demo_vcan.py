@@ -255,6 +255,29 @@ def test_lcm_log_has_truth_and_estimate_per_sample(run):
     assert stats[-1].nrmse == pytest.approx(run["summary"]["nrmse"], rel=1e-8)  # JSON keeps 9 digits
 
 
+def test_lcm_watch_summarises_the_log(run):
+    """tools/demo/lcm_watch.py --log on the run's LCM log: one count line per channel, and its
+    estimate summary (received outputs, status counts, largest GapErrorClass) equal to what the
+    record says independently (the record is written by mrobs-hostsim from the frames, the log by
+    its LCM publisher)."""
+    rec = run["rec"]
+    p = subprocess.run([sys.executable, str(SOURCE / "tools" / "demo" / "lcm_watch.py"), "--log",
+                        str(run["out"] / "demo.lcm")], capture_output=True, text=True, timeout=120,
+                       env=dict(os.environ, MROBS_SOURCE_DIR=str(SOURCE), MROBS_BUILD_DIR=str(BUILD)))
+    assert p.returncode == 0, p.stderr
+    lines = p.stdout.splitlines()
+    counts = {ln.split()[0]: int(ln.split()[1]) for ln in lines if ln.startswith("MROBS_") and " events " in ln}
+    assert counts["MROBS_TRUTH"] == counts["MROBS_ESTIMATE"] == len(rec)
+    rx = rec["rx"] == 1
+    names = ("INIT", "VALID", "DEGRADED", "INVALID", "CONFIG_FAULT")
+    want = f"MROBS_ESTIMATE: {int(rx.sum())} of {len(rec)} samples received ("
+    want += ", ".join(f"{names[c]} {int((rec['status'][rx] == c).sum())}"
+                      for c in dict.fromkeys(int(x) for x in rec["status"][rx]))
+    want += f"); largest GapErrorClass {int(rec['gap_error_class'][rx].max())}"
+    summary = [ln for ln in lines if ln.startswith("MROBS_ESTIMATE: ")]
+    assert summary and summary[0].startswith(want), (summary, want)
+
+
 # ------------------------------------------------------------------------------------ determinism
 
 def test_lockstep_is_deterministic(run):

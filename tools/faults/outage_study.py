@@ -34,8 +34,10 @@ of that length is then never worse than what the core already accepts for the un
   tools/mrobs outage-study --after-blackout     # instead: gaps of EVERY input (vcan0 down: both
                                                 # accelerometers and the command) of 5, 20 and 45
                                                 # samples, no re-initialisation, 16 phases: largest
-                                                # |error| within 200 ms after, and the time back
+                                                # |error| within 200 ms after, the gap-induced error
+                                                # 20 ms after (RMS over the phases), and the time back
                                                 # within the fault campaign's recovery band
+  tools/mrobs outage-study --after-blackout --reinit-phases 48   # the same at 48 phases
 
 Exit: 0 ok, 1 --check-vehicle failed, 2 could not run (one line naming the file or tool).
 """
@@ -256,6 +258,9 @@ BLACKOUT_DURATION_S = 7.0
 SD_Z_MAX = 1.5                               # --check-after-blackout: largest RMS(gap error / predicted sd)
 SD_Z_GAPS = (5, 20)                          # ... checked on these gap lengths
 BLACKOUT_AFTER_S = 2.5                      # the status and VALID error looked at up to here after the gap
+GAP_ERROR_AT = 20                           # samples after the gap: the gap-induced error (this run less the
+                                            # run without the gap) there, RMS over the phases: what the fill
+                                            # left once the closure and its slope correction (2 samples) ran
 
 
 def after_blackout(tbl: Path, work: Path, ts: float, roads, phases_s) -> list[dict]:
@@ -271,7 +276,7 @@ def after_blackout(tbl: Path, work: Path, ts: float, roads, phases_s) -> list[di
         v_nom, band, rms_nom = nominal_band(rec, tbl, work, int(round(phases_s[0] / ts)))
         row = {"plant": plant, "road": road, "nominal_rms_mps": rms_nom}
         for n in BLACKOUT_GAPS:
-            worst, settle, inval, wvalid, degr, zrms = [], [], False, [], [], []
+            worst, settle, inval, wvalid, degr, zrms, de20 = [], [], False, [], [], [], []
             k1s = int(round(BLACKOUT_AFTER_S / ts))
             for t0 in phases_s:
                 k0 = int(round(t0 / ts))
@@ -287,6 +292,7 @@ def after_blackout(tbl: Path, work: Path, ts: float, roads, phases_s) -> list[di
                 if tracked.any():
                     zrms.append(float(np.sqrt(np.mean((dew[tracked] / sdw[tracked]) ** 2))))
                 worst.append(float(np.max(np.abs(e[kc:kc + after]))))
+                de20.append(float((v - v_nom)[kc + GAP_ERROR_AT]))
                 settle.append(settle_ms(e, band, kc, ts))
                 inval |= "INVALID" in st[k0:kc + after]
                 ok = np.array([x == "VALID" for x in st[kc:kc + k1s]])
@@ -299,13 +305,15 @@ def after_blackout(tbl: Path, work: Path, ts: float, roads, phases_s) -> list[di
                            "settle_ms": [x if np.isfinite(x) else None for x in settle], "invalid": inval,
                            "settle_min_median_max_ms": [fin[0], fin[len(fin) // 2], fin[-1]],
                            "worst_valid_after_mps": max(wvalid),
+                           "gap_error_20ms_rms_mps": float(np.sqrt(np.mean(np.square(de20)))),
                            "degraded_after_ms_median_max": [float(np.median(degr)), max(degr)],
                            "sd_z_rms_median": float(np.median(zrms)) if zrms else None,
                            "sd_z_rms_max": float(np.max(zrms)) if zrms else None}
         rows.append(row)
         show = lambda x: f"{x:.0f}" if np.isfinite(x) else f">{SETTLE_HORIZON_S * 1e3:.0f}"  # noqa: E731
         print(f"{plant:8s} {road:14s} nominal RMS {1e3 * row['nominal_rms_mps']:5.2f} mm/s | " + " | ".join(
-            f"gap {n}: worst {1e3 * row[str(n)]['worst_after_mps']:6.1f} mm/s, back "
+            f"gap {n}: worst {1e3 * row[str(n)]['worst_after_mps']:6.1f} mm/s, gap error "
+            f"{GAP_ERROR_AT * ts * 1e3:.0f} ms after RMS {1e3 * row[str(n)]['gap_error_20ms_rms_mps']:.2f} mm/s, back "
             + "/".join(show(x) for x in row[str(n)]["settle_min_median_max_ms"]) + " ms, >200 at "
             + str(sum(1 for x in row[str(n)]["settle_ms"] if x is None or x > 200.0))
             + f", VALID within {BLACKOUT_AFTER_S:g} s after: worst {1e3 * row[str(n)]['worst_valid_after_mps']:.1f} mm/s, DEGRADED "

@@ -320,6 +320,46 @@ static void close_unsprung_gap(mrobs_observer_t *obs, float d_mps2)
     obs->am_prev_mps2 -= d_mps2 * n / n1;
 }
 
+/* Gap slopes (gain_table.h): two steps after an unsprung gap closure, replace the line by the
+ * cubic Hermite fill with the end slopes, weighted by w^2 lambda (w: the persistent share of the
+ * increments; lambda: the noise shrinkage). b1 = T s1 - d from this sample (a_{+2}) and the one two
+ * before it. Only the previous step's v and x1 change (every gap sample is fully integrated by now;
+ * am_{k-1} is a trusted sample). All operands are finite: trusted samples, n <= 64, e1 > 0 and
+ * ab2 > noise2 > 0 where divided. */
+static void slope_correct_unsprung_gap(mrobs_observer_t *obs, float b1_mps2)
+{
+    const float sn2 = MROBS_ACQ_NOISE_MPS2 * MROBS_ACQ_NOISE_MPS2;
+    const float e1 = obs->q_unsprung_m2ps4 - 2.0f * sn2;
+    const float n = (float)obs->slope_gap_samples; /* 1 .. MROBS_GAP_SLOPE_MAX_SAMPLES: exact */
+    const float n1 = n + 1.0f;
+    const float ab = obs->slope_a0_mps2 - b1_mps2; /* (n + 1) / 2 x the slope difference D */
+    const float ab2 = ab * ab;
+    const float noise2 = sn2 * n1 * n1; /* (n + 1)^2 / 4 x D's noise variance 4 sn^2 */
+    float qw = 0.5f * (obs->q2_unsprung_m2ps4 - 6.0f * sn2);
+    if (!(qw > 0.0f)) {
+        qw = 0.0f;
+    }
+    if ((e1 > 0.0f) && (qw < e1) && (ab2 > noise2)) {
+        /* gain_table.h: why w squared, and the noise shrinkage lambda */
+        const float w1 = 1.0f - qw / e1; /* in (0, 1] */
+        const float w = w1 * w1 * (1.0f - noise2 / ab2);
+        const float ts = obs->table->Ts_s;
+        const float inv = 1.0f / n1;
+        const float nn = n * (n + n + 1.0f);
+        /* power sums of u_j = j / (n + 1), j = 1..n */
+        const float p1 = 0.5f * n;
+        const float p2 = nn * (1.0f / 6.0f) * inv;
+        const float p3 = 0.25f * n * n * inv;
+        const float p4 = nn * (3.0f * n * n1 - 1.0f) * (1.0f / 30.0f) * inv * inv * inv;
+        const float a0 = obs->slope_a0_mps2;
+        const float sum_d = (p3 - 2.0f * p2 + p1) * a0 + (p3 - p2) * b1_mps2;  /* sum delta_j */
+        const float sum_ud = (p4 - 2.0f * p3 + p2) * a0 + (p4 - p3) * b1_mps2; /* sum u_j delta_j */
+        obs->x[MROBS_X_V] -= w * ts * sum_d;
+        obs->x[MROBS_X_X1] -= w * ts * ts * ((n + 2.0f) * sum_d - n1 * sum_ud);
+    }
+    obs->slope_gap_samples = 0u;
+}
+
 /* ---- Kalman acquisition (observer.h; gain_table.h "Kalman acquisition") --------------------
  * A 3-state extended Kalman filter on (x1, v, z) of the core's own step, run for the first
  * acq_kf_samples after a (re)initialisation; b is a known constant then. Covariance stored as the
@@ -609,6 +649,8 @@ static void reset_estimate(mrobs_observer_t *obs, bool keep_bias)
     obs->unsprung_hold_mps2 = 0.0f;
     obs->unsprung_hold_ok = 0u;
     obs->unsprung_gap_samples = 0u;
+    obs->unsprung_run = 0u;
+    obs->slope_gap_samples = 0u;
     obs->sprung_gap_samples = 0u;
     obs->sprung_res_ok = 0u;
     obs->samples_since_init = 0u;
@@ -884,8 +926,25 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
      * unsprung sample is back after a gap, the gap's held samples are first replaced by the line
      * to this one (gain_table.h, "Gap closure"). */
     if (au_ok && (obs->unsprung_gap_samples > 0u) && (obs->unsprung_hold_ok != 0u)) {
-        close_unsprung_gap(obs, au - obs->unsprung_hold_mps2);
-        gap_close_unsprung(obs, au - obs->unsprung_hold_mps2);
+        const float d = au - obs->unsprung_hold_mps2;
+        close_unsprung_gap(obs, d);
+        gap_close_unsprung(obs, d);
+        /* gain_table.h "Gap slopes": pending until two more trusted samples give the end slope */
+        obs->slope_gap_samples = 0u;
+        if ((obs->unsprung_run >= 3u) && (obs->unsprung_gap_samples <= MROBS_GAP_SLOPE_MAX_SAMPLES)) {
+            obs->slope_gap_samples = obs->unsprung_gap_samples;
+            obs->slope_d_mps2 = d;
+            obs->slope_a0_mps2 = 0.5f * ((float)obs->unsprung_gap_samples + 1.0f) *
+                                     (obs->unsprung_hold_mps2 - obs->unsprung_prev_mps2[1]) -
+                                 d;
+        }
+    } else if (au_ok && (obs->slope_gap_samples > 0u) && (obs->unsprung_gap_samples == 0u) &&
+               (obs->unsprung_run == 2u)) {
+        slope_correct_unsprung_gap(obs, 0.5f * ((float)obs->slope_gap_samples + 1.0f) *
+                                                (au - obs->unsprung_prev_mps2[0]) -
+                                            obs->slope_d_mps2);
+    } else {
+        /* no closure, no pending slope correction this step */
     }
     {
         const float y_prev = -(obs->k_total_N_per_m * obs->x[MROBS_X_X1] + c0 * obs->x[MROBS_X_V] +
@@ -911,6 +970,18 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
                 const float d = au - obs->unsprung_hold_mps2;
                 obs->q_unsprung_m2ps4 =
                     obs->q_unsprung_m2ps4 + obs->q_alpha * (d * d - obs->q_unsprung_m2ps4);
+                if (obs->unsprung_run >= 2u) {
+                    const float d2 = d - (obs->unsprung_hold_mps2 - obs->unsprung_prev_mps2[0]);
+                    obs->q2_unsprung_m2ps4 =
+                        obs->q2_unsprung_m2ps4 + obs->q_alpha * (d2 * d2 - obs->q2_unsprung_m2ps4);
+                }
+                obs->unsprung_prev_mps2[1] = obs->unsprung_prev_mps2[0];
+                obs->unsprung_prev_mps2[0] = obs->unsprung_hold_mps2;
+                if (obs->unsprung_run < 3u) {
+                    obs->unsprung_run += 1u;
+                }
+            } else {
+                obs->unsprung_run = 1u; /* the first trusted sample since (re)init or a gap */
             }
             obs->unsprung_gap_samples = 0u;
             obs->unsprung_hold_ok = 1u;
@@ -918,6 +989,7 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
             au_used = au;
         } else {
             sat_inc(&obs->unsprung_gap_samples);
+            obs->slope_gap_samples = 0u; /* a new gap before the end slope: the line stays */
         }
         am = as_used - au_used;
     }

@@ -88,6 +88,36 @@
  *     acceleration is close to a random walk at 1 kHz, whose best estimate between two known
  *     samples is that straight line (Brownian bridge): the integrated hold error is halved in
  *     expectation, and removed for a signal that is linear over the gap.
+ *   - Gap slopes (2026-12-21): the line above ignores the signal's slope at the gap's two ends.
+ *     Two samples after the closure, if the two trusted samples before the held one and the two
+ *     after the closing one are consecutive and n <= MROBS_GAP_SLOPE_MAX_SAMPLES, the line is
+ *     replaced by the cubic Hermite interpolant with the central-difference slopes
+ *     s0 = (h - h_{-2}) / (2 Ts) and s1 = (a_{+2} - a) / (2 Ts), weighted by w^2 lambda (w, lambda
+ *     in [0, 1] below). With T = (n + 1) Ts, u_j = j / (n + 1), A0 = T s0 - d, B1 = T s1 - d, the
+ *     fill changes by delta_j = h10(u_j) A0 + h11(u_j) B1 (h10 = u^3 - 2u^2 + u, h11 = u^3 - u^2:
+ *     the Hermite basis; equal slopes d / T give the line), so, for the state two steps after the
+ *     closure (every gap sample fully integrated by then):
+ *       v_{k-1}  -= w^2 lambda Ts (S10 A0 + S11 B1)
+ *       x1_{k-1} -= w^2 lambda Ts^2 ((n + 2) (S10 A0 + S11 B1) - (n + 1) (U10 A0 + U11 B1))
+ *     with S = sum_j h(u_j), U = sum_j u_j h(u_j) in closed form (power sums of u_j).
+ *     w is the share of the increments' energy that persists from one sample to the next: with
+ *     e1 = q - 2 sn^2 (mean square increment less noise) and q_w = (q2 - 6 sn^2) / 2 >= 0 (q2: the
+ *     mean square second difference, same time constant; a random walk has q2 = 2 q, a smooth
+ *     signal only the noise's 6 sn^2), w = 1 - q_w / e1 clamped to [0, 1] (0 if e1 <= 0). A
+ *     smooth road's accelerations get the curve (w = 1 on the paper roads, 0.7-1 with the harsh
+ *     sensors), a rough road's, close to a random walk, keep the bridge (w = 0-0.16 on ISO B/C:
+ *     the slopes of a walk do not predict its gap). Squared because w itself cost up to 12 % more
+ *     error after 45-sample gaps on the Spencer plant's ISO B road, where w reaches 0.1-0.2; with
+ *     w^2 every rough-road figure stays within 1 % (tools/faults/README.md, "Gap slopes").
+ *     lambda shrinks the correction by the sensor noise in it: S11 = -S10, so the v correction is
+ *     S10 (A0 - B1) = S10 (n + 1) D / 2 with D = (h - h_{-2}) - (a_{+2} - a), whose noise
+ *     variance is 4 sn^2; lambda = 1 - 4 sn^2 / D^2 when D^2 > 4 sn^2, else 0 (the positive-part
+ *     shrinkage of one noisy observation: corrections of the order of their own noise made
+ *     single phases worse). A line is filled exactly (the correction is 0). The central
+ *     differences are the slopes one sample inside the gap's ends, so a parabola's are f'' Ts
+ *     off: with w^2 lambda = 1 its fill keeps -2 / (n + 1) of the line's error (an end-point
+ *     formula exact for parabolas, (3h - 4h_{-1} + h_{-2}) / (2 Ts), has 3.6x the noise). The
+ *     gap's error covariance is not reduced for it (conservative).
  *   - Outage limits (schema 3, 2026-12-21): the core goes INVALID (and re-initialises when data
  *     returns) after invalid_after_samples consecutive samples with accel_unsprung or the command
  *     rejected, or after sprung_fill_max_samples consecutive samples with any of the three

@@ -157,6 +157,9 @@ extern "C" {
 #define MROBS_GAP_Q_TAU_S 0.1f
 #define MROBS_GAP_SETTLED_V_MPS 2.0e-3f
 #define MROBS_GAP_SETTLE_MAX_S 10.0f
+/* Longest unsprung gap whose fill gets the slope correction (gain_table.h, "Gap slopes") [samples]:
+ * beyond it the slopes at the ends say nothing about the middle; also keeps n^4 small. */
+#define MROBS_GAP_SLOPE_MAX_SAMPLES 64u
 
 /* One sample of input. Accelerations: vertical, gravity removed, positive up, [m/s^2]; a value is
  * accepted only with its flag set, finite, and |a| <= table.accel_limit_mps2. current_cmd_A: the
@@ -250,6 +253,15 @@ typedef struct mrobs_observer {
     float q_unsprung_m2ps4;          /* mean square increment of accel_unsprung [(m/s^2)^2] */
     float q_sprung_m2ps4;            /* mean square increment of the sprung fill residual [(m/s^2)^2] */
     float q_alpha;                   /* Ts / MROBS_GAP_Q_TAU_S, in (0, 1] */
+    float q2_unsprung_m2ps4;         /* mean square second difference of accel_unsprung [(m/s^2)^2] */
+    float unsprung_prev_mps2[2];     /* the trusted accel_unsprung samples one and two before
+                                        unsprung_hold_mps2, as far as unsprung_run says [m/s^2] */
+    float slope_a0_mps2;             /* pending slope correction (gain_table.h "Gap slopes"):
+                                        (n + 1) Ts (s0 - d / ((n + 1) Ts)) [m/s^2] */
+    float slope_d_mps2;              /* ... the gap's end-to-end change d [m/s^2] */
+    uint32_t slope_gap_samples;      /* ... its gap length n (0: none pending) */
+    uint32_t unsprung_run;           /* consecutive trusted unsprung samples ending with the hold,
+                                        saturating at 3 */
     float gap_Pu[6];                 /* gap-induced error covariance of (x1, v, z), upper triangle
                                         P00 P01 P02 P11 P12 P22 (units as acq_P): unsprung fill */
     float gap_Ps[6];                 /* the same: sprung fill */
