@@ -845,6 +845,20 @@ static void test_outage_limits(void)
     }
 }
 
+/* The 4-state test table with every gain 0: the step is then pure integration (no correction). */
+static void zero_gain_table(mrobs_gain_table_t *t)
+{
+    uint32_t j, s;
+    test_table_make(t, 4u);
+    for (j = 0; j < MROBS_N_VERTICES; ++j) {
+        for (s = 0; s < MROBS_MAX_STATES; ++s) {
+            t->gain[j][s] = 0.0f;
+        }
+    }
+    test_table_seal(t);
+    CHECK(mrobs_table_check(t, NULL) == MROBS_OK, "zero-gain table refused");
+}
+
 /* Gap closure (gain_table.h): with all gains 0 the step is pure integration of the relative
  * acceleration, so after an unsprung gap in a signal that is LINEAR over the gap the state must be
  * what it is without the gap (the interpolation is then exact), and the hold alone must be off by
@@ -854,16 +868,9 @@ static void test_gap_closure(void)
     mrobs_gain_table_t t;
     mrobs_observer_t ga, ref;
     mrobs_output_t oa, orf;
-    uint32_t k, gi, s;
+    uint32_t k, gi;
     const uint32_t gaps[4] = {1u, 2u, 7u, 40u};
-    test_table_make(&t, 4u);
-    for (k = 0; k < MROBS_N_VERTICES; ++k) {
-        for (s = 0; s < MROBS_MAX_STATES; ++s) {
-            t.gain[k][s] = 0.0f;
-        }
-    }
-    test_table_seal(&t);
-    CHECK(mrobs_table_check(&t, NULL) == MROBS_OK, "zero-gain table refused");
+    zero_gain_table(&t);
     for (gi = 0u; gi < 4u; ++gi) {
         const uint32_t n = gaps[gi];
         const uint32_t k0 = 300u; /* the gap is samples k0 .. k0 + n - 1 */
@@ -938,17 +945,10 @@ static void test_gap_slopes(void)
     mrobs_gain_table_t t;
     mrobs_observer_t ga, ref, nog;
     mrobs_output_t oa, orf, ong;
-    uint32_t k, gi, s, kind;
+    uint32_t k, gi, kind;
     const uint32_t gaps[3] = {7u, 20u, 40u};
     const double sn2 = (double)MROBS_ACQ_NOISE_MPS2 * (double)MROBS_ACQ_NOISE_MPS2;
-    test_table_make(&t, 4u);
-    for (k = 0; k < MROBS_N_VERTICES; ++k) {
-        for (s = 0; s < MROBS_MAX_STATES; ++s) {
-            t.gain[k][s] = 0.0f;
-        }
-    }
-    test_table_seal(&t);
-    CHECK(mrobs_table_check(&t, NULL) == MROBS_OK, "zero-gain table refused");
+    zero_gain_table(&t);
     for (kind = 0u; kind < 3u; ++kind) {
         for (gi = 0u; gi < 3u; ++gi) {
             const uint32_t n = gaps[gi];
