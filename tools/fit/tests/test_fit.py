@@ -408,7 +408,13 @@ def test_spencer_extended_block_is_present_and_sane(fitter, tmp_path):
     structure) through the front door on synthetic Spencer data (constants like this damper's
     Spencer fit, 2 % noise): present in the JSON with its bar, scores, per-file table, standard
     errors and trace column, and in the report's summary table. Its model contains Spencer's
-    (extension zero), so it must reach the noise floor on the held-out tests as Spencer does."""
+    (extension zero), so it must reach the noise floor on the held-out tests as Spencer does.
+    Training on one cycle per file (the tool's default is two) reaches it too: 2.13 % held out
+    (2.08 % with two cycles), 15 s instead of 22 s here. In the ASan+UBSan tree that run still took
+    231 s (ceres' Jet code ~16x slower), so there it trains on a quarter cycle (113 s): the same
+    code paths under the sanitizers and a looser floor (measured 4.07 %, bound 5 %). The two trees
+    print the same numbers (checked on both settings), so the release tree's bound is the
+    numerical check."""
     import os
     import sys
 
@@ -422,7 +428,8 @@ def test_spencer_extended_block_is_present_and_sane(fitter, tmp_path):
     out, js = tmp_path / "out", tmp_path / "fit.json"
     r = run([sys.executable, ROOT / "tools" / "fit" / "mrobs_fit.py", "--data", d, "--json", js, "--out", out,
              "--no-plots", "--train", "5mm3Hz", "--heldout", "10mm1Hz", "--nees", "none",
-             "--models", "bw,spencer,spx", "--starts", "1", "--sp-starts", "1"], env=env)
+             "--models", "bw,spencer,spx", "--starts", "1", "--sp-starts", "1",
+             "--train-cycles", "0.25" if _sanitized() else "1"], env=env)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr
     assert "[spencer extended]" in r.stdout and "spencer-ext refine" in r.stdout  # progress shown
     fit = json.loads(js.read_text())
@@ -443,7 +450,8 @@ def test_spencer_extended_block_is_present_and_sane(fitter, tmp_path):
     assert spx["vs_spencer"]["heldout_force_nrmse_change"] == pytest.approx(
         spx["heldout_force_nrmse"] - sp["heldout_force_nrmse"], abs=1e-9)
     # noise floor 2 %: Spencer's truth lies inside the extended model
-    assert spx["heldout_force_nrmse"] <= 0.025 and spx["train_force_nrmse"] <= 0.025, spx["per_file"]
+    floor = 0.05 if _sanitized() else 0.025
+    assert spx["heldout_force_nrmse"] <= floor and spx["train_force_nrmse"] <= floor, spx["per_file"]
     assert spx["fit"]["integrator_check_max_abs_dnrmse"] < 5e-3
     assert "spencer_extended" in fit["observer_model_note"] and fit["observer_model"] == "bouc_wen_observer"
     trace = next((out / "traces").glob("10mm1Hz1A.csv")).read_text().splitlines()[1]

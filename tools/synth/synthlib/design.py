@@ -321,9 +321,10 @@ def synthesize(prob: Problem, cfg: DesignConfig, log=print) -> dict:
             "n_lmi": len(cons)}
 
 
-def _robust_feasible(prob: Problem, thetas: list) -> str:
+def _robust_feasible(prob: Problem, thetas: list, scs_max_iters: int | None = None) -> str:
     """Is there ONE gain and one P with decay rho at every listed Jacobian vertex and both current
-    vertices? (The necessary core of the synthesis LMI: each gain vertex must meet every Jacobian.)"""
+    vertices? (The necessary core of the synthesis LMI: each gain vertex must meet every Jacobian.)
+    scs_max_iters caps the SCS fallback (None: SCS's default, 100000 iterations)."""
     import cvxpy as cp
 
     n = prob.n
@@ -340,8 +341,9 @@ def _robust_feasible(prob: Problem, thetas: list) -> str:
             cons.append(0.5 * (M + M.T) >> 1e-7 * np.eye(2 * n))
     pr = cp.Problem(cp.Minimize(0), cons)
     for solver in ("CLARABEL", "SCS"):
+        opts = {"max_iters": scs_max_iters} if solver == "SCS" and scs_max_iters else {}
         try:
-            pr.solve(solver=solver)
+            pr.solve(solver=solver, **opts)
             if pr.status in ("optimal", "optimal_inaccurate", "infeasible", "infeasible_inaccurate"):
                 return pr.status
         except cp.error.SolverError:
@@ -350,7 +352,11 @@ def _robust_feasible(prob: Problem, thetas: list) -> str:
 
 
 def diagnose(prob: Problem) -> str:
-    """One line naming the Jacobian vertex (or pair) that no single gain can stabilise."""
+    """One line naming the Jacobian vertex (or pair) that no single gain can stabilise.
+    Only an error message is built here, so the SCS fallback (taken where Clarabel fails on a badly
+    conditioned vertex) is capped at 10,000 iterations: uncapped, each such sub-problem ran to SCS's
+    100,000 and still ended "optimal_inaccurate" (13-14 s each, 4 of them for the stiff fit in
+    tests/test_cli.py), which the capped run reports the same."""
     import itertools
 
     verts = jacobian_vertices(prob, "strict")
@@ -364,11 +370,11 @@ def diagnose(prob: Problem) -> str:
                     f"step amplifies z errors (stiff fit: gamma/beta too large for Ts); no gain is "
                     f"certifiable over the strict region J2 <= {prob.j2_strict:.4g}/s")
     for th in verts:
-        st = _robust_feasible(prob, [th])
+        st = _robust_feasible(prob, [th], scs_max_iters=10000)
         if not st.startswith("optimal"):
             return f"Jacobian vertex {name(th)} alone is {st} with decay rho = {prob.rho:.6f}/step"
     for a, b in itertools.combinations(verts, 2):
-        st = _robust_feasible(prob, [a, b])
+        st = _robust_feasible(prob, [a, b], scs_max_iters=10000)
         if not st.startswith("optimal"):
             return (f"no single gain stabilises both Jacobian vertices {name(a)} and {name(b)} "
                     f"({st}, decay rho = {prob.rho:.6f}/step, strict region J2 <= {prob.j2_strict:.4g}/s)")

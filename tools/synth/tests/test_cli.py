@@ -1,4 +1,5 @@
-"""The front end: --check passes on the committed sets; bad input ends with exit 2 and one line
+"""The front end: --check fails on a modified set (that it passes on the committed sets is the
+ctest synth.check, tools/synth/CMakeLists.txt, the same command); bad input ends with exit 2 and one line
 naming the field (or the vertex for an infeasible LMI), and writes no table."""
 import json
 import os
@@ -36,12 +37,6 @@ def test_script_runs_standalone():
     env = dict(os.environ, MROBS_SOURCE_DIR=str(ROOT))
     r = subprocess.run([sys.executable, str(SCRIPT), "--help"], capture_output=True, text=True, env=env, timeout=60)
     assert r.returncode == 0 and "--check" in r.stdout
-
-
-def test_check_passes_on_committed_sets(run):
-    r = run("--check", "-q")
-    assert r.returncode == 0, r.stderr
-    assert "identical to what is committed" in r.stdout
 
 
 def test_check_fails_on_a_modified_file(tmp_path, run):

@@ -113,8 +113,9 @@ def test_robust_beats_default_under_damper_mismatch(robust):
 
 
 def test_check_covers_the_profile_set_and_sees_a_changed_profile(tmp_path, capsys):
-    """--check without --variant covers gains/robust (it is a committed set), and a profile whose
-    content differs from what design.json recorded is reported as a difference (exit 1)."""
+    """--check without --variant finds gains/robust (a committed set), and a profile whose content
+    differs from what design.json recorded is reported as a difference (exit 1). That the unchanged
+    set passes is the ctest synth.check (every committed set, robust included), so it is not re-run."""
     import shutil
     import sys as _sys
     from conftest import SYNTH
@@ -125,8 +126,6 @@ def test_check_covers_the_profile_set_and_sees_a_changed_profile(tmp_path, capsy
     shutil.copytree(ROBUST, out / "robust")
     rec = json.loads((out / "robust" / "design.json").read_text())
     assert rec["inputs"]["profile"] == "gains/robust/profile.toml"
-    assert mrobs_synth.main(["--check", "-q", "--out", str(out)]) == 0
-    assert "robust identical" in capsys.readouterr().out
     rec["inputs"]["profile_sha256"] = "0" * 64
     (out / "robust" / "design.json").write_text(json.dumps(rec, indent=2) + "\n")
     assert mrobs_synth.main(["--check", "-q", "--out", str(out)]) == 1
