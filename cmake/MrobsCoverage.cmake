@@ -292,6 +292,8 @@ add_custom_target(coverage COMMAND ${_mrobs_cov_cmd} WORKING_DIRECTORY ${CMAKE_S
 if(MROBS_SYSTEM_TESTS AND MROBS_TREE_INDEPENDENT_TESTS)
   mrobs_add_test(NAME coverage.firmware COMMAND ${_mrobs_cov_cmd} LABELS coverage static_analysis vcan TIMEOUT 600
     WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
-  # two cores of compiling and testing, and the vcan guest: alone, not beside other heavy tests
-  set_tests_properties(${MROBS_TEST_PREFIX}.coverage.firmware PROPERTIES RUN_SERIAL TRUE)
+  # it boots the vcan guest (vcan_ecu_check), so it takes the guest lock (mrobs_guest_test); it
+  # compiles on two cores, but beside one other test rather than alone (RUN_SERIAL until
+  # 2026-12-22: the guest chain waited for it anyway, and the other ctest job idled for 41-125 s)
+  mrobs_guest_test(${MROBS_TEST_PREFIX}.coverage.firmware 90)
 endif()
