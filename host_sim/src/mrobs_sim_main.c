@@ -288,6 +288,20 @@ int main(int argc, char **argv)
     int failed = 0;
     double t_fail = 0.0, t_step = 0.0;
     unsigned long long n_sat_s = 0, n_sat_u = 0, n_air = 0, n_rows = 0;
+    /* The sampling floor: the trapezoid of the TRUE relative acceleration at the 1 kHz sample
+     * instants against the true relative velocity. Every estimator that integrates sampled
+     * accelerations (the core's step 2, the EKF, the leaky integrator) inherits this drift, noise
+     * or not: an impact shorter than the sample period (the pothole's edges) leaves an offset
+     * that only the estimator's correction can remove (README "Sampling floor"). */
+    double v_trap = 0.0, arel_prev = 0.0, drift_max = 0.0, drift = 0.0, t_drift_max = 0.0;
+    /* and its largest change within 0.1 s: an event's offset (a pothole's edges) stands out of
+     * the slow random walk a rough road's aliasing adds up to over a long run */
+    enum { DRIFT_RING = 4096 };
+    static double drift_ring[DRIFT_RING];
+    uint64_t w_jump = (uint64_t)llround(0.1 / p.dt_s);
+    if (w_jump < 1u) w_jump = 1u;
+    if (w_jump >= DRIFT_RING) w_jump = DRIFT_RING - 1u;
+    double jump_max = 0.0, t_jump_max = 0.0;
     mrobs_plant_output_t o;
     for (uint64_t k = 0; k < n; ++k) {
         mrobs_plant_output(&plant_state, &o);
@@ -295,6 +309,24 @@ int main(int argc, char **argv)
         n_sat_s += (o.status & MROBS_SIM_SAT_SPRUNG) != 0u;
         n_sat_u += (o.status & MROBS_SIM_SAT_UNSPRUNG) != 0u;
         n_air += (o.status & MROBS_SIM_WHEEL_AIRBORNE) != 0u;
+        {
+            const double arel = o.accel_sprung_true_mps2 - o.accel_unsprung_true_mps2;
+            v_trap = (k == 0u) ? o.v_rel_true_mps : v_trap + 0.5 * dt * (arel + arel_prev);
+            arel_prev = arel;
+            drift = v_trap - o.v_rel_true_mps;
+            if (fabs(drift) > drift_max) {
+                drift_max = fabs(drift);
+                t_drift_max = o.t_s;
+            }
+            drift_ring[k % DRIFT_RING] = drift;
+            if (k >= w_jump) {
+                const double jump = fabs(drift - drift_ring[(k - w_jump) % DRIFT_RING]);
+                if (jump > jump_max) {
+                    jump_max = jump;
+                    t_jump_max = o.t_s;
+                }
+            }
+        }
         const double cmd = mrobs_plant_scheduled_current(&plant_state);
         char line[512];
         char *q = line + sprintf(line, "%.3f", o.t_s);
@@ -377,11 +409,13 @@ int main(int argc, char **argv)
         fprintf(stderr,
                 "mrobs-sim: %s, %s plant: %llu samples (%.3f s) in %.3f s wall = %.0fx real time (plant alone "
                 "%.3f s = %.0fx); substeps/sample mean %.2f max %u, rejected %llu; max |dzdot/dz| %.3g 1/s; "
-                "saturation %s\n",
+                "saturation %s; sampling floor: trapezoid of the true accelerations off by %.3g mm/s at most "
+                "(t = %.3f s), %.3g at the end, changing by %.3g mm/s at most within 0.1 s (to t = %.3f s)\n",
                 name, p.model == MROBS_DAMPER_SPENCER ? "spencer" : "bouc-wen", (unsigned long long)n, sim_s, wall,
                 wall > 0.0 ? sim_s / wall : 0.0, t_step, t_step > 0.0 ? sim_s / t_step : 0.0, n > 1 ? (double)s->substeps_total / (double)(n - 1u) : 0.0,
                 (unsigned)s->substeps_max, (unsigned long long)s->rejected_total, s->stiffness_max_per_s,
-                (s->status_sticky & (MROBS_SIM_SAT_SPRUNG | MROBS_SIM_SAT_UNSPRUNG)) ? "YES" : "none");
+                (s->status_sticky & (MROBS_SIM_SAT_SPRUNG | MROBS_SIM_SAT_UNSPRUNG)) ? "YES" : "none",
+                1e3 * drift_max, t_drift_max, 1e3 * drift, 1e3 * jump_max, t_jump_max);
     }
     if (summary) {
         FILE *js = fopen(summary, "w");
@@ -395,12 +429,15 @@ int main(int argc, char **argv)
                     "\"simulated_s\": %.6f, \"wall_s\": %.6f, \"realtime_factor\": %.1f, \"plant_wall_s\": %.6f, "
                     "\"substeps_mean\": %.4f, \"substeps_max\": %u, \"rejected_substeps\": %llu, "
                     "\"stiffness_max_per_s\": %.6g, \"saturated_sprung_samples\": %llu, "
-                    "\"saturated_unsprung_samples\": %llu, \"wheel_airborne_samples\": %llu, \"status\": \"%s\"}\n",
+                    "\"saturated_unsprung_samples\": %llu, \"wheel_airborne_samples\": %llu, "
+                    "\"sampling_drift_max_mps\": %.6g, \"sampling_drift_max_t_s\": %.3f, "
+                    "\"sampling_drift_end_mps\": %.6g, \"sampling_drift_jump_100ms_mps\": %.6g, "
+                    "\"sampling_drift_jump_100ms_t_s\": %.3f, \"status\": \"%s\"}\n",
                     name, p.model == MROBS_DAMPER_SPENCER ? "spencer" : "bouc-wen", seed, n_rows, (double)n_rows * dt,
                     wall, wall > 0.0 ? (double)n_rows * dt / wall : 0.0, t_step,
                     n > 1 ? (double)s->substeps_total / (double)(n - 1u) : 0.0, (unsigned)s->substeps_max,
                     (unsigned long long)s->rejected_total, s->stiffness_max_per_s, n_sat_s, n_sat_u, n_air,
-                    failed ? "integrator_failed" : "ok");
+                    drift_max, t_drift_max, drift, jump_max, t_jump_max, failed ? "integrator_failed" : "ok");
             if (fclose(js) != 0) {
                 rc = rc ? rc : 2;
             }

@@ -13,7 +13,9 @@ count_insns.py over a paper-2hz-high trace), flash/RAM of each estimator, host s
 Output: a table on stdout, PNG figures under DIR (paper-style Fig. 5-10 for the six paper tests,
 NRMSE bar charts), and JSON (default DIR/matrix.json):
   {"accuracy": [{"scenario", "plant", "sensors", "estimator", "nrmse", "nrmse_percent",
-                 "rms_error_mps", "peak_error_mps", "recovery_ms", "recovery_steps"}],
+                 "rms_error_mps", "peak_error_mps", "recovery_ms", "recovery_steps",
+                 "sampling_jump_mps" (host_sim's sampling floor: the largest change within 0.1 s of
+                 the trapezoid of the true sampled accelerations less the true v, m/s)}],
    "mcu": {"target": "cortex-m4f", "trace", "estimators": {"ts": {"instructions_per_step":
            {"median", "max"}, "flash_bytes", "ram_bytes"}, "ekf": {...}, "hpf": {...}}},
    "host": {"steps_per_s", "estimators": {"ts": .., "ekf": .., "hpf": ..}},
@@ -224,11 +226,15 @@ def _progress(i: int, n: int, label: str, t0: float) -> None:
     sys.stderr.flush()
 
 
-def simulate(road: str, plant: str, sensors: str, path: Path, work: Path) -> None:
+def simulate(road: str, plant: str, sensors: str, path: Path, work: Path) -> dict:
+    """One host_sim run to path; returns its --summary-json (host_sim/README.md), which carries
+    the run's sampling floor: how far the trapezoid of the true accelerations at the 1 kHz
+    samples drifts from the true v (every integrating estimator inherits it)."""
     sim = _need(HOST / "host_sim" / "mrobs-sim", "host_sim: build the host-release tree")
     s = SENSORS[sensors]
+    summary = path.with_suffix(".summary.json")
     cmd = [sim, road, "--design", _need(DESIGN, "gains/default design record"), *PLANTS[plant],
-           "--noise-mps2", s["noise"], "--seed", "1", "--quiet", "--out", path]
+           "--noise-mps2", s["noise"], "--seed", "1", "--quiet", "--out", path, "--summary-json", summary]
     if road.startswith("iso-"):
         cmd += ["--current", SWITCHING]
     if s["params"]:
@@ -237,6 +243,10 @@ def simulate(road: str, plant: str, sensors: str, path: Path, work: Path) -> Non
             pf.write_text(s["params"])
         cmd += ["--params", pf]
     _run(cmd, f"mrobs-sim {road} {plant} {sensors}")
+    try:
+        return json.loads(summary.read_text())
+    except (OSError, ValueError) as e:
+        raise MatrixError(f"{summary}: mrobs-sim summary unreadable: {e}") from e
 
 
 def estimate(est: str, sim_csv: Path, out_csv: Path, noise: float, time_repeat: int = 0) -> float:
@@ -503,17 +513,24 @@ def format_markdown(res: dict) -> str:
                   key=lambda k: (list(SENSORS).index(k[0]), list(PLANTS).index(k[1]), ROADS.index(k[2])))
     out = [f"Measured {res['date']} on {res['machine']} by `tools/bench/matrix.py`"
            f"{' --quick' if res.get('quick') else ''} ({res['elapsed_s']} s).", "",
-           "| sensors | plant | scenario | NRMSE ts | ekf | ekf-b | hpf | ts/ekf | peak ts [m/s] | recovery ts [ms] |",
-           "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+           "Last column: the error the 1 kHz samples themselves bring, the largest change within 0.1 s of "
+           "the trapezoid of the true sampled accelerations less the true v (mrobs-sim "
+           "`sampling_drift_jump_100ms_mps`, host_sim/README.md \"Sampling floor\"): every estimator "
+           "integrates it and must remove it.", "",
+           "| sensors | plant | scenario | NRMSE ts | ekf | ekf-b | hpf | ts/ekf | peak ts [m/s] | recovery ts [ms] "
+           "| 1 kHz floor [mm/s] |",
+           "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for k in keys:
         r = {e: val.get((*k, e)) for e in ESTIMATORS}
         if not all(r.values()):
             continue
         rec = r["ts"]["recovery_ms"]
+        fl = r["ts"].get("sampling_jump_mps")
+        fl_txt = "-" if fl is None else f"{1e3 * fl:.2f}"
         out.append(f"| {k[0]} | {k[1]} | {k[2]} | {100 * r['ts']['nrmse']:.2f} % | {100 * r['ekf']['nrmse']:.2f} % | "
                    f"{100 * r['ekf-b']['nrmse']:.2f} % | {100 * r['hpf']['nrmse']:.2f} % | "
                    f"{r['ts']['nrmse'] / r['ekf']['nrmse']:.2f} | {r['ts']['peak_error_mps']:.4f} | "
-                   f"{'-' if rec is None else f'{rec:.0f}'} |")
+                   f"{'-' if rec is None else f'{rec:.0f}'} | {fl_txt} |")
     mcu = res.get("mcu", {})
     if "estimators" in mcu:
         out += ["", f"Cortex-M4F (QEMU instruction count over {mcu['samples']} steps of {mcu['trace']}):", "",
@@ -566,7 +583,7 @@ def run_matrix(quick: bool, json_path, out_dir, figures: bool = True, mcu: bool 
         for i, (road, plant, sensors) in enumerate(runs):
             _progress(i, len(runs), f"{road} {plant} {sensors}", t0)
             sim_csv = work / f"{road}_{plant}_{sensors}.csv"
-            simulate(road, plant, sensors, sim_csv, work)
+            floor = simulate(road, plant, sensors, sim_csv, work)["sampling_drift_jump_100ms_mps"]
             sim = _load_csv(sim_csv)
             ests = {}
             for est in ESTIMATORS:
@@ -581,7 +598,7 @@ def run_matrix(quick: bool, json_path, out_dir, figures: bool = True, mcu: bool 
                 ests[est] = ve
                 m = run_metrics(sim, ve)
                 acc.append({"scenario": road, "plant": plant, "sensors": sensors, "estimator": est,
-                            "nrmse_percent": 100.0 * m["nrmse"], **m})
+                            "nrmse_percent": 100.0 * m["nrmse"], **m, "sampling_jump_mps": floor})
             if plant == "bouc-wen" and sensors == "nominal" and road in PAPER:
                 paper_traces[road] = (sim, ests)
             if (road, plant, sensors) == INSN_TRACE and mcu:

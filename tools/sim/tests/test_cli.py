@@ -125,6 +125,35 @@ def test_tyre_lift_off(tmp_path):
     assert np.array_equal(a["v_rel_true_mps"], b["v_rel_true_mps"])
 
 
+@pytest.mark.parametrize("plant", ["bouc-wen", "spencer"])
+def test_sampling_floor_is_the_trapezoid_of_the_true_accelerations(tmp_path, plant):
+    """The summary's sampling floor, recomputed independently from the CSV's true columns: the
+    trapezoid of accel_sprung_true - accel_unsprung_true at the 1 kHz samples, started at the true
+    v, against v_rel_true (9 significant digits in the CSV: the sums agree to ~1e-9 m/s). A pothole
+    (edges of 10 mm at 15 m/s: 0.7 ms, shorter than the sample period) leaves an offset that the
+    samples cannot see (measured -36.5 / -36.7 mm/s); the paper sine roads stay well below the
+    error of any estimator (0.15-0.23 mm/s at most, from the start-up transient). The largest
+    change within 0.1 s is recomputed the same way."""
+    for scenario, lo, hi in (("pothole", 20e-3, 1.0), ("paper-4hz-high", 0.0, 0.5e-3)):
+        js = tmp_path / f"{scenario}.json"
+        d, err = rm.sim_csv(tmp_path, scenario, "--plant", plant, "--summary-json", str(js))  # noisy sensors:
+        # the floor is of the true accelerations, so the measured columns must not enter it
+        s = json.loads(js.read_text())
+        arel = d["accel_sprung_true_mps2"] - d["accel_unsprung_true_mps2"]
+        v = d["v_rel_true_mps"]
+        vt = v[0] + np.concatenate(([0.0], np.cumsum(0.5e-3 * (arel[1:] + arel[:-1]))))
+        drift = vt - v
+        k = int(np.argmax(np.abs(drift)))
+        assert s["sampling_drift_max_mps"] == pytest.approx(abs(drift[k]), rel=1e-6, abs=1e-8), scenario
+        assert s["sampling_drift_max_t_s"] == pytest.approx(d["t_s"][k], abs=1e-9), scenario
+        assert s["sampling_drift_end_mps"] == pytest.approx(drift[-1], rel=1e-6, abs=1e-8), scenario
+        jump = np.abs(drift[100:] - drift[:-100])   # 0.1 s windows
+        assert s["sampling_drift_jump_100ms_mps"] == pytest.approx(jump.max(), rel=1e-6, abs=1e-8), scenario
+        assert s["sampling_drift_jump_100ms_t_s"] == pytest.approx(d["t_s"][100 + int(np.argmax(jump))], abs=1e-9)
+        assert lo <= abs(s["sampling_drift_end_mps"]) <= s["sampling_drift_max_mps"] <= max(hi, lo), (scenario, s)
+        assert "sampling floor: trapezoid of the true accelerations off by" in err
+
+
 def test_generic_sine(tmp_path):
     d, _ = rm.sim_csv(tmp_path, "sine-1.2hz-20mm")
     assert d["t_s"].size == 10000 and np.all(d["current_cmd_A"] == 0.5)
