@@ -1,0 +1,147 @@
+#!/usr/bin/env python3
+"""tools/mrobs sampling-study: how much of an event road's error comes from sampling the
+accelerations at the instant?
+
+host_sim's sensor model samples each acceleration at t_k (no anti-alias or decimation filter,
+host_sim/README.md "Sampling floor"). An impact shorter than the 1 ms sample period (the pothole's
+10 mm edges at 15 m/s: 0.7 ms) is then seen by one sample or none, and the trapezoid of the samples
+drifts from the true relative velocity by tens of mm/s: an error every integrating estimator
+inherits. This study runs the benchmark's own simulations (tools/bench/matrix.py: the bench
+vehicle, plants, seed and nominal sensors) twice per run:
+
+  point     the benchmark's data: NRMSE against the true v at t_k, as in the results table;
+  interval  the same run with the unsprung channel's true part replaced so that the relative
+            acceleration a_s - a_u of sample k is its mean over [t_{k-1}, t_k], (v_k - v_{k-1})/Ts
+            (exact, from the true v), the sensor noise sample for sample unchanged. That is the
+            idealised integrate-and-dump sensor pair, for which the trapezoid is exact up to
+            averaging the interval's two ends, so the estimate is scored against
+            v_mid = (v_k + v_{k-1})/2. The sprung channel stays point-sampled (it carries no
+            impact: the suspension force is continuous).
+
+The difference between the two is the share of the error that sampling causes; the interval
+column is what a sensor that averages over its sample period would allow. It is a study, not a
+change of the benchmark: the results table keeps point sampling (a sensor-model change would move
+every number, and a real anti-alias filter delays every sample too).
+
+  tools/mrobs sampling-study [--roads pothole,bump,paper-2hz-low] [--json FILE]
+                             [--check-interval-ts NRMSE]
+
+--check-interval-ts X: exit 1 unless ts's interval NRMSE is <= X on every run (the test runs the
+pothole with 0.01: 0.35-0.9 % measured, 2026-12-22). Bad arguments or a missing build product end
+with exit 2 and one line naming it.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import matrix  # noqa: E402  (the benchmark's own simulation and estimator runs)
+
+EST = ["ts", "ekf", "hpf"]
+BAR_PLANTS = ["bouc-wen", "spencer", "bouc-wen-mass0.85", "bouc-wen-mass1.15"]
+
+
+def interval_variant(sim: dict, ts_s: float) -> dict:
+    """The run with a_s - a_u of sample k equal to its interval mean (v_k - v_{k-1})/Ts: the
+    unsprung channel's true part replaced, its noise sample kept; sample 0 unchanged."""
+    v = sim["v_rel_true_mps"]
+    a_rel_mean = np.empty_like(v)
+    a_rel_mean[0] = sim["accel_sprung_true_mps2"][0] - sim["accel_unsprung_true_mps2"][0]
+    a_rel_mean[1:] = np.diff(v) / ts_s
+    au_true = sim["accel_sprung_true_mps2"] - a_rel_mean
+    out = dict(sim)
+    out["accel_unsprung_mps2"] = sim["accel_unsprung_mps2"] - sim["accel_unsprung_true_mps2"] + au_true
+    out["accel_unsprung_true_mps2"] = au_true
+    return out
+
+
+def write_csv(sim: dict, cols: list[str], path: Path) -> None:
+    m = np.stack([sim[c] for c in cols], axis=1)
+    np.savetxt(path, m, delimiter=",", header=",".join(cols), comments="", fmt="%.10g")
+
+
+def nrmse(t: np.ndarray, v_ref: np.ndarray, v_est: np.ndarray) -> float:
+    m = t >= matrix.SKIP_S
+    return float(np.sqrt(np.mean((v_est[m] - v_ref[m]) ** 2)) / np.sqrt(np.mean(v_ref[m] ** 2)))
+
+
+def run(roads: list[str], plants: list[str], work: Path) -> list[dict]:
+    noise = matrix._design_noise()
+    rows = []
+    for road in roads:
+        for plant in plants:
+            csv = work / f"{road}_{plant}.csv"
+            summary = matrix.simulate(road, plant, "nominal", csv, work)
+            cols = Path(csv).read_text().splitlines()[0].split(",")
+            sim = matrix._load_csv(csv)
+            ts_s = float(sim["t_s"][1] - sim["t_s"][0])
+            alt = interval_variant(sim, ts_s)
+            alt_csv = work / f"{road}_{plant}.interval.csv"
+            write_csv(alt, cols, alt_csv)
+            v = sim["v_rel_true_mps"]
+            v_mid = np.concatenate(([v[0]], 0.5 * (v[1:] + v[:-1])))
+            r = {"scenario": road, "plant": plant, "sampling_jump_mps": summary["sampling_drift_jump_100ms_mps"],
+                 "point": {}, "interval": {}}
+            for est in EST:
+                for kind, path, ref in (("point", csv, v), ("interval", alt_csv, v_mid)):
+                    out = work / f"{path.stem}.{est}.out.csv"
+                    matrix.estimate(est, path, out, noise)
+                    ve = matrix._load_csv(out)["v_est_mps"]
+                    r[kind][est] = nrmse(sim["t_s"], ref, ve)
+            rows.append(r)
+            print(f"{road:14s} {plant:18s} 1 kHz floor {1e3 * r['sampling_jump_mps']:6.2f} mm/s | point: "
+                  + " ".join(f"{e} {100 * r['point'][e]:6.2f} %" for e in EST) + " | interval: "
+                  + " ".join(f"{e} {100 * r['interval'][e]:6.2f} %" for e in EST), flush=True)
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="tools/mrobs sampling-study", description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--roads", default="pothole,bump,paper-2hz-low",
+                    help="comma-separated benchmark roads (default pothole,bump,paper-2hz-low)")
+    ap.add_argument("--plants", default=",".join(BAR_PLANTS),
+                    help=f"comma-separated benchmark plants (default {','.join(BAR_PLANTS)})")
+    ap.add_argument("--json", type=Path, help="write the figures here")
+    ap.add_argument("--check-interval-ts", type=float, metavar="NRMSE",
+                    help="exit 1 unless ts's interval-sampled NRMSE is <= NRMSE on every run")
+    a = ap.parse_args(argv)
+    roads = [r for r in a.roads.split(",") if r]
+    plants = [p for p in a.plants.split(",") if p]
+    for r in roads:
+        if r not in matrix.ROADS:
+            print(f"mrobs sampling-study: error: --roads: unknown road '{r}' (one of {', '.join(matrix.ROADS)})",
+                  file=sys.stderr)
+            return 2
+    for p in plants:
+        if p not in matrix.PLANTS:
+            print(f"mrobs sampling-study: error: --plants: unknown plant '{p}' (one of {', '.join(matrix.PLANTS)})",
+                  file=sys.stderr)
+            return 2
+    try:
+        with tempfile.TemporaryDirectory(prefix="mrobs-sampling-") as tmp:
+            rows = run(roads, plants, Path(tmp))
+    except matrix.MatrixError as e:
+        print(f"mrobs sampling-study: error: {e}", file=sys.stderr)
+        return 2
+    if a.json:
+        a.json.write_text(json.dumps({"runs": rows, "estimators": EST, "sensors": "nominal"}, indent=2) + "\n")
+    if a.check_interval_ts is not None:
+        bad = [f"{r['scenario']} {r['plant']} {100 * r['interval']['ts']:.2f} %" for r in rows
+               if not r["interval"]["ts"] <= a.check_interval_ts]
+        if bad:
+            print(f"mrobs sampling-study: FAIL: ts interval NRMSE > {100 * a.check_interval_ts:.2f} %: "
+                  + ", ".join(bad), file=sys.stderr)
+            return 1
+        print(f"mrobs sampling-study: ts interval NRMSE <= {100 * a.check_interval_ts:.2f} % on every run")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
