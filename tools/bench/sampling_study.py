@@ -114,6 +114,9 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     roads = [r for r in a.roads.split(",") if r]
     plants = [p for p in a.plants.split(",") if p]
+    if not roads or not plants:
+        print(f"mrobs sampling-study: error: --{'roads' if not roads else 'plants'}: empty list", file=sys.stderr)
+        return 2
     for r in roads:
         if r not in matrix.ROADS:
             print(f"mrobs sampling-study: error: --roads: unknown road '{r}' (one of {', '.join(matrix.ROADS)})",
@@ -131,7 +134,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"mrobs sampling-study: error: {e}", file=sys.stderr)
         return 2
     if a.json:
-        a.json.write_text(json.dumps({"runs": rows, "estimators": EST, "sensors": "nominal"}, indent=2) + "\n")
+        try:
+            a.json.write_text(json.dumps({"runs": rows, "estimators": EST, "sensors": "nominal"}, indent=2) + "\n")
+        except OSError as e:
+            print(f"mrobs sampling-study: error: --json {a.json}: {e.strerror}", file=sys.stderr)
+            return 2
     if a.check_interval_ts is not None:
         bad = [f"{r['scenario']} {r['plant']} {100 * r['interval']['ts']:.2f} %" for r in rows
                if not r["interval"]["ts"] <= a.check_interval_ts]

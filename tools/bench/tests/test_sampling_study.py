@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 ROOT = Path(os.environ.get("MROBS_SOURCE_DIR", Path(__file__).resolve().parents[3]))
 STUDY = ROOT / "tools" / "bench" / "sampling_study.py"
@@ -57,7 +58,13 @@ def test_pothole_error_is_mostly_sampling(tmp_path):
         assert x["interval"]["ts"] <= 0.03 and x["point"]["ts"] >= 2.0 * x["interval"]["ts"], x
 
 
-def test_bad_road_is_one_line():
-    r = subprocess.run([sys.executable, str(STUDY), "--roads", "nosuch"], capture_output=True, text=True,
-                       env=dict(os.environ, MROBS_SOURCE_DIR=str(ROOT)), timeout=60)
-    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "unknown road 'nosuch'" in r.stderr
+@pytest.mark.parametrize("args, want", [
+    (["--roads", "nosuch"], "unknown road 'nosuch'"),
+    (["--plants", "bouc-wen,nosuch"], "unknown plant 'nosuch'"),
+    (["--roads", ","], "--roads: empty list"),
+    (["--roads", "bump", "--plants", "bouc-wen", "--json", "/nonexistent-dir/s.json"], "--json /nonexistent-dir/s.json"),
+])
+def test_bad_arguments_are_one_line(args, want):
+    r = subprocess.run([sys.executable, str(STUDY), *args], capture_output=True, text=True,
+                       env=dict(os.environ, MROBS_SOURCE_DIR=str(ROOT)), timeout=120)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and want in r.stderr, r.stderr
