@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import datetime as _dt
+import hashlib
 import json
 import os
 import platform
@@ -226,10 +227,11 @@ def _progress(i: int, n: int, label: str, t0: float) -> None:
     sys.stderr.flush()
 
 
-def simulate(road: str, plant: str, sensors: str, path: Path, work: Path) -> dict:
+def simulate(road: str, plant: str, sensors: str, path: Path, work: Path, extra_params: str = "") -> dict:
     """One host_sim run to path; returns its --summary-json (host_sim/README.md), which carries
     the run's sampling floor: how far the trapezoid of the true accelerations at the 1 kHz
-    samples drifts from the true v (every integrating estimator inherits it)."""
+    samples drifts from the true v (every integrating estimator inherits it). extra_params:
+    more `key = value` lines after the sensor set's (a study's variant, e.g. a sensor filter)."""
     sim = _need(HOST / "host_sim" / "mrobs-sim", "host_sim: build the host-release tree")
     s = SENSORS[sensors]
     summary = path.with_suffix(".summary.json")
@@ -237,10 +239,12 @@ def simulate(road: str, plant: str, sensors: str, path: Path, work: Path) -> dic
            "--noise-mps2", s["noise"], "--seed", "1", "--quiet", "--out", path, "--summary-json", summary]
     if road.startswith("iso-"):
         cmd += ["--current", SWITCHING]
-    if s["params"]:
-        pf = work / f"{sensors}.params"
+    text = s["params"] + extra_params
+    if text:
+        tag = hashlib.sha256(text.encode()).hexdigest()[:12] if extra_params else ""
+        pf = work / f"{sensors}{'-' + tag if tag else ''}.params"
         if not pf.exists():
-            pf.write_text(s["params"])
+            pf.write_text(text)
         cmd += ["--params", pf]
     _run(cmd, f"mrobs-sim {road} {plant} {sensors}")
     try:

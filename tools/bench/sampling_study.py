@@ -18,13 +18,19 @@ vehicle, plants, seed and nominal sensors) twice per run:
             v_mid = (v_k + v_{k-1})/2. The sprung channel stays point-sampled (it carries no
             impact: the suspension force is continuous).
 
-The difference between the two is the share of the error that sampling causes; the interval
-column is what a sensor that averages over its sample period would allow. It is a study, not a
-change of the benchmark: the results table keeps point sampling (a sensor-model change would move
-every number, and a real anti-alias filter delays every sample too).
+  filtered  the same run simulated with host_sim's own anti-alias option on both channels
+            (sensor.*.bandwidth_Hz = --anti-alias-hz, a first-order low-pass integrated with the
+            plant), scored against the true v at t_k as in the results table: a real sensor,
+            whose filter delays every sample (the estimators do not model it).
 
-  tools/mrobs sampling-study [--roads pothole,bump,paper-2hz-low] [--json FILE]
-                             [--check-interval-ts NRMSE]
+The difference between point and interval is the share of the error that sampling causes; the
+interval column is what a sensor that averages over its sample period would allow, the filtered
+one what a first-order anti-alias filter gives without a filter model in the estimator. It is a
+study, not a change of the benchmark: the results table keeps point sampling (a sensor-model
+change would move every number).
+
+  tools/mrobs sampling-study [--roads pothole,bump,paper-2hz-low] [--plants P,..] [--json FILE]
+                             [--anti-alias-hz 500] [--check-interval-ts NRMSE]
 
 --check-interval-ts X: exit 1 unless ts's interval NRMSE is <= X on every run (the test runs the
 pothole with 0.01: 0.35-0.9 % measured, 2026-12-22). Bad arguments or a missing build product end
@@ -71,7 +77,7 @@ def nrmse(t: np.ndarray, v_ref: np.ndarray, v_est: np.ndarray) -> float:
     return float(np.sqrt(np.mean((v_est[m] - v_ref[m]) ** 2)) / np.sqrt(np.mean(v_ref[m] ** 2)))
 
 
-def run(roads: list[str], plants: list[str], work: Path) -> list[dict]:
+def run(roads: list[str], plants: list[str], work: Path, bw_hz: float) -> list[dict]:
     noise = matrix._design_noise()
     rows = []
     for road in roads:
@@ -86,10 +92,14 @@ def run(roads: list[str], plants: list[str], work: Path) -> list[dict]:
             write_csv(alt, cols, alt_csv)
             v = sim["v_rel_true_mps"]
             v_mid = np.concatenate(([v[0]], 0.5 * (v[1:] + v[:-1])))
+            f_csv = work / f"{road}_{plant}.filtered.csv"
+            matrix.simulate(road, plant, "nominal", f_csv, work, extra_params=(
+                f"sensor.sprung.bandwidth_Hz = {bw_hz!r}\nsensor.unsprung.bandwidth_Hz = {bw_hz!r}\n"))
+            v_f = matrix._load_csv(f_csv)["v_rel_true_mps"]
             r = {"scenario": road, "plant": plant, "sampling_jump_mps": summary["sampling_drift_jump_100ms_mps"],
-                 "point": {}, "interval": {}}
+                 "anti_alias_hz": bw_hz, "point": {}, "interval": {}, "filtered": {}}
             for est in EST:
-                for kind, path, ref in (("point", csv, v), ("interval", alt_csv, v_mid)):
+                for kind, path, ref in (("point", csv, v), ("interval", alt_csv, v_mid), ("filtered", f_csv, v_f)):
                     out = work / f"{path.stem}.{est}.out.csv"
                     matrix.estimate(est, path, out, noise)
                     ve = matrix._load_csv(out)["v_est_mps"]
@@ -97,7 +107,8 @@ def run(roads: list[str], plants: list[str], work: Path) -> list[dict]:
             rows.append(r)
             print(f"{road:14s} {plant:18s} 1 kHz floor {1e3 * r['sampling_jump_mps']:6.2f} mm/s | point: "
                   + " ".join(f"{e} {100 * r['point'][e]:6.2f} %" for e in EST) + " | interval: "
-                  + " ".join(f"{e} {100 * r['interval'][e]:6.2f} %" for e in EST), flush=True)
+                  + " ".join(f"{e} {100 * r['interval'][e]:6.2f} %" for e in EST) + f" | filtered {bw_hz:g} Hz: "
+                  + " ".join(f"{e} {100 * r['filtered'][e]:6.2f} %" for e in EST), flush=True)
     return rows
 
 
@@ -109,11 +120,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--plants", default=",".join(BAR_PLANTS),
                     help=f"comma-separated benchmark plants (default {','.join(BAR_PLANTS)})")
     ap.add_argument("--json", type=Path, help="write the figures here")
+    ap.add_argument("--anti-alias-hz", type=float, default=500.0, metavar="HZ",
+                    help="bandwidth of the filtered variant's first-order anti-alias filter (default 500; 1..1e5)")
     ap.add_argument("--check-interval-ts", type=float, metavar="NRMSE",
                     help="exit 1 unless ts's interval-sampled NRMSE is <= NRMSE on every run")
     a = ap.parse_args(argv)
     roads = [r for r in a.roads.split(",") if r]
     plants = [p for p in a.plants.split(",") if p]
+    if not (1.0 <= a.anti_alias_hz < 1e5):
+        print(f"mrobs sampling-study: error: --anti-alias-hz: {a.anti_alias_hz:g} outside [1, 1e5) Hz", file=sys.stderr)
+        return 2
     if not roads or not plants:
         print(f"mrobs sampling-study: error: --{'roads' if not roads else 'plants'}: empty list", file=sys.stderr)
         return 2
@@ -129,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
             return 2
     try:
         with tempfile.TemporaryDirectory(prefix="mrobs-sampling-") as tmp:
-            rows = run(roads, plants, Path(tmp))
+            rows = run(roads, plants, Path(tmp), a.anti_alias_hz)
     except matrix.MatrixError as e:
         print(f"mrobs sampling-study: error: {e}", file=sys.stderr)
         return 2

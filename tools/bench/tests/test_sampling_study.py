@@ -44,7 +44,9 @@ def test_pothole_error_is_mostly_sampling(tmp_path):
     """On the benchmark's pothole (bench vehicle, nominal sensors, seed 1) the 1 kHz floor moves by
     >= 20 mm/s within 0.1 s on every bar plant, and with interval sampling ts's NRMSE falls to
     <= 3 % (measured 0.35 / 2.72 / 1.47 / 0.96 %, against 7.83 / 6.57 / 6.36 / 11.03 % point
-    sampled): at least 2x lower on every plant."""
+    sampled): at least 2x lower on every plant. The filtered variant (host_sim's 500 Hz
+    anti-alias filter) lies between: below point sampling on every plant (5.35 / 4.51 / 5.70 /
+    4.94 %), above interval sampling."""
     js = tmp_path / "s.json"
     env = dict(os.environ, MROBS_SOURCE_DIR=str(ROOT))
     r = subprocess.run([sys.executable, str(STUDY), "--roads", "pothole", "--json", str(js),
@@ -56,12 +58,14 @@ def test_pothole_error_is_mostly_sampling(tmp_path):
     for x in runs:
         assert x["sampling_jump_mps"] >= 0.020, x
         assert x["interval"]["ts"] <= 0.03 and x["point"]["ts"] >= 2.0 * x["interval"]["ts"], x
+        assert x["interval"]["ts"] < x["filtered"]["ts"] < x["point"]["ts"], x
 
 
 @pytest.mark.parametrize("args, want", [
     (["--roads", "nosuch"], "unknown road 'nosuch'"),
     (["--plants", "bouc-wen,nosuch"], "unknown plant 'nosuch'"),
     (["--roads", ","], "--roads: empty list"),
+    (["--anti-alias-hz", "0.5"], "--anti-alias-hz: 0.5 outside [1, 1e5) Hz"),
     (["--roads", "bump", "--plants", "bouc-wen", "--json", "/nonexistent-dir/s.json"], "--json /nonexistent-dir/s.json"),
 ])
 def test_bad_arguments_are_one_line(args, want):
