@@ -292,7 +292,7 @@ int main(int argc, char **argv)
      * instants against the true relative velocity. Every estimator that integrates sampled
      * accelerations (the core's step 2, the EKF, the leaky integrator) inherits this drift, noise
      * or not: an impact shorter than the sample period (the pothole's edges) leaves an offset
-     * that only the estimator's correction can remove (README "Sampling floor"). */
+     * that only the estimator's correction can remove (host_sim/README.md "Sampling floor"). */
     double v_trap = 0.0, arel_prev = 0.0, drift_max = 0.0, drift = 0.0, t_drift_max = 0.0;
     /* and its largest change within 0.1 s: an event's offset (a pothole's edges) stands out of
      * the slow random walk a rough road's aliasing adds up to over a long run */
