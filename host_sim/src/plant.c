@@ -148,6 +148,10 @@ int mrobs_plant_params_validate(const mrobs_plant_params_t *p, mrobs_err_t *err)
                   (ss[c]->bandwidth_Hz <= 0.0 || ss[c]->bandwidth_Hz >= 1.0),
               c == 0 ? "sensor.sprung.bandwidth_Hz" : "sensor.unsprung.bandwidth_Hz", ss[c]->bandwidth_Hz,
               "want 0 (ideal) or [1, 1e5) Hz");
+        CHECK((ss[c]->average_over_sample >= 0.0 && ss[c]->average_over_sample <= 0.0) ||
+                  (ss[c]->average_over_sample >= 1.0 && ss[c]->average_over_sample <= 1.0 && ss[c]->bandwidth_Hz <= 0.0),
+              c == 0 ? "sensor.sprung.average_over_sample" : "sensor.unsprung.average_over_sample",
+              ss[c]->average_over_sample, "want 0, or 1 with bandwidth_Hz = 0");
     }
     CHECK(p->integrator.rtol >= 1e-12 && p->integrator.rtol <= 1e-3, "integrator.rtol", p->integrator.rtol,
           "want [1e-12, 1e-3]");
@@ -301,8 +305,18 @@ static void make_sample(mrobs_plant_t *s, uint32_t substeps, uint32_t status)
     o->accel_sprung_true_mps2 = dx[VS];
     o->accel_unsprung_true_mps2 = dx[VU];
     int sat_s, sat_u;
-    const double as = s->p.sensor_sprung.bandwidth_Hz > 0.0 ? s->x[FS] : dx[VS];
-    const double au = s->p.sensor_unsprung.bandwidth_Hz > 0.0 ? s->x[FU] : dx[VU];
+    double as = s->p.sensor_sprung.bandwidth_Hz > 0.0 ? s->x[FS] : dx[VS];
+    double au = s->p.sensor_unsprung.bandwidth_Hz > 0.0 ? s->x[FU] : dx[VU];
+    if (s->k > 0u) { /* integrate-and-dump: the mean over the sample period just ended */
+        if (s->p.sensor_sprung.average_over_sample > 0.5) {
+            as = (s->x[VS] - s->zdot_s_prev_mps) / s->p.dt_s;
+        }
+        if (s->p.sensor_unsprung.average_over_sample > 0.5) {
+            au = (s->x[VU] - s->zdot_u_prev_mps) / s->p.dt_s;
+        }
+    }
+    s->zdot_s_prev_mps = s->x[VS];
+    s->zdot_u_prev_mps = s->x[VU];
     o->accel_sprung_mps2 = sense(&s->s_sprung, &s->rng_sprung, as, &sat_s);
     o->accel_unsprung_mps2 = sense(&s->s_unsprung, &s->rng_unsprung, au, &sat_u);
     o->v_rel_true_mps = s->x[VS] - s->x[VU];

@@ -7,17 +7,14 @@ host_sim/README.md "Sampling floor"). An impact shorter than the 1 ms sample per
 10 mm edges at 15 m/s: 0.7 ms) is then seen by one sample or none, and the trapezoid of the samples
 drifts from the true relative velocity by tens of mm/s: an error every integrating estimator
 inherits. This study runs the benchmark's own simulations (tools/bench/matrix.py: the bench
-vehicle, plants, seed and nominal sensors) twice per run:
+vehicle, plants, seed and nominal sensors) three ways:
 
   point     the benchmark's data: NRMSE against the true v at t_k, as in the results table;
-  interval  the same run with the unsprung channel's true part replaced so that the relative
-            acceleration a_s - a_u of sample k is its mean over [t_{k-1}, t_k], (v_k - v_{k-1})/Ts
-            (exact, from the true v), the sensor noise sample for sample unchanged. That is the
-            idealised integrate-and-dump sensor pair, for which the trapezoid is exact up to
-            averaging the interval's two ends, so the estimate is scored against
-            v_mid = (v_k + v_{k-1})/2. The sprung channel stays point-sampled (it carries no
-            impact: the suspension force is continuous).
-
+  interval  the same run with host_sim's integrate-and-dump option on both channels
+            (sensor.*.average_over_sample = 1: each sample is the acceleration's mean over
+            [t_{k-1}, t_k], exact from the masses' velocity change; same noise stream). The
+            trapezoid of such samples is exact up to averaging the interval's two ends, so the
+            estimate is scored against v_mid = (v_k + v_{k-1})/2.
   filtered  the same run simulated with host_sim's own anti-alias option on both channels
             (sensor.*.bandwidth_Hz = --anti-alias-hz, a first-order low-pass integrated with the
             plant), scored against the true v at t_k as in the results table: a real sensor,
@@ -33,7 +30,7 @@ change would move every number).
                              [--anti-alias-hz 500] [--check-interval-ts NRMSE]
 
 --check-interval-ts X: exit 1 unless ts's interval NRMSE is <= X on every run (the test runs the
-pothole with 0.01: 0.35-0.9 % measured, 2026-12-22). Bad arguments or a missing build product end
+pothole with 0.03: 0.34-2.73 % measured on the four bar plants, 2026-12-22). Bad arguments or a missing build product end
 with exit 2 and one line naming it.
 """
 from __future__ import annotations
@@ -53,25 +50,6 @@ EST = ["ts", "ekf", "hpf"]
 BAR_PLANTS = ["bouc-wen", "spencer", "bouc-wen-mass0.85", "bouc-wen-mass1.15"]
 
 
-def interval_variant(sim: dict, ts_s: float) -> dict:
-    """The run with a_s - a_u of sample k equal to its interval mean (v_k - v_{k-1})/Ts: the
-    unsprung channel's true part replaced, its noise sample kept; sample 0 unchanged."""
-    v = sim["v_rel_true_mps"]
-    a_rel_mean = np.empty_like(v)
-    a_rel_mean[0] = sim["accel_sprung_true_mps2"][0] - sim["accel_unsprung_true_mps2"][0]
-    a_rel_mean[1:] = np.diff(v) / ts_s
-    au_true = sim["accel_sprung_true_mps2"] - a_rel_mean
-    out = dict(sim)
-    out["accel_unsprung_mps2"] = sim["accel_unsprung_mps2"] - sim["accel_unsprung_true_mps2"] + au_true
-    out["accel_unsprung_true_mps2"] = au_true
-    return out
-
-
-def write_csv(sim: dict, cols: list[str], path: Path) -> None:
-    m = np.stack([sim[c] for c in cols], axis=1)
-    np.savetxt(path, m, delimiter=",", header=",".join(cols), comments="", fmt="%.10g")
-
-
 def nrmse(t: np.ndarray, v_ref: np.ndarray, v_est: np.ndarray) -> float:
     m = t >= matrix.SKIP_S
     return float(np.sqrt(np.mean((v_est[m] - v_ref[m]) ** 2)) / np.sqrt(np.mean(v_ref[m] ** 2)))
@@ -84,12 +62,10 @@ def run(roads: list[str], plants: list[str], work: Path, bw_hz: float) -> list[d
         for plant in plants:
             csv = work / f"{road}_{plant}.csv"
             summary = matrix.simulate(road, plant, "nominal", csv, work)
-            cols = Path(csv).read_text().splitlines()[0].split(",")
             sim = matrix._load_csv(csv)
-            ts_s = float(sim["t_s"][1] - sim["t_s"][0])
-            alt = interval_variant(sim, ts_s)
             alt_csv = work / f"{road}_{plant}.interval.csv"
-            write_csv(alt, cols, alt_csv)
+            matrix.simulate(road, plant, "nominal", alt_csv, work, extra_params=(
+                "sensor.sprung.average_over_sample = 1\nsensor.unsprung.average_over_sample = 1\n"))
             v = sim["v_rel_true_mps"]
             v_mid = np.concatenate(([v[0]], 0.5 * (v[1:] + v[:-1])))
             f_csv = work / f"{road}_{plant}.filtered.csv"

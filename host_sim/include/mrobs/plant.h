@@ -92,7 +92,8 @@ typedef struct {
 
 /* One accelerometer channel: meas = q(sat((1 + scale_error) a_f + bias + noise)), a_f = a, or a
  * through a first-order low-pass of bandwidth_Hz (the sensor's own bandwidth / anti-alias
- * filter, integrated with the plant in continuous time; fixed at init).
+ * filter, integrated with the plant in continuous time; fixed at init), or a's mean over the
+ * sample period (average_over_sample; host_sim/README.md "Sampling floor").
  * noise is white Gaussian, std noise_rms_mps2 per sample (= density * sqrt(fs/2) for a sensor
  * whose noise is flat up to Nyquist; params.c converts a given density). range_mps2 > 0
  * saturates symmetrically; lsb_mps2 > 0 quantises to the nearest multiple (the DBC scale). */
@@ -103,6 +104,10 @@ typedef struct {
     double range_mps2;      /* > 0 */
     double lsb_mps2;        /* >= 0, 0 = no quantisation */
     double bandwidth_Hz;    /* >= 0, 0 = ideal (no filter); else [1, 1e5) Hz */
+    double average_over_sample; /* 0: a at t_k; 1: the mean of a over [t_{k-1}, t_k] (an
+                                 * integrate-and-dump output, exact: the mass's velocity change
+                                 * / dt; the first sample is the value at t_0); needs
+                                 * bandwidth_Hz = 0; fixed at init */
 } mrobs_sensor_params_t;
 
 typedef struct {
@@ -231,6 +236,8 @@ typedef struct {
     double stiffness_max_per_s;
     int failed;
     mrobs_plant_output_t last;   /* sample at t_s */
+    double zdot_s_prev_mps, zdot_u_prev_mps; /* the masses' velocities at the previous sample
+                                              * (average_over_sample) */
 } mrobs_plant_t;
 
 /* Reference plant (shared/notes/observer-maths.md): m_s 400, m_u 45, k_s 30e3, k_t 250e3;

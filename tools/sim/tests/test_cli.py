@@ -154,6 +154,36 @@ def test_sampling_floor_is_the_trapezoid_of_the_true_accelerations(tmp_path, pla
         assert "sampling floor: trapezoid of the true accelerations off by" in err
 
 
+def test_average_over_sample_is_the_interval_mean(tmp_path):
+    """sensor.*.average_over_sample = 1: sample k is the acceleration's mean over [t_{k-1}, t_k].
+    The difference of the two channels is then exactly (v_k - v_{k-1})/Ts of the true relative
+    velocity (the CSV's 10 digits: ~1e-5 m/s^2 on 265 m/s^2 peaks), which point samples of the
+    pothole miss by tens of m/s^2; sample 0 is the value at t_0; same noise stream, so with noise
+    the difference to the noise-free run is the noise of the default run. A filter and the mean
+    together, or a value other than 0/1, is refused with the key named."""
+    kv = tmp_path / "avg.params"
+    kv.write_text("sensor.sprung.average_over_sample = 1\nsensor.unsprung.average_over_sample = 1\n")
+    d, _ = rm.sim_csv(tmp_path, "pothole", "--noise-mps2", "0", "--params", str(kv))
+    arel = d["accel_sprung_mps2"] - d["accel_unsprung_mps2"]
+    v = d["v_rel_true_mps"]
+    np.testing.assert_allclose(arel[1:], np.diff(v) / 1e-3, rtol=0, atol=1e-4)
+    assert arel[0] == pytest.approx(d["accel_sprung_true_mps2"][0] - d["accel_unsprung_true_mps2"][0], abs=1e-9)
+    p, _ = rm.sim_csv(tmp_path, "pothole", "--noise-mps2", "0")
+    parel = p["accel_sprung_mps2"] - p["accel_unsprung_mps2"]
+    assert np.max(np.abs(parel[1:] - np.diff(v) / 1e-3)) > 10.0     # point samples: the impact missed
+    n1, _ = rm.sim_csv(tmp_path, "pothole", "--params", str(kv))
+    n0, _ = rm.sim_csv(tmp_path, "pothole")
+    np.testing.assert_allclose(n1["accel_sprung_mps2"] - d["accel_sprung_mps2"],
+                               n0["accel_sprung_mps2"] - p["accel_sprung_mps2"], atol=1e-6)
+    for text, key in (("sensor.unsprung.average_over_sample = 1\nsensor.unsprung.bandwidth_Hz = 300\n",
+                       "sensor.unsprung.average_over_sample"),
+                      ("sensor.sprung.average_over_sample = 0.5\n", "sensor.sprung.average_over_sample")):
+        bad = tmp_path / "bad.params"
+        bad.write_text(text)
+        r = rm.run_sim("pothole", "--params", str(bad), "--out", str(tmp_path / "x.csv"), check=False)
+        assert r.returncode == 2 and key in r.stderr and r.stderr.count("\n") == 1, r.stderr
+
+
 def test_generic_sine(tmp_path):
     d, _ = rm.sim_csv(tmp_path, "sine-1.2hz-20mm")
     assert d["t_s"].size == 10000 and np.all(d["current_cmd_A"] == 0.5)
