@@ -50,11 +50,6 @@ EST = ["ts", "ekf", "hpf"]
 BAR_PLANTS = ["bouc-wen", "spencer", "bouc-wen-mass0.85", "bouc-wen-mass1.15"]
 
 
-def nrmse(t: np.ndarray, v_ref: np.ndarray, v_est: np.ndarray) -> float:
-    m = t >= matrix.SKIP_S
-    return float(np.sqrt(np.mean((v_est[m] - v_ref[m]) ** 2)) / np.sqrt(np.mean(v_ref[m] ** 2)))
-
-
 def run(roads: list[str], plants: list[str], work: Path, bw_hz: float) -> list[dict]:
     noise = matrix._design_noise()
     rows = []
@@ -79,7 +74,8 @@ def run(roads: list[str], plants: list[str], work: Path, bw_hz: float) -> list[d
                     out = work / f"{path.stem}.{est}.out.csv"
                     matrix.estimate(est, path, out, noise)
                     ve = matrix._load_csv(out)["v_est_mps"]
-                    r[kind][est] = nrmse(sim["t_s"], ref, ve)
+                    # the benchmark's own metric, with the variant's reference velocity
+                    r[kind][est] = matrix.run_metrics({**sim, "v_rel_true_mps": ref}, ve)["nrmse"]
             rows.append(r)
             print(f"{road:14s} {plant:18s} 1 kHz floor {1e3 * r['sampling_jump_mps']:6.2f} mm/s | point: "
                   + " ".join(f"{e} {100 * r['point'][e]:6.2f} %" for e in EST) + " | interval: "
