@@ -1523,38 +1523,61 @@ static void test_acquisition(void)
  * 1 mm/s with it (the acquisition ends at 0.4 s, so this is what it handed over, still being
  * pulled in by the test table's gains), more than five times that without it (the test sees the
  * difference). */
+/* The perfect-model plant of the acquisition tests: the relative acceleration a of a 1.7 Hz + 9 Hz
+ * motion, stepped exactly like the core's prediction (trapezoid, linearly implicit Bouc-Wen, in
+ * double). Advances *p by sample k and returns the sprung acceleration; *a_out = a. */
+typedef struct {
+    double x1, v, z, a_prev;
+} pm_plant_t;
+
+static pm_plant_t pm_plant_start(const mrobs_gain_table_t *t)
+{
+    pm_plant_t p;
+    p.x1 = 0.008;
+    p.v = 0.15;
+    p.z = 0.4 * (double)t->state_max[MROBS_X_Z];
+    p.a_prev = 0.0;
+    return p;
+}
+
+static double pm_plant_step(const mrobs_gain_table_t *t, pm_plant_t *p, uint32_t k, double *a_out)
+{
+    const double Ts = (double)t->Ts_s;
+    const double tk = Ts * (double)k;
+    const double a = -1.2 * sin(2.0 * 3.14159265358979 * 1.7 * tk) + 0.6 * cos(2.0 * 3.14159265358979 * 9.0 * tk);
+    const double ap = (k == 0u) ? a : p->a_prev;
+    const double vn = p->v + 0.5 * Ts * (ap + a);
+    const double vm = 0.5 * (p->v + vn);
+    const double A = (double)t->A, gm = (double)t->gamma_per_m2, bt = (double)t->beta_per_m2;
+    const double g = A * vm - gm * fabs(vm) * p->z * fabs(p->z) - bt * vm * p->z * p->z;
+    const double j2 = -2.0 * gm * fabs(vm) * fabs(p->z) - 2.0 * bt * vm * p->z;
+    p->x1 = p->x1 + 0.5 * Ts * (p->v + vn);
+    p->v = vn;
+    p->z = p->z + Ts * g / (1.0 - Ts * j2);
+    p->a_prev = a;
+    *a_out = a;
+    return -(((double)t->k_s_N_per_m + (double)t->k0_N_per_m) * p->x1 + (double)t->c0a_Ns_per_m * p->v +
+             (double)t->alpha_a_N_per_m * p->z) /
+           (double)t->m_s_kg;
+}
+
 static double ka_run(const mrobs_gain_table_t *t, float acq_s, uint32_t n_steps, double *err_after_0_5s,
                      uint32_t *flags_ok)
 {
     mrobs_observer_t obs;
     mrobs_output_t out;
-    double x1 = 0.008, v = 0.15, z = 0.4 * (double)t->state_max[MROBS_X_Z];
-    double worst = 0.0, a_prev = 0.0;
+    pm_plant_t pl = pm_plant_start(t);
+    double worst = 0.0;
     const double Ts = (double)t->Ts_s;
     uint32_t k;
     *flags_ok = 1u;
     CHECK(mrobs_observer_init(&obs, t) == MROBS_OK, "init");
     CHECK(mrobs_observer_set_acquisition(&obs, acq_s) == MROBS_OK, "set acquisition %g s", (double)acq_s);
     for (k = 0; k < n_steps; ++k) {
-        /* relative acceleration of a 1.7 Hz + 9 Hz motion; the plant steps exactly like the core's
-         * prediction (trapezoid, linearly implicit Bouc-Wen) */
-        const double tk = Ts * (double)k;
-        const double a = -1.2 * sin(2.0 * 3.14159265358979 * 1.7 * tk) + 0.6 * cos(2.0 * 3.14159265358979 * 9.0 * tk);
-        const double ap = (k == 0u) ? a : a_prev;
-        const double vn = v + 0.5 * Ts * (ap + a);
-        const double vm = 0.5 * (v + vn);
-        const double A = (double)t->A, gm = (double)t->gamma_per_m2, bt = (double)t->beta_per_m2;
-        const double g = A * vm - gm * fabs(vm) * z * fabs(z) - bt * vm * z * z;
-        const double j2 = -2.0 * gm * fabs(vm) * fabs(z) - 2.0 * bt * vm * z;
-        double as;
+        double a;
+        const double as = pm_plant_step(t, &pl, k, &a);
+        const double v = pl.v;
         mrobs_input_t in;
-        x1 = x1 + 0.5 * Ts * (v + vn);
-        v = vn;
-        z = z + Ts * g / (1.0 - Ts * j2);
-        a_prev = a;
-        as = -(((double)t->k_s_N_per_m + (double)t->k0_N_per_m) * x1 + (double)t->c0a_Ns_per_m * v +
-               (double)t->alpha_a_N_per_m * z) /
-             (double)t->m_s_kg;
         in = clean((float)as, (float)(as - a), 0.0f);
         (void)mrobs_observer_step(&obs, &in, &out);
         if ((double)(k + 1u) * Ts >= 0.5) {
@@ -1631,6 +1654,149 @@ static void test_bias(void)
     CHECK(fabsf(out.v_rel_mps) < 1e-3f, "v = %g", (double)out.v_rel_mps);
 }
 
+/* ------------------------------------------------------------------ start-up bias estimate */
+/* The core on a perfect-model plant (ka_run's: trapezoid and linearly implicit Bouc-Wen in double,
+ * form 1) in motion from power-up, whose measured relative acceleration carries bias_mps2
+ * (accel_unsprung reads bias_mps2 low). window_s < 0: the init default; poke_b: the observer starts
+ * from b = poke_b (set in the struct before the first step, the finite-difference reference of S).
+ * Runs n_steps; *obs_out is the observer after them; returns the largest |v error| over
+ * [1.0, 1.5) s and counts the samples flagged MROBS_F_BIAS_ESTIMATED (the last one's index in *at). */
+static double ls_run(const mrobs_gain_table_t *t, float window_s, double bias_mps2, float poke_b,
+                     uint32_t n_steps, uint32_t reject_unsprung_every, mrobs_observer_t *obs_out,
+                     uint32_t *n_flagged, uint32_t *at)
+{
+    mrobs_observer_t obs;
+    mrobs_output_t out;
+    pm_plant_t pl = pm_plant_start(t);
+    double worst = 0.0;
+    const double Ts = (double)t->Ts_s;
+    uint32_t k;
+    *n_flagged = 0u;
+    *at = 0u;
+    CHECK(mrobs_observer_init(&obs, t) == MROBS_OK, "init");
+    if (window_s >= 0.0f) {
+        CHECK(mrobs_observer_set_bias_estimate(&obs, window_s) == MROBS_OK, "set bias estimate %g s",
+              (double)window_s);
+    }
+    obs.x[MROBS_X_B] = poke_b;
+    for (k = 0; k < n_steps; ++k) {
+        double a;
+        const double as = pm_plant_step(t, &pl, k, &a);
+        const double tk = Ts * (double)k;
+        const double v = pl.v;
+        mrobs_input_t in;
+        in = clean((float)as, (float)(as - a - bias_mps2), 0.0f);
+        if ((reject_unsprung_every != 0u) && ((k % reject_unsprung_every) != 0u) && (k > 0u)) {
+            in.valid_flags &= ~MROBS_IN_UNSPRUNG_OK;
+        }
+        (void)mrobs_observer_step(&obs, &in, &out);
+        if ((out.flags & MROBS_F_BIAS_ESTIMATED) != 0u) {
+            *n_flagged += 1u;
+            *at = k;
+        }
+        if ((tk >= 1.0) && (tk < 1.5)) {
+            worst = fmax(worst, fabs((double)out.v_rel_mps - v));
+        }
+    }
+    *obs_out = obs;
+    return worst;
+}
+
+static void test_bias_estimate(void)
+{
+    mrobs_gain_table_t t, t3;
+    mrobs_observer_t a, b, c, before;
+    mrobs_output_t out;
+    mrobs_input_t in = clean(0.1f, 0.0f, 0.0f);
+    uint32_t nf, at, form, s;
+    const double bias = 0.1; /* the worst relative bias: +0.05 sprung, -0.05 unsprung */
+    for (form = 1u; form <= 2u; ++form) {
+        double e_on, e_off, e_nobias_on, e_nobias_off, d_est;
+        test_table_make(&t, 4u);
+        t.form = form;
+        test_table_seal(&t);
+        /* 1. a planted bias is found and removed at the window's end (sample 1000: flag at k = 999) */
+        e_on = ls_run(&t, -1.0f, bias, 0.0f, 1500u, 0u, &a, &nf, &at);
+        d_est = (double)a.bias_ls.delta_mps2;
+        CHECK(nf == 1u && at == 999u, "form %u: applied once at the window's end (%u times, last at %u)",
+              (unsigned)form, (unsigned)nf, (unsigned)at);
+        CHECK(a.bias_ls.applied == 1u && fabs((double)a.bias_ls.delta_mps2 - bias) < 0.02 * bias,
+              "form %u: estimate %.5f m/s^2 against the planted %.3f (2 %%)", (unsigned)form,
+              (double)a.bias_ls.delta_mps2, bias);
+        CHECK(fabs((double)a.bias_ls.delta_mps2) > (double)MROBS_BIAS_LS_T * sqrt((double)a.bias_ls.var_m2ps4),
+              "form %u: significant", (unsigned)form);
+        e_off = ls_run(&t, 0.0f, bias, 0.0f, 1500u, 0u, &b, &nf, &at);
+        CHECK(nf == 0u && b.bias_ls.applied == 0u, "form %u: window 0 s: off", (unsigned)form);
+        /* the planted bias integrates to ~0.1 m/s within the first second with the slow certified
+         * gains; after the correction what is left is the linearisation's remainder */
+        CHECK(e_on < 2e-3 && e_off > 10.0 * e_on, "form %u: |v error| 1-1.5 s %.3g m/s with it, %.3g without",
+              (unsigned)form, e_on, e_off);
+        /* 2. no bias: not applied, and the run is bit-identical to the run without the estimate */
+        e_nobias_on = ls_run(&t, -1.0f, 0.0, 0.0f, 1500u, 0u, &a, &nf, &at);
+        e_nobias_off = ls_run(&t, 0.0f, 0.0, 0.0f, 1500u, 0u, &b, &nf, &at);
+        CHECK(a.bias_ls.applied == 0u && memcmp(a.x, b.x, sizeof a.x) == 0 && bits_of((float)e_nobias_on) == bits_of((float)e_nobias_off),
+              "form %u: no bias: not applied (d = %.3g m/s^2, t = %.2f), state bit-identical", (unsigned)form,
+              (double)a.bias_ls.delta_mps2,
+              (a.bias_ls.var_m2ps4 > 0.0f) ? (double)a.bias_ls.delta_mps2 / sqrt((double)a.bias_ls.var_m2ps4) : 0.0);
+        /* 3. the sensitivity S = dx/db0 against a finite difference of two runs without the
+         *    estimate (b0 = 0 and b0 = eps), before the window ends; on the bias-free run, whose
+         *    innovations are ~0 after the acquisition: S leaves out the change of the blended gain
+         *    with the state (times r), second order where the fit is made */
+        (void)ls_run(&t, -1.0f, 0.0, 0.0f, 999u, 0u, &a, &nf, &at);
+        (void)ls_run(&t, 0.0f, 0.0, 0.0f, 999u, 0u, &b, &nf, &at);
+        (void)ls_run(&t, 0.0f, 0.0, 1e-3f, 999u, 0u, &c, &nf, &at);
+        /* tolerances: the difference of two float32 runs carries their rounding noise, largest on
+         *    z (measured 0.4, 0.02, 2.2-2.4, 0.01 % with eps = 1e-3 m/s^2; with eps = 1e-4 the z figure
+         *    grows to 13-69 %: rounding, not the linearisation, limits it) */
+        for (s = 0u; s < MROBS_MAX_STATES; ++s) {
+            static const double tol[MROBS_MAX_STATES] = {0.01, 0.01, 0.05, 0.01};
+            const double fd = ((double)c.x[s] - (double)b.x[s]) / (double)1e-3f;
+            const double an = (double)a.bias_ls.S[s];
+            test_printf("  S[%u] %.6g, finite difference %.6g (%.2f %%)\n", (unsigned)s, an, fd, 100.0 * fabs(an - fd) / fabs(fd));
+            CHECK(fabs(an - fd) <= tol[s] * fabs(fd), "form %u: S[%u] %.6g against the finite difference %.6g",
+                  (unsigned)form, (unsigned)s, an, fd);
+        }
+        test_printf("start-up bias estimate form %u: d %.5f m/s^2 (planted %.3f), |v error| 1-1.5 s %.3g mm/s "
+                    "(off: %.3g mm/s); S = %.4g s^2, %.4g s, %.4g s^2, %.4g\n",
+                    (unsigned)form, d_est, bias, 1e3 * e_on, 1e3 * e_off,
+                    (double)a.bias_ls.S[0], (double)a.bias_ls.S[1], (double)a.bias_ls.S[2], (double)a.bias_ls.S[3]);
+    }
+    /* 4. fewer than half of the window's samples clean: not applied */
+    test_table_make(&t, 4u);
+    (void)ls_run(&t, -1.0f, bias, 0.0f, 1500u, 3u, &a, &nf, &at);
+    CHECK(nf == 0u, "two thirds of the samples rejected: not applied");
+    CHECK(a.bias_ls.applied == 0u && a.bias_ls.clean == 334u, "... %u clean", (unsigned)a.bias_ls.clean);
+    (void)ls_run(&t, -1.0f, bias, 0.0f, 1500u, 2u, &a, &nf, &at);
+    CHECK(nf == 1u && a.bias_ls.clean == 500u, "half of them: applied (%u clean, d = %.4f m/s^2)", (unsigned)a.bias_ls.clean,
+          (double)a.bias_ls.delta_mps2);
+    /* 5. off where b is known or absent: after a warm start, with a 3-state table */
+    CHECK(mrobs_observer_init(&a, &t) == MROBS_OK && mrobs_observer_warm_start(&a, 0.02f) == MROBS_OK &&
+              a.bias_ls.active == 0u,
+          "warm start: off");
+    CHECK(mrobs_observer_set_bias_estimate(&a, 1.0f) == MROBS_OK && a.bias_ls.active == 0u,
+          "warm start, then the setter: still off");
+    test_table_make(&t3, 3u);
+    CHECK(mrobs_observer_init(&a, &t3) == MROBS_OK && a.bias_ls.active == 0u, "3-state table: off");
+    /* 6. setter contract: refusals leave obs unchanged; the window in whole blocks */
+    CHECK(mrobs_observer_set_bias_estimate(NULL, 0.5f) == MROBS_ERR_NULL, "NULL obs");
+    memset(&a, 0, sizeof a);
+    CHECK(mrobs_observer_set_bias_estimate(&a, 0.5f) == MROBS_ERR_NULL, "not initialised");
+    CHECK(mrobs_observer_init(&a, &t) == MROBS_OK && a.bias_ls.active == 1u &&
+              a.bias_ls_block_samples * MROBS_BIAS_LS_BLOCKS == 1000u,
+          "init: on, %u samples per block", (unsigned)a.bias_ls_block_samples);
+    before = a;
+    CHECK(mrobs_observer_set_bias_estimate(&a, float_of(0x7FC00000u)) == MROBS_ERR_RANGE, "NaN");
+    CHECK(mrobs_observer_set_bias_estimate(&a, -1e-3f) == MROBS_ERR_RANGE, "negative");
+    CHECK(mrobs_observer_set_bias_estimate(&a, MROBS_WARMUP_S * 1.001f) == MROBS_ERR_RANGE, "beyond the warm-up");
+    CHECK(memcmp(&a, &before, sizeof a) == 0, "refusals leave obs unchanged");
+    CHECK(mrobs_observer_set_bias_estimate(&a, 0.5f) == MROBS_OK && a.bias_ls_block_samples == 50u, "0.5 s: 50 per block");
+    CHECK(mrobs_observer_set_bias_estimate(&a, 0.0f) == MROBS_OK && a.bias_ls.active == 0u, "0 s: off");
+    (void)mrobs_observer_step(&a, &in, &out);
+    before = a;
+    CHECK(mrobs_observer_set_bias_estimate(&a, 1.0f) == MROBS_ERR_RANGE && memcmp(&a, &before, sizeof a) == 0,
+          "refused after a step");
+}
+
 static int run(int argc, const char **argv)
 {
     const char *g = (argc > 1) ? argv[1] : "all";
@@ -1647,7 +1813,7 @@ static int run(int argc, const char **argv)
         ran = 1;
     }
     if (all || strcmp(g, "prediction") == 0) { test_prediction(); ran = 1; }
-    if (all || strcmp(g, "bias") == 0) { test_bias(); ran = 1; }
+    if (all || strcmp(g, "bias") == 0) { test_bias(); test_bias_estimate(); ran = 1; }
     if (all || strcmp(g, "acquisition") == 0) { test_acquisition(); test_kalman_acquisition(); ran = 1; }
     if (!ran) {
         test_printf("unknown group '%s'\n", g);

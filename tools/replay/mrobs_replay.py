@@ -11,7 +11,8 @@ row; status VALID, DEGRADED (an input rejected, or the 2 s warm-up after the sta
 INVALID stretch: the estimate is converging) or INVALID (after the gains' invalid_after_samples
 consecutive rejected samples, 50 in gains/default; v = 0). --flags adds two columns: flags, the
 step's MROBS_F_* event bits (firmware/core/include/mrobs/observer.h) in hex, e.g. 0x0800 while the
-Kalman acquisition runs, 0x0003 for a sample with both accelerations rejected, 0x1000 while the
+Kalman acquisition runs, 0x0003 for a sample with both accelerations rejected, 0x2000 on the
+sample where the start-up bias estimate was applied (observer.h), 0x1000 while the
 error an input gap left is predicted above 2 mm/s; and gap_error_sd_mps, that prediction (the
 standard deviation of the velocity error the last gap left, 0 when none is tracked).
 Command timing: row k's current_cmd_A is taken as the command ISSUED at t_k (held until t_k+1,

@@ -141,8 +141,46 @@ static int32_t fail(uint32_t *bad, uint32_t off, int32_t err)
     return err;
 }
 
+/* A gain matrix: columns below ns within +-MROBS_GAIN_MAX, the others exactly 0. Returns the byte
+ * offset of the first bad entry (base_off: the matrix's; never 0, the table starts with other
+ * fields), or 0 if all are good. */
+static uint32_t gains_check(const float g[MROBS_N_VERTICES][MROBS_MAX_STATES], uint32_t ns, uint32_t base_off)
+{
+    uint32_t j;
+    uint32_t s;
+    for (j = 0u; j < MROBS_N_VERTICES; ++j) {
+        for (s = 0u; s < MROBS_MAX_STATES; ++s) {
+            const bool ok =
+                (s < ns) ? in_range(g[j][s], -MROBS_GAIN_MAX, MROBS_GAIN_MAX) : is_zero_f32(g[j][s]);
+            if (!ok) {
+                return base_off + 4u * (j * MROBS_MAX_STATES + s);
+            }
+        }
+    }
+    return 0u;
+}
+
+/* A range rule of one of the table's binary32 fields with constant bounds */
+typedef struct {
+    uint32_t off;
+    float lo;
+    float hi;
+} range_rule_t;
+
 int32_t mrobs_table_check(const mrobs_gain_table_t *t, uint32_t *bad_offset_bytes)
 {
+    /* in check order; eq. 1-4: c0a, alpha_a, A and gamma non-negative */
+    static const range_rule_t k_range[] = {
+        {OFF(Ts_s), MROBS_TS_MIN_S, MROBS_TS_MAX_S},         /* the step */
+        {OFF(m_s_kg), MROBS_MASS_MIN_KG, MROBS_MASS_MAX_KG}, /* sprung mass */
+        {OFF(k_s_N_per_m), 0.0f, MROBS_PARAM_MAX},           /* suspension spring */
+        {OFF(k0_N_per_m), 0.0f, MROBS_PARAM_MAX},            /* damper spring, eq. 1 */
+        {OFF(current_max_A), 1.0e-3f, MROBS_CURRENT_MAX_A},  /* current range */
+        {OFF(c0a_Ns_per_m), 0.0f, MROBS_PARAM_MAX},          /* eq. 4 */
+        {OFF(alpha_a_N_per_m), 0.0f, MROBS_PARAM_MAX},       /* eq. 3 */
+        {OFF(A), 0.0f, MROBS_PARAM_MAX},                     /* eq. 2 */
+        {OFF(gamma_per_m2), 0.0f, MROBS_BW_MAX_PER_M2},      /* eq. 2 */
+    };
     const uint32_t first_float = OFF(Ts_s);
     const uint32_t crc_off = OFF(crc32);
     const uint8_t *bytes = (const uint8_t *)t;
@@ -185,43 +223,24 @@ int32_t mrobs_table_check(const mrobs_gain_table_t *t, uint32_t *bad_offset_byte
     if ((t->invalid_after_samples < 1u) || (t->invalid_after_samples > MROBS_INVALID_AFTER_MAX)) {
         return fail(bad_offset_bytes, OFF(invalid_after_samples), MROBS_ERR_RANGE);
     }
-    if (!in_range(t->Ts_s, MROBS_TS_MIN_S, MROBS_TS_MAX_S)) {
-        return fail(bad_offset_bytes, OFF(Ts_s), MROBS_ERR_RANGE);
-    }
-    if (!in_range(t->m_s_kg, MROBS_MASS_MIN_KG, MROBS_MASS_MAX_KG)) {
-        return fail(bad_offset_bytes, OFF(m_s_kg), MROBS_ERR_RANGE);
-    }
-    if (!in_range(t->k_s_N_per_m, 0.0f, MROBS_PARAM_MAX)) {
-        return fail(bad_offset_bytes, OFF(k_s_N_per_m), MROBS_ERR_RANGE);
-    }
-    if (!in_range(t->k0_N_per_m, 0.0f, MROBS_PARAM_MAX)) {
-        return fail(bad_offset_bytes, OFF(k0_N_per_m), MROBS_ERR_RANGE);
-    }
-    if (!in_range(t->current_max_A, 1.0e-3f, MROBS_CURRENT_MAX_A)) {
-        return fail(bad_offset_bytes, OFF(current_max_A), MROBS_ERR_RANGE);
+    /* the fields with constant bounds */
+    for (j = 0u; j < (sizeof k_range / sizeof k_range[0]); ++j) {
+        float f;
+        (void)memcpy(&f, &bytes[k_range[j].off], sizeof f);
+        if (!in_range(f, k_range[j].lo, k_range[j].hi)) {
+            return fail(bad_offset_bytes, k_range[j].off, MROBS_ERR_RANGE);
+        }
     }
     /* eq. 4 and eq. 3: c0(i) and alpha(i) non-negative over the whole current range. */
-    if (!in_range(t->c0a_Ns_per_m, 0.0f, MROBS_PARAM_MAX)) {
-        return fail(bad_offset_bytes, OFF(c0a_Ns_per_m), MROBS_ERR_RANGE);
-    }
     if (!in_range(t->c0b_Ns_per_mA, -MROBS_PARAM_MAX, MROBS_PARAM_MAX) ||
         !(t->c0a_Ns_per_m + t->c0b_Ns_per_mA * t->current_max_A >= 0.0f)) {
         return fail(bad_offset_bytes, OFF(c0b_Ns_per_mA), MROBS_ERR_RANGE);
-    }
-    if (!in_range(t->alpha_a_N_per_m, 0.0f, MROBS_PARAM_MAX)) {
-        return fail(bad_offset_bytes, OFF(alpha_a_N_per_m), MROBS_ERR_RANGE);
     }
     if (!in_range(t->alpha_b_N_per_mA, -MROBS_PARAM_MAX, MROBS_PARAM_MAX) ||
         !(t->alpha_a_N_per_m + t->alpha_b_N_per_mA * t->current_max_A >= 0.0f)) {
         return fail(bad_offset_bytes, OFF(alpha_b_N_per_mA), MROBS_ERR_RANGE);
     }
-    if (!in_range(t->A, 0.0f, MROBS_PARAM_MAX)) {
-        return fail(bad_offset_bytes, OFF(A), MROBS_ERR_RANGE);
-    }
     /* eq. 2: gamma >= |beta| keeps z bounded and J2 <= 0 (implicit-Euler denominator >= 1). */
-    if (!in_range(t->gamma_per_m2, 0.0f, MROBS_BW_MAX_PER_M2)) {
-        return fail(bad_offset_bytes, OFF(gamma_per_m2), MROBS_ERR_RANGE);
-    }
     if (!in_range(t->beta_per_m2, -t->gamma_per_m2, t->gamma_per_m2)) {
         return fail(bad_offset_bytes, OFF(beta_per_m2), MROBS_ERR_RANGE);
     }
@@ -272,35 +291,12 @@ int32_t mrobs_table_check(const mrobs_gain_table_t *t, uint32_t *bad_offset_byte
         return fail(bad_offset_bytes, OFF(sprung_fill_max_samples), MROBS_ERR_RANGE);
     }
     /* acquisition-phase gains: same rules as gain; all 0 when the phase is off */
-    for (j = 0u; j < MROBS_N_VERTICES; ++j) {
-        for (s = 0u; s < MROBS_MAX_STATES; ++s) {
-            const float g = t->gain_acq[j][s];
-            const uint32_t goff = OFF(gain_acq) + 4u * (j * MROBS_MAX_STATES + s);
-            if ((s < ns) && (t->acq_samples > 0u)) {
-                if (!in_range(g, -MROBS_GAIN_MAX, MROBS_GAIN_MAX)) {
-                    return fail(bad_offset_bytes, goff, MROBS_ERR_RANGE);
-                }
-            } else if (!is_zero_f32(g)) {
-                return fail(bad_offset_bytes, goff, MROBS_ERR_RANGE);
-            } else {
-                /* unused or phase-off entry is 0: fine */
-            }
-        }
+    off = gains_check(t->gain_acq, (t->acq_samples > 0u) ? ns : 0u, OFF(gain_acq));
+    if (off == 0u) {
+        off = gains_check(t->gain, ns, OFF(gain));
     }
-    for (j = 0u; j < MROBS_N_VERTICES; ++j) {
-        for (s = 0u; s < MROBS_MAX_STATES; ++s) {
-            const float g = t->gain[j][s];
-            const uint32_t goff = OFF(gain) + 4u * (j * MROBS_MAX_STATES + s);
-            if (s < ns) {
-                if (!in_range(g, -MROBS_GAIN_MAX, MROBS_GAIN_MAX)) {
-                    return fail(bad_offset_bytes, goff, MROBS_ERR_RANGE);
-                }
-            } else if (!is_zero_f32(g)) {
-                return fail(bad_offset_bytes, goff, MROBS_ERR_RANGE);
-            } else {
-                /* unused column entry is 0: fine */
-            }
-        }
+    if (off != 0u) {
+        return fail(bad_offset_bytes, off, MROBS_ERR_RANGE);
     }
     return MROBS_OK;
 }
@@ -623,6 +619,100 @@ static void gap_end(mrobs_observer_t *obs)
     obs->gap_settle_samples = 0u;
 }
 
+/* ---- start-up bias estimate (observer.h, "Start-up bias estimate") -------------------------- */
+/* Window length: window_s in [0, MROBS_WARMUP_S] (checked by the callers), whole blocks */
+static void bias_ls_window(mrobs_observer_t *obs, float window_s)
+{
+    const float blk_f = window_s / obs->table->Ts_s / (float)MROBS_BIAS_LS_BLOCKS + 0.5f; /* <= 2e4 */
+    obs->bias_ls_block_samples = (uint32_t)blk_f;
+}
+
+/* Arm the window after a (re)initialisation that starts with b = 0 (no bias hold), else off. */
+static void bias_ls_reset(mrobs_observer_t *obs)
+{
+    mrobs_bias_ls_t *ls = &obs->bias_ls;
+    (void)memset(ls, 0, sizeof *ls);
+    ls->S[MROBS_X_B] = 1.0f;
+    if ((obs->bias_ls_block_samples > 0u) && (obs->bias_hold_samples == 0u) &&
+        (obs->table->n_states == MROBS_MAX_STATES)) {
+        ls->active = 1u;
+    }
+}
+
+/* S- = F S through this step's prediction (trapezoid in a - b, the z step's Jacobian) */
+static void bias_ls_predict(mrobs_observer_t *obs, float dzdv, float dzdz)
+{
+    float *S = obs->bias_ls.S;
+    const float sv = S[MROBS_X_V] - obs->table->Ts_s * S[MROBS_X_B];
+    const float svm = 0.5f * (S[MROBS_X_V] + sv);
+    S[MROBS_X_X1] = S[MROBS_X_X1] + obs->table->Ts_s * svm;
+    S[MROBS_X_Z] = dzdv * svm + dzdz * S[MROBS_X_Z];
+    S[MROBS_X_V] = sv;
+}
+
+/* S = S- - K phi with the gain the step applied (kb: b's, 0 when b was not corrected); a clean
+ * sample's innovation r enters the block's sums */
+static void bias_ls_correct(mrobs_bias_ls_t *ls, const float H[3], const float K[3], float kb, float r,
+                            bool clean)
+{
+    float *S = ls->S;
+    const float phi = H[0] * S[MROBS_X_X1] + H[1] * S[MROBS_X_V] + H[2] * S[MROBS_X_Z];
+    S[MROBS_X_X1] = S[MROBS_X_X1] - K[0] * phi;
+    S[MROBS_X_V] = S[MROBS_X_V] - K[1] * phi;
+    S[MROBS_X_Z] = S[MROBS_X_Z] - K[2] * phi;
+    S[MROBS_X_B] = S[MROBS_X_B] - kb * phi;
+    if (clean) {
+        ls->blk[0] = ls->blk[0] + phi * r;
+        ls->blk[1] = ls->blk[1] + phi * phi;
+        sat_inc(&ls->clean);
+    }
+}
+
+/* Before the step's state is bounded and written (xp: the new state; n: this step's sample count
+ * since (re)init): a finished block enters the sums; at the window's end the fit is added to xp if
+ * significant (the step's finite check and state bounds then apply to it). Returns
+ * MROBS_F_BIAS_ESTIMATED or 0. */
+static uint32_t bias_ls_block_end(mrobs_observer_t *obs, float xp[MROBS_MAX_STATES], uint32_t n)
+{
+    mrobs_bias_ls_t *ls = &obs->bias_ls;
+    const uint32_t window = obs->bias_ls_block_samples * MROBS_BIAS_LS_BLOCKS;
+    float *q = ls->sum;
+    const float a = ls->blk[0];
+    const float b = ls->blk[1];
+    uint32_t s;
+    float d;
+    if ((n % obs->bias_ls_block_samples) != 0u) {
+        return 0u;
+    }
+    q[0] = q[0] + a;
+    q[1] = q[1] + b;
+    q[2] = q[2] + a * a;
+    q[3] = q[3] + a * b;
+    q[4] = q[4] + b * b;
+    ls->blk[0] = 0.0f;
+    ls->blk[1] = 0.0f;
+    if (n < window) {
+        return 0u;
+    }
+    ls->active = 0u;
+    if (!((2u * ls->clean >= window) && (q[1] > 0.0f))) {
+        return 0u;
+    }
+    d = q[0] / q[1];
+    /* cluster-robust variance of d: sum over the blocks of (A - d B)^2 / (sum B)^2, x M / (M - 1) */
+    ls->delta_mps2 = d;
+    ls->var_m2ps4 = ((q[2] - 2.0f * d * q[3] + d * d * q[4]) / (q[1] * q[1])) *
+                    ((float)MROBS_BIAS_LS_BLOCKS / ((float)MROBS_BIAS_LS_BLOCKS - 1.0f));
+    if (!(d * d > (MROBS_BIAS_LS_T * MROBS_BIAS_LS_T) * ls->var_m2ps4)) {
+        return 0u; /* also when NaN */
+    }
+    for (s = 0u; s < MROBS_MAX_STATES; ++s) {
+        xp[s] = xp[s] + ls->S[s] * d;
+    }
+    ls->applied = 1u;
+    return MROBS_F_BIAS_ESTIMATED;
+}
+
 /* x = 0 and a new warm-up (observer.h). keep_bias (the re-initialisation after an input outage,
  * observer.h "Restart after an outage"): with a bias state, b keeps its value and is held for the
  * hold period; a 3-state table has no b, so nothing is held and the warm-up is the usual one. */
@@ -656,6 +746,7 @@ static void reset_estimate(mrobs_observer_t *obs, bool keep_bias)
     obs->samples_since_init = 0u;
     acq_reset(obs);
     gap_end(obs);
+    bias_ls_reset(obs);
 }
 
 int32_t mrobs_observer_init(mrobs_observer_t *obs, const mrobs_gain_table_t *table)
@@ -705,6 +796,7 @@ int32_t mrobs_observer_init(mrobs_observer_t *obs, const mrobs_gain_table_t *tab
         const float settle_f = MROBS_GAP_SETTLE_MAX_S / table->Ts_s + 0.5f; /* 100 .. 1000000 samples */
         obs->gap_settle_max_samples = (uint32_t)settle_f;
     }
+    bias_ls_window(obs, MROBS_BIAS_LS_S);
     reset_estimate(obs, false);
     obs->k_total_N_per_m = table->k_s_N_per_m + table->k0_N_per_m;
     return MROBS_OK;
@@ -739,19 +831,36 @@ int32_t mrobs_observer_warm_start(mrobs_observer_t *obs, float bias_mps2)
     return MROBS_OK;
 }
 
-int32_t mrobs_observer_set_acquisition(mrobs_observer_t *obs, float acq_s)
+/* The start options' common contract: an initialised obs, no step run yet, value_s in [0, MROBS_WARMUP_S] */
+static int32_t start_option_check(const mrobs_observer_t *obs, float value_s)
 {
     if ((obs == NULL) || (obs->table == NULL)) {
         return MROBS_ERR_NULL;
     }
-    if ((obs->health.samples != 0u) || !in_range(acq_s, 0.0f, MROBS_WARMUP_S)) {
+    if ((obs->health.samples != 0u) || !in_range(value_s, 0.0f, MROBS_WARMUP_S)) {
         return MROBS_ERR_RANGE;
     }
-    {
+    return MROBS_OK;
+}
+
+int32_t mrobs_observer_set_acquisition(mrobs_observer_t *obs, float acq_s)
+{
+    const int32_t err = start_option_check(obs, acq_s);
+    if (err == MROBS_OK) {
         const float acq_f = acq_s / obs->table->Ts_s + 0.5f; /* <= 2e5 samples (Ts >= 1e-5 s) */
         obs->acq_kf_samples = (uint32_t)acq_f;
     }
-    return MROBS_OK; /* the warm-up (>= MROBS_WARMUP_S) still covers it */
+    return err; /* the warm-up (>= MROBS_WARMUP_S) still covers it */
+}
+
+int32_t mrobs_observer_set_bias_estimate(mrobs_observer_t *obs, float window_s)
+{
+    const int32_t err = start_option_check(obs, window_s);
+    if (err == MROBS_OK) {
+        bias_ls_window(obs, window_s);
+        bias_ls_reset(obs); /* off after a warm start (b held) as after an outage restart */
+    }
+    return err;
 }
 
 const mrobs_health_t *mrobs_observer_health(const mrobs_observer_t *obs)
@@ -1031,7 +1140,7 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
         }
         obs->gap_settle_samples = 0u;
     }
-    if (in_acq || (obs->gap_track != 0u)) {
+    if (in_acq || (obs->gap_track != 0u) || (obs->bias_ls.active != 0u)) {
         float dzdz;
         if (t->form == MROBS_FORM_DMVT_BLENDED_IMPLICIT_Z) {
             /* z- = z + Ts g(vm, z-): implicit function theorem at (vm, z-); J1, J2 factored as
@@ -1056,6 +1165,9 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
         }
         if (in_acq) {
             in_acq = acq_predict(obs, acq_dzdv, dzdz);
+        }
+        if (obs->bias_ls.active != 0u) {
+            bias_ls_predict(obs, acq_dzdv, dzdz);
         }
         if (obs->gap_track != 0u) {
             /* the fills' errors as input noise at the m-th sample of a gap (observer.h) */
@@ -1113,8 +1225,9 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
         const float y = -(obs->k_total_N_per_m * x1_p + c0 * v_p + alpha * z_p) / t->m_s_kg;
         float H[3] = {0.0f, 0.0f, 0.0f};
         float k_applied[3] = {0.0f, 0.0f, 0.0f}; /* the gain of x1, v, z this step used */
+        float kb_applied = 0.0f;                 /* ... and of b */
         r = as - y;
-        if (in_acq || (obs->gap_track != 0u)) {
+        if (in_acq || (obs->gap_track != 0u) || (obs->bias_ls.active != 0u)) {
             /* output row, eq. 6 with eq. 1: for the Kalman gain and the gap's covariance only */
             H[0] = -obs->k_total_N_per_m / t->m_s_kg;
             H[1] = -c0 / t->m_s_kg;
@@ -1160,6 +1273,7 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
             /* restart after an outage: b held while the pull-in of x1, v, z lasts (observer.h) */
             if (obs->samples_since_init >= obs->bias_hold_samples) {
                 xp[3] = xp[3] + k3 * r;
+                kb_applied = k3;
             } else {
                 flags |= MROBS_F_BIAS_HELD;
             }
@@ -1167,6 +1281,9 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
         if (obs->gap_track != 0u) {
             gap_correct(obs->gap_Pu, k_applied, H);
             gap_correct(obs->gap_Ps, k_applied, H);
+        }
+        if (obs->bias_ls.active != 0u) {
+            bias_ls_correct(&obs->bias_ls, H, k_applied, kb_applied, r, !required_rejected);
         }
     }
 
@@ -1189,6 +1306,11 @@ uint32_t mrobs_observer_step(mrobs_observer_t *obs, const mrobs_input_t *in, mro
                 gap_end(obs);
             }
         }
+    }
+
+    /* ---- start-up bias estimate (observer.h): the window's end, applied to xp before its bounds ---- */
+    if (obs->bias_ls.active != 0u) {
+        flags |= bias_ls_block_end(obs, xp, obs->samples_since_init + 1u);
     }
 
     /* ---- bounds. A non-finite value cannot arise with a validated table, but if the table

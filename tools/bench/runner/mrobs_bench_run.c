@@ -405,6 +405,13 @@ int main(int argc, char **argv)
     }
     fprintf(stderr, PROG ": %s: %zu samples, %u rejected, %u numeric faults, %.0f steps/s\n", est, n,
             (unsigned)rejected, (unsigned)numeric, steps_per_s);
+    if (r.est == EST_TS) {
+        /* observer.h "Start-up bias estimate": the window's fit and its t, applied or not */
+        const mrobs_bias_ls_t *ls = &r.obs.bias_ls;
+        fprintf(stderr, PROG ": ts: start-up bias estimate %.4f m/s^2, t = %.2f, %s\n", (double)ls->delta_mps2,
+                (ls->var_m2ps4 > 0.0f) ? (double)ls->delta_mps2 / sqrt((double)ls->var_m2ps4) : 0.0,
+                ls->applied ? "applied" : "not applied");
+    }
     free(rows);
     return 0;
 }

@@ -71,6 +71,8 @@ extern "C" {
 #define MROBS_F_BIAS_HELD ((uint32_t)1u << 10)      /* bias state held after an outage re-init (see below) */
 #define MROBS_F_ACQUIRING ((uint32_t)1u << 11)      /* Kalman acquisition gain used (see below) */
 #define MROBS_F_GAP_SETTLING ((uint32_t)1u << 12)   /* error left by an input gap above the bar (see below) */
+#define MROBS_F_BIAS_ESTIMATED                                                                               \
+    ((uint32_t)1u << 13) /* start-up bias estimate applied on this sample (see below) */
 
 /* Warm-up after init and after every re-initialisation: the estimate starts from x = 0 and is
  * reported DEGRADED for max(round(MROBS_WARMUP_S / Ts), table acq_samples) samples, i.e. at least
@@ -161,6 +163,31 @@ extern "C" {
  * beyond it the slopes at the ends say nothing about the middle; also keeps n^4 small. */
 #define MROBS_GAP_SLOPE_MAX_SAMPLES 64u
 
+/* Start-up bias estimate (tables with the bias state; after init and after a reset that starts
+ * with b = 0, never after an outage restart or a warm start, whose b is kept). A bias present from
+ * power-up is learnt by the certified gains only at their ~0.1 /s rate (harsh sensor set of the
+ * benchmark: 27-33 % NRMSE on the perfect model, tools/synth/README.md "Known limit (harsh sensor
+ * set)"). Over the first MROBS_BIAS_LS_S the core runs, beside the estimate, the sensitivity
+ * S = d x / d b0 of its state to its initial bias estimate, through the same linearised step as the
+ * Kalman acquisition and with the gain each step applied (S- = F S with S-_v -= Ts S_b, S = S- - K phi,
+ * phi = H S-), and fits the bias error to the sprung innovations by least squares over the clean
+ * samples (all required inputs accepted): d = sum(phi r) / sum(phi^2), as if the run had started
+ * from b0 + d. The fit is applied, x += S d (then clamped to the state bounds), only when it is
+ * significant: |d| > MROBS_BIAS_LS_T sd(d), sd(d) the cluster-robust standard error over
+ * MROBS_BIAS_LS_BLOCKS consecutive blocks of the window (the score of each block, sum over it of
+ * phi (r - phi d), taken as independent between blocks and not within: model error and road
+ * response are correlated over milliseconds, a white-noise standard error would call them
+ * significant), with at least half of the window's samples clean. MROBS_BIAS_LS_T = 4.78 is the
+ * two-sided 0.1 % point of Student's t with MROBS_BIAS_LS_BLOCKS - 1 = 9 degrees of freedom. The
+ * sample where it is applied carries MROBS_F_BIAS_ESTIMATED (inside the warm-up, so DEGRADED);
+ * mrobs_observer_set_bias_estimate() turns it off (the plain T-S observer) or changes the window.
+ * The certificate is not touched: the correction is one bounded change of the state inside the
+ * warm-up, after which the certified gains run on from it. Cost: about 60 instructions per step
+ * during the window, none after. */
+#define MROBS_BIAS_LS_S 1.0f
+#define MROBS_BIAS_LS_BLOCKS 10u
+#define MROBS_BIAS_LS_T 4.78f
+
 /* One sample of input. Accelerations: vertical, gravity removed, positive up, [m/s^2]; a value is
  * accepted only with its flag set, finite, and |a| <= table.accel_limit_mps2. current_cmd_A: the
  * damper driver's command [A] IN EFFECT OVER THE SAMPLE INTERVAL THAT ENDS AT THIS SAMPLE, i.e. the
@@ -219,6 +246,18 @@ typedef struct mrobs_output {
                                         lets the application apply its own warm-up */
 } mrobs_output_t;
 
+/* The start-up bias estimate's window ("Start-up bias estimate"); zeroed at every (re)initialisation. */
+typedef struct mrobs_bias_ls {
+    float S[MROBS_MAX_STATES]; /* d x / d b0 of x1, v, z, b [s^2, s, s^2, 1] */
+    float blk[2];              /* this block's A = sum(phi r) [m/s^2], B = sum(phi^2) [1] (phi = H S-) */
+    float sum[5];              /* over the finished blocks: sum A, sum B, sum A^2, sum A B, sum B^2 */
+    float delta_mps2;          /* the window's estimate d [m/s^2], applied or not (0: none yet) */
+    float var_m2ps4;           /* its cluster-robust variance [(m/s^2)^2] (0: none yet) */
+    uint32_t clean;            /* clean samples accumulated */
+    uint32_t active;           /* 1 while the window runs */
+    uint32_t applied;          /* 1 once d was applied */
+} mrobs_bias_ls_t;
+
 /* Observer state, owned by the caller (static or stack). Treat as opaque. */
 typedef struct mrobs_observer {
     const mrobs_gain_table_t *table; /* validated table, NULL if init failed */
@@ -269,6 +308,8 @@ typedef struct mrobs_observer {
                                         P00 P01 P02 P11 P12 P22 [m^2, m^2/s, m^2, m^2/s^2, m^2/s, m^2] */
     float cov_cap[3];                /* caps of the x1, v, z variances of acq_P, gap_Pu, gap_Ps (100 x
                                         the acquisition's initial ones), from the table at init */
+    uint32_t bias_ls_block_samples;  /* start-up bias estimate: samples per block (0: off) */
+    mrobs_bias_ls_t bias_ls;         /* ... its window (observer.h, "Start-up bias estimate") */
     mrobs_health_t health;
 } mrobs_observer_t;
 
@@ -314,6 +355,14 @@ int32_t mrobs_observer_warm_start(mrobs_observer_t *obs, float bias_mps2);
  * MROBS_ACQ_S. Returns MROBS_OK, or leaves obs unchanged and returns MROBS_ERR_NULL (obs NULL or
  * not initialised) or MROBS_ERR_RANGE (a step already run, acq_s not finite or out of range). */
 int32_t mrobs_observer_set_acquisition(mrobs_observer_t *obs, float acq_s);
+
+/* Start-up bias estimate (observer.h, "Start-up bias estimate") window [s] for this obs: call after
+ * a successful mrobs_observer_init and before the first step. window_s in [0, MROBS_WARMUP_S],
+ * rounded to whole blocks of MROBS_BIAS_LS_BLOCKS; 0 turns the estimate off (the plain T-S
+ * observer, and what a reference without it compares against). Init sets MROBS_BIAS_LS_S.
+ * Returns MROBS_OK, or leaves obs unchanged and returns MROBS_ERR_NULL (obs NULL or not
+ * initialised) or MROBS_ERR_RANGE (a step already run, window_s not finite or out of range). */
+int32_t mrobs_observer_set_bias_estimate(mrobs_observer_t *obs, float window_s);
 
 /* Short constant name of an error code ("MROBS_ERR_CRC", ...; "unknown" otherwise). */
 const char *mrobs_error_name(int32_t err);
