@@ -6,7 +6,8 @@
 set(_in_archive ${CMAKE_CURRENT_SOURCE_DIR}/data/golden_inputs.tar.gz)
 set(_exp_archive ${CMAKE_CURRENT_SOURCE_DIR}/data/golden_expected.tar.gz)
 set(_traces_dir ${CMAKE_CURRENT_BINARY_DIR}/traces)
-set(_names paper-2hz-low paper-2hz-high paper-3hz-low paper-3hz-high paper-4hz-low paper-4hz-high)
+set(_names paper-2hz-low paper-2hz-high paper-3hz-low paper-3hz-high paper-4hz-low paper-4hz-high
+  paper-2hz-high-harsh)
 set(_trace_args "")
 foreach(n IN LISTS _names)
   list(APPEND _trace_args traces/${n})

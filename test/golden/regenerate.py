@@ -12,7 +12,9 @@ sensor columns become the observer inputs (float32; the command column shifted b
 current_cmd_A in observer.h) and v_rel_true the accuracy reference
 (<name>.in, golden_inputs.tar.gz), and the host build of the core (test/golden/mrobs_golden_check
 --emit) writes the expected outputs (<name>.exp, golden_expected.tar.gz, with manifest.json). A
-seventh trace, paper-2hz-high-faults, is paper-2hz-high with the deterministic sensor faults of
+seventh, paper-2hz-high-harsh, is paper-2hz-high through the harsh sensors (0.03 m/s^2 noise, a
++0.05 / -0.05 m/s^2 accelerometer bias from power-up: harsh_sensors.params; it pins the start-up bias
+estimate, observer.h); an eighth trace, paper-2hz-high-faults, is paper-2hz-high with the deterministic sensor faults of
 golden_faults() (golden_trace.c: NaN, Inf, out-of-range, bit patterns, long dropouts) applied while
 reading: it pins the rejection, INVALID and re-initialisation paths host vs Cortex-M4F; its
 accuracy is not judged. Layout: golden_trace.h.
@@ -55,6 +57,11 @@ SCENARIOS = [  # (name, road, paper current, our current), seed = index + 1
     ("paper-4hz-high", "4 Hz / 8.2 mm", "0 -> 2.12 A", "0 -> 1.0 A"),
 ]
 NOISE_MPS2 = 0.02
+# the eighth trace: paper-2hz-high through the harsh sensors (0.03 m/s^2 RMS noise, a
+# +0.05 / -0.05 m/s^2 bias on the sprung / unsprung accelerometer from power-up), seed 7; it pins
+# the start-up bias estimate (observer.h) host vs Cortex-M4F vs the reference, and is judged
+HARSH = {"name": "paper-2hz-high-harsh", "road": "paper-2hz-high", "noise": 0.03, "seed": 7,
+         "params": ROOT / "test" / "golden" / "harsh_sensors.params"}
 HEADER = struct.Struct("<8sIIfIII")  # golden_trace.h (.in and .exp)
 COLUMNS = ["accel_sprung_mps2", "accel_unsprung_mps2", "current_cmd_A", "v_rel_true_mps"]
 
@@ -68,10 +75,11 @@ def f32(x: float) -> bytes:
     return struct.pack("<f", x)
 
 
-def sim_to_trace(sim: Path, design: Path, name: str, seed: int, out: Path) -> list[str]:
+def sim_to_trace(sim: Path, design: Path, name: str, seed: int, out: Path, noise: float = NOISE_MPS2,
+                 params: Path | None = None) -> list[str]:
     csv_path = out.with_suffix(".csv")
-    cmd = [str(sim), name, "--design", str(design), "--noise-mps2", repr(NOISE_MPS2), "--seed", str(seed),
-           "--quiet", "--out", str(csv_path)]
+    cmd = [str(sim), name, "--design", str(design), "--noise-mps2", repr(noise), "--seed", str(seed),
+           *(["--params", str(params)] if params else []), "--quiet", "--out", str(csv_path)]
     res = subprocess.run(cmd, capture_output=True, text=True)
     if res.returncode != 0:
         fail(f"{' '.join(cmd)}: exit {res.returncode}: {res.stderr.strip().splitlines()[-1:]}")
@@ -101,8 +109,10 @@ def sim_to_trace(sim: Path, design: Path, name: str, seed: int, out: Path) -> li
     out.write_bytes(HEADER.pack(b"MRGI0001", n, 4, 1e-3, 0, 0, 0) + bytes(rows))
     # the command as a user would type it from the repository root (no temp paths, and the build
     # tree as the placeholder BUILD: the asan tree's --check regenerates with its own mrobs-sim)
-    shown = ["BUILD/host_sim/mrobs-sim", *cmd[1:-1], f"{name}.csv"]
+    shown = ["BUILD/host_sim/mrobs-sim", *cmd[1:-1], f"{out.stem}.csv"]
     shown[shown.index("--design") + 1] = _rel(design)
+    if params:
+        shown[shown.index("--params") + 1] = _rel(params)
     return shown
 
 
@@ -145,6 +155,15 @@ def build(build_dir: Path, table: Path | None, design: Path, outdir: Path) -> di
         manifest["traces"].append({"file": f"{name}.exp", "inputs": f"{name}.in", "scenario": name, "road": road,
                                    "current_paper": paper_i, "current": our_i, "seed": k + 1,
                                    "sim_command": cmd})
+    if not HARSH["params"].exists():
+        fail(f"{HARSH['params']}: missing (the harsh sensor set's host_sim parameters)")
+    cmd = sim_to_trace(sim, design, HARSH["road"], HARSH["seed"], raw / f"{HARSH['name']}.in", HARSH["noise"],
+                       HARSH["params"])
+    manifest["traces"].append({"file": f"{HARSH['name']}.exp", "inputs": f"{HARSH['name']}.in",
+                               "scenario": f"{HARSH['road']}, harsh sensors", "road": SCENARIOS[1][1],
+                               "current_paper": SCENARIOS[1][2], "current": SCENARIOS[1][3],
+                               "noise_rms_mps2": HARSH["noise"], "sensor_bias_mps2": {"sprung": 0.05, "unsprung": -0.05},
+                               "seed": HARSH["seed"], "sim_command": cmd})
     manifest["traces"].append({"file": f"{FAULT_BASE}-faults.exp", "scenario": f"{FAULT_BASE} with injected faults",
                                "inputs": f"{FAULT_BASE}.in with golden_faults() of test/golden/golden_trace.c",
                                "accuracy": "not judged (dropouts); pins host/ARM identity of the "

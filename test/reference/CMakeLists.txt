@@ -23,7 +23,8 @@ mrobs_add_test(NAME reference.selftest COMMAND mrobs_reference_check selftest LA
 set(_traces ${CMAKE_BINARY_DIR}/test/golden/traces)
 if(TARGET mrobs_gains_default AND EXISTS ${CMAKE_SOURCE_DIR}/test/golden/data/golden_expected.tar.gz)
   set(_args "")
-  foreach(n paper-2hz-low paper-2hz-high paper-3hz-low paper-3hz-high paper-4hz-low paper-4hz-high paper-2hz-high-faults)
+  foreach(n paper-2hz-low paper-2hz-high paper-3hz-low paper-3hz-high paper-4hz-low paper-4hz-high paper-2hz-high-harsh
+            paper-2hz-high-faults)
     list(APPEND _args ${_traces}/${n})
   endforeach()
   mrobs_add_test(NAME reference.golden_agreement COMMAND mrobs_reference_check ${_args}

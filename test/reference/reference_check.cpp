@@ -178,8 +178,10 @@ int agree(const mrobs_gain_table_t &table, const std::string &name)
         }
     }
     const bool pass = maxdv <= kTolerance;
-    std::printf("reference %s: %s max |v_core - v_ref| %.3g m/s at sample %u (limit %.0e); reference NRMSE %.3f %%\n",
-                base.c_str(), pass ? "PASS" : "FAIL", maxdv, at, kTolerance, 100.0 * std::sqrt(se_ref / sv));
+    std::printf("reference %s: %s max |v_core - v_ref| %.3g m/s at sample %u (limit %.0e); reference NRMSE %.3f %%; "
+                "start-up bias estimate %.5f m/s^2 %s\n",
+                base.c_str(), pass ? "PASS" : "FAIL", maxdv, at, kTolerance, 100.0 * std::sqrt(se_ref / sv),
+                ref.bias_estimate_mps2(), ref.bias_estimate_applied() ? "applied" : "not applied");
     return pass ? 0 : 1;
 }
 

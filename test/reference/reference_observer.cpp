@@ -1,6 +1,6 @@
 #include "reference_observer.hpp"
 
-#include "mrobs/observer.h" // MROBS_RESTART_HOLD_S and MROBS_ACQ_* only (documented constants, no code)
+#include "mrobs/observer.h" // MROBS_RESTART_HOLD_S, MROBS_ACQ_*, MROBS_BIAS_LS_* only (documented constants, no code)
 
 #include <algorithm>
 #include <cmath>
@@ -48,6 +48,7 @@ Observer::Observer(const mrobs_gain_table_t &t)
     acq_ = static_cast<long>(t.acq_samples);
     hold_steps_ = std::lround(double(MROBS_RESTART_HOLD_S) / Ts_); // the documented constant of observer.h
     acq_kf_ = std::lround(double(MROBS_ACQ_S) / Ts_);
+    ls_block_ = std::lround(double(MROBS_BIAS_LS_S) / Ts_ / double(MROBS_BIAS_LS_BLOCKS));
     zb_ = std::max(double(t.state_max[2]), -double(t.state_min[2]));
     P0_.diagonal() << double(MROBS_ACQ_P0_X1_M) * double(MROBS_ACQ_P0_X1_M),
         double(MROBS_ACQ_P0_V_MPS) * double(MROBS_ACQ_P0_V_MPS), 0.25 * zb_ * zb_;
@@ -67,6 +68,7 @@ Observer::Observer(const mrobs_gain_table_t &t)
             Kacq_(s, j) = (s < n_) ? double(t.gain_acq[j][s]) : 0.0;
         }
     }
+    ls_arm();
 }
 
 Vec8 Observer::memberships(const Vec3 &theta) const
@@ -82,6 +84,23 @@ Vec8 Observer::memberships(const Vec3 &theta) const
         h.segment<4>(4 * a) = m2(a) * m10;
     }
     return h;
+}
+
+void Observer::set_bias_estimate(double window_s)
+{
+    ls_block_ = std::lround(window_s / Ts_ / double(MROBS_BIAS_LS_BLOCKS));
+    ls_arm();
+}
+
+// observer.h "Start-up bias estimate": armed by a (re)initialisation that starts with b = 0
+void Observer::ls_arm()
+{
+    ls_active_ = ls_block_ > 0 && bias_hold_ == 0 && n_ == 4;
+    ls_applied_ = false;
+    ls_S_ << 0.0, 0.0, 0.0, 1.0;
+    ls_a_ = ls_b_ = ls_d_ = 0.0;
+    ls_sum_.setZero();
+    ls_clean_ = 0;
 }
 
 void Observer::restart(bool keep_bias)
@@ -101,6 +120,20 @@ void Observer::restart(bool keep_bias)
     au_gap_ = 0;
     au_hold_ok_ = false;
     P_ = P0_;
+    ls_arm();
+}
+
+Eigen::Matrix3d Observer::jacobian_x(const Vec3 &x3, double a_mean) const
+{
+    const Vec3 hstep(1e-7, 1e-7, 1e-6 * zb_ + 1e-12);
+    Eigen::Matrix3d F;
+    for (int c = 0; c < 3; ++c) {
+        Vec3 xa = x3, xb = x3;
+        xa(c) += hstep(c);
+        xb(c) -= hstep(c);
+        F.col(c) = (predict3(xa, a_mean) - predict3(xb, a_mean)) / (2.0 * hstep(c));
+    }
+    return F;
 }
 
 Vec3 Observer::predict3(const Vec3 &x, double a_mean) const
@@ -206,9 +239,19 @@ Output Observer::step(double as, double au, double u)
 
     // blended gain K(h) = sum_j h_j K_j
     const Eigen::Matrix<double, 4, 8> &K = (k_ < acq_) ? Kacq_ : K_;
-    Vec4 dx = (K * h) * r;
+    Vec4 kvec = K * h; // the gain this step applies (b's row 0 while held or acquiring)
     if (k_ < bias_hold_) {
-        dx(3) = 0.0; // bias held after an outage re-initialisation
+        kvec(3) = 0.0; // bias held after an outage re-initialisation
+    }
+    Vec4 dx = kvec * r;
+    // start-up bias estimate: S- = dx-/dx S + dx-/db S_b, by central differences of the prediction
+    Vec4 ls_Sm = ls_S_;
+    if (ls_active_) {
+        const Vec3 x3 = x_.head<3>();
+        const Eigen::Matrix3d F = jacobian_x(x3, a_mean);
+        const double hb = 1e-5; // a_mean = mean - b
+        const Vec3 Gb = (predict3(x3, a_mean - hb) - predict3(x3, a_mean + hb)) / (2.0 * hb);
+        ls_Sm.head<3>() = F * ls_S_.head<3>() + Gb * ls_S_(3);
     }
     if (k_ < acq_kf_) {
         // Kalman acquisition. Jacobians by central differences of the prediction itself (not the
@@ -216,14 +259,7 @@ Output Observer::step(double as, double au, double u)
         // acceleration over the step (both accelerometers), Gk = G / 2 = d x-/d a_k (the sprung
         // noise of this sample is also in the measurement: cross-covariance S = -sn^2 Gk)
         const Vec3 x3 = x_.head<3>();
-        const Vec3 hstep(1e-7, 1e-7, 1e-6 * zb_ + 1e-12);
-        Eigen::Matrix3d F;
-        for (int c = 0; c < 3; ++c) {
-            Vec3 xa = x3, xb = x3;
-            xa(c) += hstep(c);
-            xb(c) -= hstep(c);
-            F.col(c) = (predict3(xa, a_mean) - predict3(xb, a_mean)) / (2.0 * hstep(c));
-        }
+        const Eigen::Matrix3d F = jacobian_x(x3, a_mean);
         const double hw = 1e-5;
         const Vec3 G = (predict3(x3, a_mean + hw) - predict3(x3, a_mean - hw)) / (2.0 * hw);
         const double sn2 = double(MROBS_ACQ_NOISE_MPS2) * double(MROBS_ACQ_NOISE_MPS2);
@@ -236,11 +272,12 @@ Output Observer::step(double as, double au, double u)
             const double pyy = H * Pm * H.transpose() + 2.0 * H.dot(S) + sn2;
             const Vec3 Kk = pxy / pyy;
             Pm -= Kk * pxy.transpose();
-            dx.head<3>() = Kk * r;
+            kvec.head<3>() = Kk;
         } else {
-            dx.head<3>().setZero();
+            kvec.head<3>().setZero();
         }
-        dx(3) = 0.0;
+        kvec(3) = 0.0;
+        dx = kvec * r;
         // the core's guard rails: variances in [1e-24, 100 P0], |P_ij| <= sqrt(P_ii P_jj)
         Pm = 0.5 * (Pm + Pm.transpose());
         for (int d = 0; d < 3; ++d) {
@@ -257,7 +294,43 @@ Output Observer::step(double as, double au, double u)
         P_ = Pm;
     }
     ++k_;
-    x_ = (xp + dx).cwiseMax(smin_).cwiseMin(smax_);
+    Vec4 xn = xp + dx;
+    if (ls_active_) {
+        if (as_ok) {
+            const double phi = C * ls_Sm; // C has 0 on b
+            ls_S_ = ls_Sm - kvec * phi;
+            if (!rejected) {
+                ls_a_ += phi * r;
+                ls_b_ += phi * phi;
+                ++ls_clean_;
+            }
+        } else {
+            ls_S_ = ls_Sm;
+        }
+        if (k_ % ls_block_ == 0) {
+            const double a = ls_a_, b = ls_b_;
+            ls_sum_ += (Eigen::Matrix<double, 5, 1>() << a, b, a * a, a * b, b * b).finished();
+            ls_a_ = ls_b_ = 0.0;
+            const long window = ls_block_ * long(MROBS_BIAS_LS_BLOCKS);
+            if (k_ >= window) {
+                ls_active_ = false;
+                if (2 * ls_clean_ >= window && ls_sum_(1) > 0.0) {
+                    // d and its cluster-robust variance over the blocks (written from the sums'
+                    // definition: sum over blocks of (A_j - d B_j)^2 / (sum B)^2, M / (M - 1))
+                    const double M = double(MROBS_BIAS_LS_BLOCKS);
+                    const double d = ls_sum_(0) / ls_sum_(1);
+                    const double var = (ls_sum_(2) - 2.0 * d * ls_sum_(3) + d * d * ls_sum_(4)) /
+                                       (ls_sum_(1) * ls_sum_(1)) * M / (M - 1.0);
+                    ls_d_ = d;
+                    if (d * d > double(MROBS_BIAS_LS_T) * double(MROBS_BIAS_LS_T) * var) {
+                        xn += ls_S_ * d;
+                        ls_applied_ = true;
+                    }
+                }
+            }
+        }
+    }
+    x_ = xn.cwiseMax(smin_).cwiseMin(smax_);
     return Output{x_, i_, theta, h, r};
 }
 

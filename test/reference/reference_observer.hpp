@@ -41,6 +41,10 @@ public:
     explicit Observer(const mrobs_gain_table_t &t);
     // Length of the Kalman acquisition [s] (mrobs_observer_set_acquisition); 0 turns it off.
     void set_acquisition(double acq_s) { acq_kf_ = std::lround(acq_s / Ts_); }
+    // Window of the start-up bias estimate [s] (mrobs_observer_set_bias_estimate); 0 turns it off.
+    void set_bias_estimate(double window_s);
+    bool bias_estimate_applied() const { return ls_applied_; }
+    double bias_estimate_mps2() const { return ls_d_; }
     // One sample. An input that is not finite (or an accelerometer beyond accel_limit) is
     // rejected as gain_table.h's clarifications say: command held, sprung sample replaced by the
     // model plus the last trusted residual, unsprung sample held, no correction without the
@@ -86,8 +90,19 @@ private:
     Eigen::Matrix3d P_ = Eigen::Matrix3d::Zero();
     Eigen::Matrix3d P0_ = Eigen::Matrix3d::Zero();
     double zb_ = 0.0; // z bound: P0_zz = (zb / 2)^2, random walk zb^2 Ts per step
+    // start-up bias estimate (observer.h): S = dx/db0 through the finite-difference Jacobians of
+    // the prediction and the gain each step applied; block sums of phi r and phi^2
+    long ls_block_ = 0;
+    bool ls_active_ = false, ls_applied_ = false;
+    Vec4 ls_S_ = Vec4::Zero();
+    double ls_a_ = 0.0, ls_b_ = 0.0, ls_d_ = 0.0;
+    Eigen::Matrix<double, 5, 1> ls_sum_ = Eigen::Matrix<double, 5, 1>::Zero(); // A, B, A^2, AB, B^2
+    long ls_clean_ = 0;
+    void ls_arm();
     // the prediction of (x1, v, z) from x with mean relative acceleration a_mean (bias-corrected)
     Vec3 predict3(const Vec3 &x, double a_mean) const;
+    // d predict3 / d x by central differences of predict3 itself (not the core's closed forms)
+    Eigen::Matrix3d jacobian_x(const Vec3 &x3, double a_mean) const;
     void restart(bool keep_bias);
 };
 

@@ -48,7 +48,9 @@ def test_bench_report(tmp_path):
     assert fig["host_steps_per_s"] > 1e6
     with tarfile.open(ARCHIVE, "r:gz") as tar:
         manifest = json.load(io.TextIOWrapper(tar.extractfile("manifest.json")))
-    judged = [t for t in manifest["traces"] if "faults" not in t["file"]]
+    # the six paper traces (the bench's NRMSE figures); paper-2hz-high-harsh and -faults pin other
+    # paths of the core and are checked by the golden ctests
+    judged = [t for t in manifest["traces"] if "faults" not in t["file"] and "harsh" not in t["file"]]
     assert len(judged) == 6
     for t in judged:
         name = t["file"].removesuffix(".exp")

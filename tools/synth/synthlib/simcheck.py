@@ -52,6 +52,12 @@ CORE_ACQ_S = 0.4
 CORE_ACQ_NOISE_MPS2 = 0.03
 CORE_ACQ_P0_X1_M = 0.01
 CORE_ACQ_P0_V_MPS = 0.3
+# observer.h "Start-up bias estimate": over the first MROBS_BIAS_LS_S after init the core fits the
+# bias error to the innovations through the sensitivity S = dx/db0 and applies it once if
+# |d| > MROBS_BIAS_LS_T cluster-robust standard errors over MROBS_BIAS_LS_BLOCKS blocks
+CORE_BIAS_LS_S = 1.0
+CORE_BIAS_LS_BLOCKS = 10
+CORE_BIAS_LS_T = 4.78
 
 
 def warmup_s(tab: dict) -> float:
@@ -174,9 +180,11 @@ def simulate_plant(d: Damper, veh: Vehicle, sc: Scenario, Ts: float, nsub: int |
     return acc_s, acc_u, vtrue, ucmd
 
 
-def run_observer(tab: dict, acc_s, acc_u, ucmd, acq_s: float = CORE_ACQ_S):
+def run_observer(tab: dict, acc_s, acc_u, ucmd, acq_s: float = CORE_ACQ_S, bias_ls_s: float = CORE_BIAS_LS_S):
     """gain_table.h steps 1-4, in float64. tab: the table fields as a dict (see emit.table_fields).
-    acq_s: length of the core's Kalman acquisition (mrobs_observer_set_acquisition; 0: off)."""
+    acq_s: length of the core's Kalman acquisition (mrobs_observer_set_acquisition; 0: off).
+    bias_ls_s: window of the core's start-up bias estimate (mrobs_observer_set_bias_estimate;
+    0: off). run_observer.last_bias_ls: (d, variance, applied) of the last run's window."""
     Ts = tab["Ts_s"]
     ns = tab["n_states"]
     ms, ks, c0a, c0b, k0 = tab["m_s_kg"], tab["k_s_N_per_m"], tab["c0a_Ns_per_m"], tab["c0b_Ns_per_mA"], tab["k0_N_per_m"]
@@ -199,6 +207,13 @@ def run_observer(tab: dict, acc_s, acc_u, ucmd, acq_s: float = CORE_ACQ_S):
     x1 = v = z = b = 0.0
     i = 0.0
     am_prev = None
+    # start-up bias estimate (observer.h): S = dx/db0 of (x1, v, z, b), block sums of phi r, phi^2
+    ls_blk = int(bias_ls_s / Ts / CORE_BIAS_LS_BLOCKS + 0.5)
+    ls_on = ls_blk > 0 and ns == 4
+    S = np.array([0.0, 0.0, 0.0, 1.0])
+    ls_a = ls_b = 0.0
+    ls_sum = np.zeros(5)
+    run_observer.last_bias_ls = (0.0, 0.0, False)
     for k in range(n):
         u = min(max(float(ucmd[k]), 0.0), imax)
         i = i + lag * (u - i)
@@ -224,7 +239,7 @@ def run_observer(tab: dict, acc_s, acc_u, ucmd, acq_s: float = CORE_ACQ_S):
             gz = A * vm - gam * abs(vm) * z * abs(z) - bet * vm * z * z
             zp = z + Ts * gz / (1.0 - Ts * j2)
         am_prev = am
-        if k < n_kf:
+        if k < n_kf or ls_on:
             # d z-/d vm and d z-/d z of the z step; F = [[1, Ts, 0], [0, 1, 0], [0, dzdv, dzdz]]
             svm = 1.0 if vm > 0 else (-1.0 if vm < 0 else 0.0)
             if implicit:
@@ -239,10 +254,16 @@ def run_observer(tab: dict, acc_s, acc_u, ucmd, acq_s: float = CORE_ACQ_S):
                 dj2dv = -2.0 * gam * svm * abs(z) - 2.0 * bet * z
                 dzdz = 1.0 + Ts * j2 / den + Ts * Ts * gz * dj2dz / den ** 2
                 dzdv = Ts * j1m / den + Ts * Ts * gz * dj2dv / den ** 2
+        if k < n_kf:
             F = np.array([[1.0, Ts, 0.0], [0.0, 1.0, 0.0], [0.0, dzdv, dzdz]])
             G = np.array([Ts * Ts / 2.0, Ts, dzdv * Ts / 2.0])
             P = F @ P @ F.T + 2.0 * sn2 * np.outer(G, G)
             P[2, 2] += zb * zb * Ts
+        if ls_on:
+            # S- = F S with the b column: v- and x1- move with -b (trapezoid in a - b)
+            sv_ = S[1] - Ts * S[3]
+            svm_ = 0.5 * (S[1] + sv_)
+            S = np.array([S[0] + Ts * svm_, sv_, dzdv * svm_ + dzdz * S[2], S[3]])
         sv = 1.0 if vp > 0 else (-1.0 if vp < 0 else 0.0)
         p0 = min(max(i, pmin[0]), pmax[0])
         p1 = min(max(A - gam * sv * zp * abs(zp) - bet * zp * zp, pmin[1]), pmax[1])
@@ -273,10 +294,30 @@ def run_observer(tab: dict, acc_s, acc_u, ucmd, acq_s: float = CORE_ACQ_S):
                     P[a_, c_] = P[c_, a_] = lim / P[a_, c_]
             P[np.diag_indices(3)] = d
             kk = [float(Kk[0]), float(Kk[1]), float(Kk[2]), 0.0]
-        x1 = min(max(x1p + kk[0] * r_, smin[0]), smax[0])
-        v = min(max(vp + kk[1] * r_, smin[1]), smax[1])
-        z = min(max(zp + kk[2] * r_, smin[2]), smax[2])
-        b = min(max(b + kk[3] * r_, smin[3]), smax[3]) if ns == 4 else 0.0
+        xn = np.array([x1p + kk[0] * r_, vp + kk[1] * r_, zp + kk[2] * r_, b + kk[3] * r_])
+        if ls_on:
+            Hs = np.array([-(ks + k0), -(c0a + c0b * i), -(aa + ab * i)]) / ms
+            phi = float(Hs @ S[:3])
+            S = S - np.array(kk[:4]) * phi
+            ls_a += phi * r_
+            ls_b += phi * phi
+            if (k + 1) % ls_blk == 0:
+                ls_sum += np.array([ls_a, ls_b, ls_a * ls_a, ls_a * ls_b, ls_b * ls_b])
+                ls_a = ls_b = 0.0
+                if k + 1 >= ls_blk * CORE_BIAS_LS_BLOCKS:
+                    ls_on = False
+                    if ls_sum[1] > 0.0:
+                        M = float(CORE_BIAS_LS_BLOCKS)
+                        dd = ls_sum[0] / ls_sum[1]
+                        var = (ls_sum[2] - 2.0 * dd * ls_sum[3] + dd * dd * ls_sum[4]) / ls_sum[1] ** 2 * M / (M - 1.0)
+                        applied = dd * dd > CORE_BIAS_LS_T ** 2 * var
+                        if applied:
+                            xn = xn + S * dd
+                        run_observer.last_bias_ls = (float(dd), float(var), bool(applied))
+        x1 = min(max(xn[0], smin[0]), smax[0])
+        v = min(max(xn[1], smin[1]), smax[1])
+        z = min(max(xn[2], smin[2]), smax[2])
+        b = min(max(xn[3], smin[3]), smax[3]) if ns == 4 else 0.0
         vhat[k] = v
     return vhat
 
@@ -307,7 +348,7 @@ _PLANT_CACHE: dict = {}
 
 
 def check(d: Damper, veh: Vehicle, tab: dict, scenarios: list[Scenario], j2_strict: float | None = None,
-          acq_s: float = CORE_ACQ_S) -> list[dict]:
+          acq_s: float = CORE_ACQ_S, bias_ls_s: float = CORE_BIAS_LS_S) -> list[dict]:
     Ts = tab["Ts_s"]
     res = []
     for sc in scenarios:
@@ -319,7 +360,7 @@ def check(d: Damper, veh: Vehicle, tab: dict, scenarios: list[Scenario], j2_stri
         ms_ = acc_s + sc.noise_rms_mps2 * rng.standard_normal(len(acc_s)) + sc.bias_s_mps2
         mu_ = acc_u + sc.noise_rms_mps2 * rng.standard_normal(len(acc_u)) + sc.bias_u_mps2
         ks = int(round(sc.observer_start_s / Ts))
-        vhat = run_observer(tab, ms_[ks:], mu_[ks:], ucmd[ks:], acq_s=acq_s)
+        vhat = run_observer(tab, ms_[ks:], mu_[ks:], ucmd[ks:], acq_s=acq_s, bias_ls_s=bias_ls_s)
         vt = vtrue[ks:]
         skip = warmup_s(tab) if ks > 0 else 1.0
         k0 = int(round(skip / Ts))

@@ -42,7 +42,7 @@ def _write(tmp_path, text):
     (lambda s: s.replace("[design]", "[design]\nq_zz = 1.0"), "unknown field 'q_zz'"),
     (lambda s: s.replace("h2_vertex_P = true", "h2_vertex_P = 1"), "'h2_vertex_P' must be true or false"),
     (lambda s: s.replace("decay_rate_per_s = 0.1", "decay_rate_per_s = 0.0"), "'decay_rate_per_s'"),
-    (lambda s: s[:s.index("reason =")], "needs a 'reason'"),
+    (lambda s: s.replace("gate_bias_scenarios = true", "gate_bias_scenarios = false"), "needs a 'reason'"),
 ])
 def test_bad_profile_names_the_field(tmp_path, edit, needle):
     with pytest.raises(InputError) as exc:
@@ -94,7 +94,9 @@ def test_robust_table_envelope_and_objective(robust):
     z = ch["hysteresis model error (random walk on z)"]
     # the EKF baseline's q_z: z_max sqrt(Ts) per step
     assert z["per_step_m"] == pytest.approx(rec["sectors"]["z_max_m"] * np.sqrt(1e-3), rel=1e-12)
-    assert rec["accuracy_check"]["not_gated"] and all("bias" in s for s in rec["accuracy_check"]["not_gated"])
+    # every scenario gated, the bias ones too (the core's start-up bias estimate, observer.h)
+    assert rec["accuracy_check"]["not_gated"] == []
+    assert rec["profile"]["accuracy_gate"]["bias_scenarios_gated"] is True
 
 
 def test_robust_beats_default_under_damper_mismatch(robust):

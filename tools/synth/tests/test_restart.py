@@ -138,8 +138,10 @@ def test_restart_mid_drive_converges_with_the_bias_frozen(freeze_built):
     tab_f = rec["table"]["fields"]
     tab_0 = rec0["table"]["fields"]
     scs = pipeline.restart_scenarios()
-    r0 = simcheck.check(fit.damper, veh, tab_0, scs, acq_s=0.0)
-    rf = simcheck.check(fit.damper, veh, tab_f, scs, acq_s=0.0)
+    # the table alone: the core's Kalman acquisition and its start-up bias estimate off (the fit
+    # would read the uncorrected start transient of a start in motion as a bias)
+    r0 = simcheck.check(fit.damper, veh, tab_0, scs, acq_s=0.0, bias_ls_s=0.0)
+    rf = simcheck.check(fit.damper, veh, tab_f, scs, acq_s=0.0, bias_ls_s=0.0)
     ra = simcheck.check(fit.damper, veh, tab_0, scs)
     ea = [r["max_error_after_warmup_mps"] for r in ra]
     assert max(ea) < 0.005 and max(r["nrmse"] for r in ra) < 0.01, ea

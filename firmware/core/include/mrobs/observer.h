@@ -181,6 +181,9 @@ extern "C" {
  * two-sided 0.1 % point of Student's t with MROBS_BIAS_LS_BLOCKS - 1 = 9 degrees of freedom. The
  * sample where it is applied carries MROBS_F_BIAS_ESTIMATED (inside the warm-up, so DEGRADED);
  * mrobs_observer_set_bias_estimate() turns it off (the plain T-S observer) or changes the window.
+ * The fit reads as a bias whatever start error the Kalman acquisition has not removed: with the
+ * acquisition off (mrobs_observer_set_acquisition(obs, 0)), a start in motion leaves one (a 0.3 m/s
+ * error after a start at 3 s into the 2 Hz run, tools/synth tests), so turn both off together.
  * The certificate is not touched: the correction is one bounded change of the state inside the
  * warm-up, after which the certified gains run on from it. Cost: about 60 instructions per step
  * during the window, none after. */
