@@ -10,7 +10,7 @@ target_include_directories(mrobs_ecu_linux_logic PUBLIC ${CMAKE_CURRENT_SOURCE_D
 mrobs_firmware_target(mrobs_ecu_linux_logic)
 
 add_executable(mrobs-ecu src/ecu_main.c src/socketcan.c src/privilege.c)
-target_link_libraries(mrobs-ecu PRIVATE mrobs_app mrobs_ecu_linux_logic)
+target_link_libraries(mrobs-ecu PRIVATE mrobs_app mrobs_ecu_linux_logic m) # m: the report's sqrt
 # POSIX/Linux APIs (timerfd, clock_gettime, sigaction) on top of the C99 firmware warning set.
 target_compile_definitions(mrobs-ecu PRIVATE _GNU_SOURCE)
 mrobs_firmware_target(mrobs-ecu)

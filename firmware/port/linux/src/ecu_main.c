@@ -15,6 +15,7 @@
 #include <errno.h>
 #include <fcntl.h>
 #include <inttypes.h>
+#include <math.h>
 #include <poll.h>
 #include <sched.h>
 #include <signal.h>
@@ -497,6 +498,12 @@ static void report(const options_t *o, const ecu_t *e)
            " config_fault=%" PRIu64 "\n",
            e->status_count[0], e->status_count[1], e->status_count[2], e->status_count[3],
            e->status_count[4]);
+    /* the core's start-up bias estimate (observer.h) of its last (re)initialisation */
+    const mrobs_bias_ls_t *ls = &g_app.obs.bias_ls;
+    const char *ls_state = ls->applied ? "applied" : (ls->active ? "pending" : "not_applied");
+    const double ls_t = (ls->var_m2ps4 > 0.0f) ? (double)ls->delta_mps2 / sqrt((double)ls->var_m2ps4) : 0.0;
+    printf("mrobs-ecu: start-up bias estimate %s delta_mps2=%.5f t=%.2f\n", ls_state, (double)ls->delta_mps2,
+           ls_t);
     fflush(stdout);
     if (o->stats_json != NULL) {
         FILE *f = fopen(o->stats_json, "w");
@@ -516,7 +523,8 @@ static void report(const options_t *o, const ecu_t *e)
                 ", \"resyncs\": %" PRIu32 "}"
                 ", \"latency_us\": {\"p50\": %.1f, \"p99\": %.1f, \"p999\": %.1f, \"max\": %.1f, "
                 "\"count\": %" PRIu64 "}, \"status\": {\"init\": %" PRIu64 ", \"valid\": %" PRIu64
-                ", \"degraded\": %" PRIu64 ", \"invalid\": %" PRIu64 ", \"config_fault\": %" PRIu64 "}}\n",
+                ", \"degraded\": %" PRIu64 ", \"invalid\": %" PRIu64 ", \"config_fault\": %" PRIu64 "}"
+                ", \"bias_estimate\": {\"state\": \"%s\", \"delta_mps2\": %.6g, \"t\": %.3g}}\n",
                 o->lockstep ? "lockstep" : "realtime", g_app.stats.steps, e->can.rx_frames, e->can.tx_frames,
                 crc, seq, lost, timeouts, e->can.rxq_ovfl, e->deadline_misses, e->late_outputs,
                 g_app.stats.tx_errors, e->partial_samples, e->gap_max_steps, e->gap_max_end_step,
@@ -524,7 +532,8 @@ static void report(const options_t *o, const ecu_t *e)
                 g_app.stats.stale_samples, g_app.stats.resyncs, mrobs_latency_percentile_us(&g_lat, 0.5),
                 mrobs_latency_percentile_us(&g_lat, 0.99), mrobs_latency_percentile_us(&g_lat, 0.999),
                 mrobs_latency_max_us(&g_lat), g_lat.count, e->status_count[0], e->status_count[1],
-                e->status_count[2], e->status_count[3], e->status_count[4]);
+                e->status_count[2], e->status_count[3], e->status_count[4], ls_state, (double)ls->delta_mps2,
+                ls_t);
         (void)fclose(f);
     }
 }
