@@ -157,3 +157,27 @@ def test_markdown_section_from_result(quick):
     assert res["date"] in md and res["machine"] in md
     assert md.count("| nominal | bouc-wen | paper-2hz-high |") == 1
     assert "instructions/step" in md
+
+
+def test_quick_reports_the_start_up_bias_estimate(quick):
+    """Every ts run carries the core's start-up bias estimate as mrobs-bench-run printed it, and
+    the record is consistent with observer.h's rule: applied only when |t| exceeds MROBS_BIAS_LS_T
+    . Without a sensor bias (nominal set) it must not be applied; with the harsh set's
+    0.1 m/s^2 on a_s - a_u a missed bar names it in its detail."""
+    res, _ = quick
+    import re
+    header = Path(__file__).resolve().parents[2] / "firmware" / "core" / "include" / "mrobs" / "observer.h"
+    t_crit = float(re.search(r"#define MROBS_BIAS_LS_T ([0-9.]+)f", header.read_text()).group(1))
+    for a in res["accuracy"]:
+        if a["estimator"] != "ts":
+            assert "bias_estimate" not in a
+            continue
+        b = a["bias_estimate"]
+        assert math.isfinite(b["delta_mps2"]) and math.isfinite(b["t"])
+        if b["applied"]:
+            assert abs(b["t"]) > t_crit, a
+        if a["sensors"] == "nominal":
+            assert not b["applied"], a
+    for bar in res["bars"]:
+        if not bar["pass"] and " harsh:" in bar["bar"] and not bar["bar"].startswith("perfect"):
+            assert "start-up bias estimate" in bar["detail"], bar

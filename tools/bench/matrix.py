@@ -253,7 +253,12 @@ def simulate(road: str, plant: str, sensors: str, path: Path, work: Path, extra_
         raise MatrixError(f"{summary}: mrobs-sim summary unreadable: {e}") from e
 
 
-def estimate(est: str, sim_csv: Path, out_csv: Path, noise: float, time_repeat: int = 0) -> float:
+_BIAS_LINE = re.compile(r"ts: start-up bias estimate (\S+) m/s\^2, t = (\S+), (applied|not applied)")
+
+
+def estimate(est: str, sim_csv: Path, out_csv: Path, noise: float, time_repeat: int = 0) -> tuple[float, dict | None]:
+    """One estimator over a sim record. Returns (host steps/s or 0, the ts core's start-up bias
+    estimate {"delta_mps2", "t", "applied"} as mrobs-bench-run reports it, None for the others)."""
     runner = _need(HOST / "tools" / "bench" / "runner" / "mrobs-bench-run", "build target mrobs-bench-run")
     cmd = [runner, "--estimator", est, "--in", sim_csv, "--out", out_csv,
            "--noise-sprung-mps2", noise, "--noise-unsprung-mps2", noise]
@@ -261,7 +266,13 @@ def estimate(est: str, sim_csv: Path, out_csv: Path, noise: float, time_repeat: 
         cmd += ["--time-repeat", time_repeat]
     res = _run(cmd, f"mrobs-bench-run {est} {sim_csv.name}")
     m = re.search(r"([0-9.]+) steps/s", res.stderr)
-    return float(m.group(1)) if m else 0.0
+    rate = float(m.group(1)) if m else 0.0
+    if est != "ts":
+        return rate, None
+    b = _BIAS_LINE.search(res.stderr)
+    if b is None:  # the runner and this parser disagree: say so rather than report nothing
+        raise MatrixError(f"mrobs-bench-run ts {sim_csv.name}: no start-up bias estimate line on stderr")
+    return rate, {"delta_mps2": float(b.group(1)), "t": float(b.group(2)), "applied": b.group(3) == "applied"}
 
 
 # ----------------------------------------------------------------------------- MCU figures
@@ -435,15 +446,31 @@ def evaluate_bars(acc: list[dict]) -> list[dict]:
             r = hpf["nrmse"] / ts["nrmse"]
             bars.append({"bar": f"perfect model {sc} {se}: hpf/ts >= 3", "pass": r >= BARS["paper_hpf_over_ts"],
                          "detail": f"{r:.2f}"})
+    def why(a):
+        # what the run itself says about a miss: with biased sensors, whether the core's start-up
+        # bias estimate (observer.h) took the power-up bias out; the run's 1 kHz sampling floor
+        b = a.get("bias_estimate")
+        txt = ""
+        if b is not None and a["sensors"] != "nominal":
+            txt += (f"; start-up bias estimate {'applied' if b['applied'] else 'not applied'}, "
+                    f"d = {b['delta_mps2']:.3f} m/s^2, t = {b['t']:.1f}")
+        fl = a.get("sampling_jump_mps")
+        if fl is not None and fl >= a["rms_error_mps"]:  # the samples alone drift more than the error
+            txt += (f"; 1 kHz sampling floor {1e3 * fl:.1f} mm/s (largest 0.1 s drift) > RMS error "
+                    f"{1e3 * a['rms_error_mps']:.1f} mm/s")
+        return txt
+
     for a in acc:
         if a["estimator"] == "ts" and a["plant"] != "bouc-wen" and a["plant"] not in INFO_PLANTS:
+            ok = a["nrmse"] <= BARS["mismatch_ts_nrmse"]
             bars.append({"bar": f"mismatch {a['plant']} {a['scenario']} {a['sensors']}: ts NRMSE <= 5 %",
-                         "pass": a["nrmse"] <= BARS["mismatch_ts_nrmse"], "detail": f"{100 * a['nrmse']:.2f} %"})
+                         "pass": ok, "detail": f"{100 * a['nrmse']:.2f} %" + ("" if ok else why(a))})
     for a in acc:
         if a["estimator"] == "ts" and a["scenario"] in PAPER and a["recovery_ms"] is not None \
                 and a["plant"] not in INFO_PLANTS:
+            ok = a["recovery_ms"] <= BARS["recovery_ms"]
             bars.append({"bar": f"recovery {a['plant']} {a['scenario']} {a['sensors']}: ts <= 100 ms",
-                         "pass": a["recovery_ms"] <= BARS["recovery_ms"], "detail": f"{a['recovery_ms']:.0f} ms"})
+                         "pass": ok, "detail": f"{a['recovery_ms']:.0f} ms" + ("" if ok else why(a))})
     return bars
 
 
@@ -593,7 +620,7 @@ def run_matrix(quick: bool, json_path, out_dir, figures: bool = True, mcu: bool 
             for est in ESTIMATORS:
                 est_csv = work / f"{road}_{plant}_{sensors}.{est}.csv"
                 timing = (road, plant, sensors) == INSN_TRACE
-                rate = estimate(est, sim_csv, est_csv, noise_design, time_repeat=5 if timing else 0)
+                rate, bias = estimate(est, sim_csv, est_csv, noise_design, time_repeat=5 if timing else 0)
                 if timing:
                     host_rate[est] = rate
                 ve = _load_csv(est_csv)["v_est_mps"]
@@ -601,8 +628,11 @@ def run_matrix(quick: bool, json_path, out_dir, figures: bool = True, mcu: bool 
                     raise MatrixError(f"{est_csv}: {len(ve)} rows, sim has {len(sim['t_s'])}")
                 ests[est] = ve
                 m = run_metrics(sim, ve)
-                acc.append({"scenario": road, "plant": plant, "sensors": sensors, "estimator": est,
-                            "nrmse_percent": 100.0 * m["nrmse"], **m, "sampling_jump_mps": floor})
+                row = {"scenario": road, "plant": plant, "sensors": sensors, "estimator": est,
+                       "nrmse_percent": 100.0 * m["nrmse"], **m, "sampling_jump_mps": floor}
+                if bias is not None:
+                    row["bias_estimate"] = bias
+                acc.append(row)
             if plant == "bouc-wen" and sensors == "nominal" and road in PAPER:
                 paper_traces[road] = (sim, ests)
             if (road, plant, sensors) == INSN_TRACE and mcu:

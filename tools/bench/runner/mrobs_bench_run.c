@@ -4,6 +4,7 @@
  *   mrobs-bench-run --estimator ts|ekf|ekf-b|hpf --in SIM.csv [--out EST.csv] [--table FILE.bin]
  *                   [--noise-sprung-mps2 X] [--noise-unsprung-mps2 X] [--qz-m X] [--qb-mps2 X]
  *                   [--f-block-Hz X] [--f-leak-Hz X] [--time-repeat N] [--detail 1]
+ *                   [--warm-start-bias-mps2 X]
  *
  * SIM.csv: mrobs-sim output (columns located by header name: t_s, accel_sprung_mps2,
  * accel_unsprung_mps2, current_cmd_A). Every row is one step with all inputs flagged valid; a
@@ -16,7 +17,11 @@
  * Model: the linked gains/default table (or --table, a raw mrobs_gain_table_t). ekf noise: the
  * sensor noise RMS it is tuned for (default 0.03 m/s^2 on each channel, gains/default/design.json
  * "sensors.noise_rms_mps2"). --time-repeat N: also time N passes over the whole input (process CPU
- * time, best of 3) and report steps per second.
+ * time, best of 3) and report steps per second. --warm-start-bias-mps2 X (ts only): start the core
+ * with mrobs_observer_warm_start(obs, X) after init, as an ECU does with the relative-acceleration
+ * bias b it stored at the end of its previous drive (observer.h "Restart after an outage": b is
+ * kept and held, no start-up bias estimate); to measure what a stored bias buys over a cold start.
+ * The last line on stderr for ts gives the run's final b, the value such an ECU would store.
  * stderr: one summary line "mrobs-bench-run: <est>: <n> samples, <rejected> rejected, <numeric>
  * numeric faults, <steps/s> steps/s". Exit 0, or 2 with a one-line reason naming the file/line.
  */
@@ -168,6 +173,8 @@ static row_t *read_csv(const char *path, size_t *n_out)
 typedef struct {
     int est;
     const mrobs_gain_table_t *table;
+    int warm;          /* --warm-start-bias-mps2 given */
+    float warm_bias_mps2;
     mrobs_ekf_config_t ekf_cfg;
     mrobs_hpf_config_t hpf_cfg;
     mrobs_observer_t obs;
@@ -181,6 +188,9 @@ static void runner_init(runner_t *r)
     switch (r->est) {
     case EST_TS:
         err = mrobs_observer_init(&r->obs, r->table);
+        if (err == MROBS_OK && r->warm) {
+            err = mrobs_observer_warm_start(&r->obs, r->warm_bias_mps2);
+        }
         break;
     case EST_EKF:
         err = mrobs_ekf_init(&r->ekf, &r->ekf_cfg);
@@ -293,6 +303,9 @@ int main(int argc, char **argv)
             f_leak = opt_float(v, a);
         } else if (strcmp(a, "--detail") == 0) {
             detail = (strcmp(v, "1") == 0);
+        } else if (strcmp(a, "--warm-start-bias-mps2") == 0) {
+            r.warm = 1;
+            r.warm_bias_mps2 = opt_float(v, a);
         } else if (strcmp(a, "--time-repeat") == 0) {
             repeat = strtoul(v, NULL, 10);
         } else {
@@ -313,6 +326,9 @@ int main(int argc, char **argv)
         r.est = EST_HPF;
     } else {
         die("--estimator %s: want ts, ekf, ekf-b or hpf", est);
+    }
+    if (r.warm && r.est != EST_TS) {
+        die("--warm-start-bias-mps2: only for --estimator ts (the core's warm start)");
     }
     err = mrobs_table_check(r.table, NULL);
     if (err != MROBS_OK) {
@@ -411,6 +427,8 @@ int main(int argc, char **argv)
         fprintf(stderr, PROG ": ts: start-up bias estimate %.4f m/s^2, t = %.2f, %s\n", (double)ls->delta_mps2,
                 (ls->var_m2ps4 > 0.0f) ? (double)ls->delta_mps2 / sqrt((double)ls->var_m2ps4) : 0.0,
                 ls->applied ? "applied" : "not applied");
+        fprintf(stderr, PROG ": ts: bias state at the end b = %.5f m/s^2%s\n", (double)g_ts_out.x[MROBS_X_B],
+                r.warm ? " (warm start)" : "");
     }
     free(rows);
     return 0;
