@@ -186,7 +186,15 @@ extern "C" {
  * error after a start at 3 s into the 2 Hz run, tools/synth tests), so turn both off together.
  * The certificate is not touched: the correction is one bounded change of the state inside the
  * warm-up, after which the certified gains run on from it. Cost: about 60 instructions per step
- * during the window, none after. */
+ * during the window, none after. Known limit, a start at rest (the car still, flat road): the
+ * estimate's own response to the bias then crosses the Bouc-Wen pre-yield/yield transition, which
+ * the linearised S does not follow, and d comes out high: 0.0108 / 0.0727 / 0.120 / 0.215 m/s^2 for
+ * a true 0.01 / 0.05 / 0.1 / 0.2 (gains/default, noise-free, `mrobs-sim bump` with the bias on
+ * the unsprung channel through --params, `mrobs-bench-run --estimator ts`, its stderr line). A
+ * second look after the correction (tried in the synth's float64 mirror, 2026-12-25) does not
+ * converge: 0.121, then -0.039 (0.5 s looks: 0.177, then -0.153). At rest the bias is simply the
+ * mean of a_s - a_u, which needs a standstill signal this core does not have; a bias stored from
+ * the previous drive (mrobs_observer_warm_start) needs none (tools/mrobs warm-start-study). */
 #define MROBS_BIAS_LS_S 1.0f
 #define MROBS_BIAS_LS_BLOCKS 10u
 #define MROBS_BIAS_LS_T 4.78f
