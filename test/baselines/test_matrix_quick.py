@@ -87,6 +87,8 @@ def test_quick_structure(quick):
     import json
     on_disk = json.loads((out / "m.json").read_text())
     assert on_disk["accuracy"] == json.loads(json.dumps(res["accuracy"]))
+    # a bar's verdict is a JSON boolean for the readers of the file (not numpy's bool as 0.0/1.0)
+    assert on_disk["bars"] and all(isinstance(b["pass"], bool) for b in on_disk["bars"])
     acc = res["accuracy"]
     assert len(acc) == len(matrix.QUICK) * len(matrix.ESTIMATORS)
     for a in acc:

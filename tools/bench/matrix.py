@@ -430,21 +430,21 @@ def evaluate_bars(acc: list[dict]) -> list[dict]:
         ts, ekf, ekfb, hpf = (get(sc, "bouc-wen", se, e) for e in ("ts", "ekf", "ekf-b", "hpf"))
         if ts:
             bars.append({"bar": f"perfect model {sc} {se}: ts NRMSE <= 2 %",
-                         "pass": ts["nrmse"] <= BARS["paper_ts_nrmse"],
+                         "pass": bool(ts["nrmse"] <= BARS["paper_ts_nrmse"]),
                          "detail": f"{100 * ts['nrmse']:.2f} %"})
         if ts and ekf:
             r = ts["nrmse"] / ekf["nrmse"]
-            bars.append({"bar": f"perfect model {sc} {se}: ts/ekf <= 1.25", "pass": r <= BARS["paper_ts_over_ekf"],
+            bars.append({"bar": f"perfect model {sc} {se}: ts/ekf <= 1.25", "pass": bool(r <= BARS["paper_ts_over_ekf"]),
                          "detail": f"{r:.2f}"})
         if ts and ekfb and se != "nominal":
             # with biased sensors the plain EKF fails for want of a bias state: the like-for-like
             # ratio is against ekf-b (an extra bar, stricter than the brief's, never a replacement)
             r = ts["nrmse"] / ekfb["nrmse"]
-            bars.append({"bar": f"perfect model {sc} {se}: ts/ekf-b <= 1.25", "pass": r <= BARS["paper_ts_over_ekf"],
+            bars.append({"bar": f"perfect model {sc} {se}: ts/ekf-b <= 1.25", "pass": bool(r <= BARS["paper_ts_over_ekf"]),
                          "detail": f"{r:.2f}"})
         if ts and hpf:
             r = hpf["nrmse"] / ts["nrmse"]
-            bars.append({"bar": f"perfect model {sc} {se}: hpf/ts >= 3", "pass": r >= BARS["paper_hpf_over_ts"],
+            bars.append({"bar": f"perfect model {sc} {se}: hpf/ts >= 3", "pass": bool(r >= BARS["paper_hpf_over_ts"]),
                          "detail": f"{r:.2f}"})
     def why(a):
         # what the run itself says about a miss: with biased sensors, whether the core's start-up
@@ -462,13 +462,13 @@ def evaluate_bars(acc: list[dict]) -> list[dict]:
 
     for a in acc:
         if a["estimator"] == "ts" and a["plant"] != "bouc-wen" and a["plant"] not in INFO_PLANTS:
-            ok = a["nrmse"] <= BARS["mismatch_ts_nrmse"]
+            ok = bool(a["nrmse"] <= BARS["mismatch_ts_nrmse"])
             bars.append({"bar": f"mismatch {a['plant']} {a['scenario']} {a['sensors']}: ts NRMSE <= 5 %",
                          "pass": ok, "detail": f"{100 * a['nrmse']:.2f} %" + ("" if ok else why(a))})
     for a in acc:
         if a["estimator"] == "ts" and a["scenario"] in PAPER and a["recovery_ms"] is not None \
                 and a["plant"] not in INFO_PLANTS:
-            ok = a["recovery_ms"] <= BARS["recovery_ms"]
+            ok = bool(a["recovery_ms"] <= BARS["recovery_ms"])
             bars.append({"bar": f"recovery {a['plant']} {a['scenario']} {a['sensors']}: ts <= 100 ms",
                          "pass": ok, "detail": f"{a['recovery_ms']:.0f} ms" + ("" if ok else why(a))})
     return bars
