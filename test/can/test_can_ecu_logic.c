@@ -153,11 +153,38 @@ static void test_retain(void)
     CHECK(memcmp(&b, &want, sizeof b) == 0); /* untouched by the refused records */
 }
 
+/* retain.h, stored bias record: round-trips bit for bit with magic "MRBS" in the same layout; a
+ * retained record is never taken for a stored one nor the other way round (the two files differ in
+ * lifetime: a stored bias survives a clean stop, a retained one must not). */
+static void test_bias_store(void)
+{
+    uint8_t rec[MROBS_RETAIN_BYTES];
+    float b = 0.0f;
+    const float want = 0.0987f;
+    mrobs_bias_store_encode(rec, 0x152E7084u, want);
+    CHECK(rec[0] == 0x4Du && rec[1] == 0x52u && rec[2] == 0x42u && rec[3] == 0x53u); /* "MRBS" */
+    CHECK(mrobs_bias_store_decode(rec, 0x152E7084u, &b) == 1);
+    CHECK(memcmp(&b, &want, sizeof b) == 0);
+    CHECK(mrobs_bias_store_decode(rec, 0xFC7269E3u, &b) == 0); /* learnt with another table */
+    b = 0.0f;
+    CHECK(mrobs_retain_decode(rec, 0x152E7084u, &b) == 0); /* a stored record is no retained one */
+    mrobs_retain_encode(rec, 0x152E7084u, want);
+    CHECK(mrobs_bias_store_decode(rec, 0x152E7084u, &b) == 0); /* and the other way round */
+    CHECK(b == 0.0f);                                          /* untouched */
+    for (unsigned i = 0; i < MROBS_RETAIN_BYTES; ++i) {
+        uint8_t bad[MROBS_RETAIN_BYTES];
+        mrobs_bias_store_encode(bad, 7u, want);
+        bad[i] ^= 0x01u;
+        CHECK(mrobs_bias_store_decode(bad, 7u, &b) == 0);
+    }
+}
+
 int main(void)
 {
     test_lockstep();
     test_latency();
     test_retain();
+    test_bias_store();
     if (g_fail != 0) {
         printf("test_can_ecu_logic: %d check(s) failed\n", g_fail);
         return 1;

@@ -7,6 +7,10 @@ endif()
 mrobs_add_pytest(NAME integration.demo_vcan PATH ${CMAKE_CURRENT_SOURCE_DIR}/test_demo_vcan.py
                  LABELS integration vcan TIMEOUT 600 ARGS -s)
 mrobs_guest_test(${MROBS_TEST_PREFIX}.integration.demo_vcan 90)
+# the ECU's stored bias over three drives (three guest boots, ~75 s)
+mrobs_add_pytest(NAME integration.bias_store_vcan PATH ${CMAKE_CURRENT_SOURCE_DIR}/test_bias_store_vcan.py
+                 LABELS integration vcan TIMEOUT 600 ARGS -s)
+mrobs_guest_test(${MROBS_TEST_PREFIX}.integration.bias_store_vcan 75)
 
 # Allocation test: the malloc-counting LD_PRELOAD shim (test-only). Not in the ASan tree: ASan
 # replaces malloc itself and refuses a preloaded allocator (host-release runs it).

@@ -14,6 +14,7 @@
 #   MROBS_DEMO_RT=0             no SCHED_FIFO for the ECU and ksoftirqd; MROBS_DEMO_ECU_RT=0 ECU only
 #   MROBS_DEMO_CANDUMP_PREFIX   command prefix for candump (e.g. "nice -n 5")
 #   MROBS_DEMO_DEBUG=1          print the scheduling policies on stderr
+#   MROBS_DEMO_ECU_ARGS         more mrobs-ecu options (set by mrobs_demo.py: --bias-store PATH)
 set -u
 out=$1 ecu=$2 hostsim=$3 mode=$4
 shift 4
@@ -65,6 +66,8 @@ ecu_args="--can vcan0 --stats-json $work/ecu_stats.json"
 # lock-step: host_sim sends a sample's frames back to back and never stalls between them on
 # purpose, so the ECU's half-sample wait limit only has to ride out emulation hiccups: 2 s.
 [ "$mode" = "lockstep" ] && ecu_args="$ecu_args --lockstep --lockstep-wait-ms 2000"
+# extra ECU options from tools/demo/mrobs_demo.py (e.g. --bias-store PATH; words without spaces)
+[ -n "${MROBS_DEMO_ECU_ARGS:-}" ] && ecu_args="$ecu_args $MROBS_DEMO_ECU_ARGS"
 # The ECU is the real-time task: SCHED_FIFO when allowed (root, as in the guest), so that a frame's
 # arrival preempts candump and the plant on a single CPU, as the ECU's scheduler would.
 rt=""

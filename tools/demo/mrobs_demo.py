@@ -3,6 +3,7 @@
 
   tools/mrobs demo [--scenario paper-2hz-low] [--duration 30] [--realtime] [--plant bouc-wen|spencer]
                    [--out out/demo] [--json FILE] [--transport auto|host|guest]
+                   [--params FILE] [--bias-store FILE]
 
 host_sim (`mrobs-hostsim`: quarter car + MR damper, the accelerometer and damper-current nodes) and
 the observer ECU (`mrobs-ecu`) run as separate processes on a real SocketCAN vcan0 (CAN FD),
@@ -20,6 +21,13 @@ overrun of either node (real time).
 Writes under --out: demo_<scenario>.png (estimate vs actual, error, current: the paper's Fig. 5
 layout), demo.lcm (LCM log: MROBS_TRUTH, MROBS_ESTIMATE, MROBS_CAN_STATS), record.csv (host_sim's
 record of every frame), candump-*.log, the ECU's and host_sim's stats, summary.json.
+--params FILE: host_sim `key = value` overrides (`tools/mrobs sim --dump-params` lists them), e.g.
+the benchmark's harsh sensors (`sensor.sprung.bias_mps2 = 0.05`, `sensor.unsprung.bias_mps2 = -0.05`).
+--bias-store FILE: the ECU's stored bias record (mrobs-ecu --bias-store, firmware/port/linux/src/
+retain.h: the stand-in for its non-volatile memory). Read at start (a valid record warm-starts the
+core with the previous drive's bias), written back at the end when the last output was VALID; run
+the demo twice with the same FILE for two drives of the same car. The summary's "bias_store" and a
+line of the printout say what was loaded and stored.
 Exit code: 0 every bar met, 1 a bar missed (named on stderr), 2 the run itself failed.
 """
 from __future__ import annotations
@@ -78,6 +86,11 @@ def run_session(out: Path, args: argparse.Namespace, build: Path, timeout: float
         if not sf.exists():
             die(f"--spencer-fit {sf}: no such file")
         hs_args += ["--spencer-fit", str(sf)]
+    if args.params:
+        pf = Path(args.params).resolve()
+        if not pf.is_file():
+            die(f"--params {pf}: no such file")
+        hs_args += ["--params", str(pf)]
     if args.quiet:
         hs_args += ["--quiet"]
     # validate on this machine first (seconds earlier and a one-line reason, before a guest boots)
@@ -88,6 +101,20 @@ def run_session(out: Path, args: argparse.Namespace, build: Path, timeout: float
         die((chk.stderr.strip().splitlines() or [f"mrobs-hostsim --check exit {chk.returncode}"])[-1].replace(
             "mrobs-hostsim: error: ", ""))
     run = out / "run"   # the harness's run directory: the only one writable inside the guest
+    run.mkdir(parents=True, exist_ok=True)
+    env_ecu = ""
+    if args.bias_store:
+        # the record travels through the run directory (writable in the guest) and back
+        store = Path(args.bias_store).resolve()
+        staged = run / "bias_store.bin"
+        if store.exists():
+            shutil.copyfile(store, staged)
+        elif staged.exists():
+            staged.unlink()
+        env_ecu = f"--bias-store {staged}"
+        if " " in str(staged):
+            die(f"--bias-store: the run directory {run} must not contain spaces")
+    os.environ["MROBS_DEMO_ECU_ARGS"] = env_ecu
     cmd = ["sh", str(ROOT / "tools" / "demo" / "demo_session.sh"), str(run), str(ecu), str(hs),
            "realtime" if args.realtime else "lockstep", "--", *hs_args]
     if args.clock == "icount":
@@ -254,6 +281,11 @@ def print_summary(s: dict, out: Path, png: Path | None, candump_frames: int | No
     print(f"  NRMSE            {100 * s['nrmse']:.3f} %   [bar <= 2 %: {ok(0 <= s['nrmse'] <= 0.02)}]   "
           f"(ECU status: valid {st['valid']}, init {st['init']}, degraded {st['degraded']}, "
           f"invalid {st['invalid']}, config_fault {st['config_fault']})")
+    bs = s.get("bias_store")
+    if bs:
+        print(f"  bias store       {bs['file']}: " +
+              (f"warm start with b = {bs['b_loaded_mps2']:.5f} m/s^2" if bs["loaded"] else "no valid record, cold start") +
+              "; " + (f"stored b = {bs['b_written_mps2']:.5f} m/s^2" if bs["written"] else "record unchanged (last output not VALID)"))
     print(f"  outputs          {out}/ : " + (f"{png.name}, " if png else "") + "demo.lcm, record.csv, candump log, summary.json")
 
 
@@ -292,6 +324,9 @@ def main(argv: list[str]) -> int:
                          "for ms at a time). Ignored on the host transport (real kernel vcan: wall clock).")
     ap.add_argument("--no-plot", action="store_true", help="skip the figure")
     ap.add_argument("--quiet", action="store_true", help="no progress lines from host_sim")
+    ap.add_argument("--params", help="host_sim key = value overrides (sensors, plant), e.g. a sensor bias")
+    ap.add_argument("--bias-store", help="the ECU's stored bias record: read at start, written back at the end "
+                                         "(mrobs-ecu --bias-store; two runs with one FILE = two drives)")
     args = ap.parse_args(argv)
     if args.clock is None:
         args.clock = "wall" if args.realtime else "icount"
@@ -302,7 +337,7 @@ def main(argv: list[str]) -> int:
     out = Path(args.out).resolve()
     if out.exists():
         for p in list(out.glob("candump-*.log")) + [out / n for n in ("record.csv", "demo.lcm", "hostsim_stats.json",
-                                                                      "ecu_stats.json", "session.json", "summary.json")]:
+                                                                      "ecu_stats.json", "session.json", "summary.json", "bias_store.bin")]:
             if p.exists():
                 p.unlink()
     out.mkdir(parents=True, exist_ok=True)
@@ -318,6 +353,12 @@ def main(argv: list[str]) -> int:
         if not (out / need).exists():
             die(f"{out / need} missing after the run")
     summary = summarise(out, res.transport, args.duration)
+    if args.bias_store:
+        staged = out / "bias_store.bin"   # moved up from run/ with the other results
+        if staged.exists():
+            shutil.copyfile(staged, Path(args.bias_store).resolve())
+        summary["bias_store"] = dict(json.loads((out / "ecu_stats.json").read_text()).get("bias_store", {}),
+                                     file=str(Path(args.bias_store).resolve()))
     guest = res.transport.startswith("QEMU guest")
     summary["timing"] = ("QEMU icount (guest time = 1 ns per executed guest instruction: the latencies are "
                          "instruction-path lengths on a 1e9 instr/s emulated CPU, independent of host load)"

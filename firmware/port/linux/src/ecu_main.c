@@ -3,7 +3,7 @@
  *
  *   mrobs-ecu --can vcan0 [--lockstep [--lockstep-wait-ms 100]] [--duration-s S] [--max-steps N]
  *             [--stats-json FILE] [--rcvbuf BYTES] [--rt-priority N] [--gains-file FILE]
- *             [--retain FILE] [--quiet]
+ *             [--retain FILE] [--bias-store FILE] [--quiet]
  *
  * Real-time mode (default): a 1 kHz absolute-deadline loop on a timerfd (CLOCK_MONOTONIC,
  * TFD_TIMER_ABSTIME); expirations > 1 per read are deadline misses. Frames are drained before
@@ -66,6 +66,7 @@ typedef struct {
     const char *gains_file; /* raw mrobs_gain_table_t bytes instead of the linked table */
     const char *run_as;     /* --run-as UID[:GID]: drop root after the socket is open */
     const char *retain;     /* --retain FILE: retained bias record (retain.h) */
+    const char *bias_store; /* --bias-store FILE: stored bias record, kept over a clean stop (retain.h) */
 } options_t;
 
 typedef struct {
@@ -87,6 +88,11 @@ typedef struct {
     int retain_fd;       /* --retain: open before the privilege drop; -1 without */
     uint32_t gains_crc32;
     uint32_t retain_write_errors;
+    int store_fd; /* --bias-store: open before the privilege drop; -1 without */
+    int store_loaded;
+    int store_written;
+    float store_b_loaded_mps2;
+    float store_b_written_mps2;
 } ecu_t;
 
 static void on_signal(int sig)
@@ -110,27 +116,32 @@ static int64_t ts_ns(const struct timespec *t)
 static void usage(FILE *f)
 {
     fprintf(
-        f, "usage: mrobs-ecu --can IFACE [--lockstep [--lockstep-wait-ms MS]] [--duration-s S]\n"
-           "                 [--max-steps N] [--stats-json FILE] [--rcvbuf BYTES] [--rt-priority N]\n"
-           "                 [--quiet]\n"
-           "  --can IFACE          SocketCAN interface with MTU 72 (CAN FD), e.g. vcan0\n"
-           "  --lockstep           step when both accelerometer frames of a sample arrived\n"
-           "                       (deterministic CI runs; protocol in firmware/port/linux/README.md)\n"
-           "  --lockstep-wait-ms   step a half-complete sample after this wait (default 100)\n"
-           "  --duration-s S       stop after S seconds of wall time (default: run until SIGINT/SIGTERM)\n"
-           "  --max-steps N        stop after N observer steps\n"
-           "  --stats-json FILE    also write the final statistics as JSON\n"
-           "  --rcvbuf BYTES       socket receive buffer (SO_RCVBUF; default: the system's)\n"
-           "  --rt-priority N      SCHED_FIFO priority 1..99 and mlockall (needs CAP_SYS_NICE)\n"
-           "  --gains-file FILE    gain table as raw mrobs_gain_table_t bytes (gain_table.h layout)\n"
-           "                       instead of the linked gains/default; a table the core rejects, or\n"
-           "                       a file of the wrong size, runs in CONFIG_FAULT (fault campaign)\n"
-           "  --run-as UID[:GID]   after opening the socket (and --rt-priority), drop to this uid/gid\n"
-           "                       with no capabilities and no-new-privs (when started as root)\n"
-           "  --retain FILE        retained bias record (the stand-in for retained RAM, put it on a tmpfs):\n"
-           "                       rewritten every 100 ms while VALID, zeroed on a clean stop; a valid\n"
-           "                       record at start (the process was killed mid-drive) warm-starts the core\n"
-           "                       with its bias held (observer.h, mrobs_observer_warm_start)\n");
+        f,
+        "usage: mrobs-ecu --can IFACE [--lockstep [--lockstep-wait-ms MS]] [--duration-s S]\n"
+        "                 [--max-steps N] [--stats-json FILE] [--rcvbuf BYTES] [--rt-priority N]\n"
+        "                 [--quiet]\n"
+        "  --can IFACE          SocketCAN interface with MTU 72 (CAN FD), e.g. vcan0\n"
+        "  --lockstep           step when both accelerometer frames of a sample arrived\n"
+        "                       (deterministic CI runs; protocol in firmware/port/linux/README.md)\n"
+        "  --lockstep-wait-ms   step a half-complete sample after this wait (default 100)\n"
+        "  --duration-s S       stop after S seconds of wall time (default: run until SIGINT/SIGTERM)\n"
+        "  --max-steps N        stop after N observer steps\n"
+        "  --stats-json FILE    also write the final statistics as JSON\n"
+        "  --rcvbuf BYTES       socket receive buffer (SO_RCVBUF; default: the system's)\n"
+        "  --rt-priority N      SCHED_FIFO priority 1..99 and mlockall (needs CAP_SYS_NICE)\n"
+        "  --gains-file FILE    gain table as raw mrobs_gain_table_t bytes (gain_table.h layout)\n"
+        "                       instead of the linked gains/default; a table the core rejects, or\n"
+        "                       a file of the wrong size, runs in CONFIG_FAULT (fault campaign)\n"
+        "  --run-as UID[:GID]   after opening the socket (and --rt-priority), drop to this uid/gid\n"
+        "                       with no capabilities and no-new-privs (when started as root)\n"
+        "  --retain FILE        retained bias record (the stand-in for retained RAM, put it on a tmpfs):\n"
+        "                       rewritten every 100 ms while VALID, zeroed on a clean stop; a valid\n"
+        "                       record at start (the process was killed mid-drive) warm-starts the core\n"
+        "                       with its bias held (observer.h, mrobs_observer_warm_start)\n"
+        "  --bias-store FILE    stored bias record (the stand-in for non-volatile memory): read at start,\n"
+        "                       a valid record for this gain table warm-starts the core with the bias\n"
+        "                       of the previous drive (a valid --retain record goes first); written at\n"
+        "                       a clean stop when the last output was VALID, else left as it was\n");
 }
 
 static int parse_u64(const char *s, uint64_t *out)
@@ -215,6 +226,9 @@ static int parse_args(int argc, char **argv, options_t *o)
             ++i;
         } else if (strcmp(a, "--retain") == 0 && v != NULL) {
             o->retain = v;
+            ++i;
+        } else if (strcmp(a, "--bias-store") == 0 && v != NULL) {
+            o->bias_store = v;
             ++i;
         } else if (strcmp(a, "--quiet") == 0) {
             o->quiet = 1;
@@ -504,6 +518,10 @@ static void report(const options_t *o, const ecu_t *e)
     const double ls_t = (ls->var_m2ps4 > 0.0f) ? (double)ls->delta_mps2 / sqrt((double)ls->var_m2ps4) : 0.0;
     printf("mrobs-ecu: start-up bias estimate %s delta_mps2=%.5f t=%.2f\n", ls_state, (double)ls->delta_mps2,
            ls_t);
+    if (o->bias_store != NULL) {
+        printf("mrobs-ecu: bias store loaded=%d b=%.6g written=%d b=%.6g\n", e->store_loaded,
+               (double)e->store_b_loaded_mps2, e->store_written, (double)e->store_b_written_mps2);
+    }
     fflush(stdout);
     if (o->stats_json != NULL) {
         FILE *f = fopen(o->stats_json, "w");
@@ -524,7 +542,9 @@ static void report(const options_t *o, const ecu_t *e)
                 ", \"latency_us\": {\"p50\": %.1f, \"p99\": %.1f, \"p999\": %.1f, \"max\": %.1f, "
                 "\"count\": %" PRIu64 "}, \"status\": {\"init\": %" PRIu64 ", \"valid\": %" PRIu64
                 ", \"degraded\": %" PRIu64 ", \"invalid\": %" PRIu64 ", \"config_fault\": %" PRIu64 "}"
-                ", \"bias_estimate\": {\"state\": \"%s\", \"delta_mps2\": %.6g, \"t\": %.3g}}\n",
+                ", \"bias_estimate\": {\"state\": \"%s\", \"delta_mps2\": %.6g, \"t\": %.3g}"
+                ", \"bias_store\": {\"enabled\": %s, \"loaded\": %s, \"b_loaded_mps2\": %.9g, \"written\": %s"
+                ", \"b_written_mps2\": %.9g}}\n",
                 o->lockstep ? "lockstep" : "realtime", g_app.stats.steps, e->can.rx_frames, e->can.tx_frames,
                 crc, seq, lost, timeouts, e->can.rxq_ovfl, e->deadline_misses, e->late_outputs,
                 g_app.stats.tx_errors, e->partial_samples, e->gap_max_steps, e->gap_max_end_step,
@@ -533,7 +553,9 @@ static void report(const options_t *o, const ecu_t *e)
                 mrobs_latency_percentile_us(&g_lat, 0.99), mrobs_latency_percentile_us(&g_lat, 0.999),
                 mrobs_latency_max_us(&g_lat), g_lat.count, e->status_count[0], e->status_count[1],
                 e->status_count[2], e->status_count[3], e->status_count[4], ls_state, (double)ls->delta_mps2,
-                ls_t);
+                ls_t, (o->bias_store != NULL) ? "true" : "false", e->store_loaded ? "true" : "false",
+                (double)e->store_b_loaded_mps2, e->store_written ? "true" : "false",
+                (double)e->store_b_written_mps2);
         (void)fclose(f);
     }
 }
@@ -581,6 +603,18 @@ int main(int argc, char **argv)
             return 4;
         }
     }
+    e.store_fd = -1;
+    if (o.bias_store != NULL) {
+        e.store_fd = open(o.bias_store, O_RDWR | O_CREAT | O_CLOEXEC, S_IRUSR | S_IWUSR);
+        if (e.store_fd < 0) {
+            fprintf(stderr, "mrobs-ecu: error: --bias-store %s: %s\n", o.bias_store, strerror(errno));
+            if (e.retain_fd >= 0) {
+                (void)close(e.retain_fd);
+            }
+            mrobs_socketcan_close(&e.can);
+            return 4;
+        }
+    }
     if (mrobs_privilege_drop(o.run_as, err, sizeof(err)) != 0) {
         fprintf(stderr, "mrobs-ecu: error: %s\n", err);
         mrobs_socketcan_close(&e.can);
@@ -604,21 +638,67 @@ int main(int argc, char **argv)
         fprintf(stderr, "mrobs-ecu: %s on %s (CAN FD), %s\n", o.lockstep ? "lock-step" : "real-time 1 kHz",
                 o.ifname, (init == MROBS_OK) ? "gain table OK" : "CONFIG_FAULT");
     }
-    if ((e.retain_fd >= 0) && (init == MROBS_OK) && (gains != NULL)) { /* init OK implies gains != NULL */
+    int warm = 0;
+    if ((init == MROBS_OK) && (gains != NULL)) { /* init OK implies gains != NULL */
+        e.gains_crc32 = gains->crc32;
+    }
+    if ((e.retain_fd >= 0) && (init == MROBS_OK)) {
         uint8_t rec[MROBS_RETAIN_BYTES];
         float b = 0.0f;
-        e.gains_crc32 = gains->crc32;
         if ((pread(e.retain_fd, rec, sizeof(rec), 0) == (ssize_t)sizeof(rec)) &&
             (mrobs_retain_decode(rec, e.gains_crc32, &b) != 0)) {
             const int32_t w = mrobs_observer_warm_start(&g_app.obs, b);
+            if (w == MROBS_OK) {
+                warm = 1;
+            }
             fprintf(stderr, "mrobs-ecu: --retain %s: %s (b = %.6g m/s^2)\n", o.retain,
-                    (w == MROBS_OK) ? "warm start, bias held" : "record refused by the core, cold start",
-                    (double)b);
+                    warm ? "warm start, bias held" : "record refused by the core, cold start", (double)b);
         } else if (!o.quiet) {
             fprintf(stderr, "mrobs-ecu: --retain %s: no valid record, cold start\n", o.retain);
         }
     }
+    if ((e.store_fd >= 0) && (init == MROBS_OK) && !warm) {
+        /* the previous drive's bias: a sensor property, so this drive need not learn it again */
+        uint8_t rec[MROBS_RETAIN_BYTES];
+        float b = 0.0f;
+        if ((pread(e.store_fd, rec, sizeof(rec), 0) == (ssize_t)sizeof(rec)) &&
+            (mrobs_bias_store_decode(rec, e.gains_crc32, &b) != 0)) {
+            const int32_t w = mrobs_observer_warm_start(&g_app.obs, b);
+            if (w == MROBS_OK) {
+                e.store_loaded = 1;
+            }
+            e.store_b_loaded_mps2 = b;
+            fprintf(stderr, "mrobs-ecu: --bias-store %s: %s (b = %.6g m/s^2)\n", o.bias_store,
+                    e.store_loaded ? "warm start with the stored bias, held"
+                                   : "record refused by the core, cold start",
+                    (double)b);
+        } else if (!o.quiet) {
+            fprintf(stderr, "mrobs-ecu: --bias-store %s: no valid record for this gain table, cold start\n",
+                    o.bias_store);
+        }
+    }
     rc = o.lockstep ? run_lockstep(&o, &e) : run_realtime(&o, &e);
+    if (e.store_fd >= 0) {
+        /* a clean stop (the ignition is off): store the learnt bias for the next drive, if the
+         * estimate was VALID at the end (a b in its hold or warm-up is not learnt: keep the old) */
+        if ((init == MROBS_OK) && (g_app.last.status == MROBS_APP_STATUS_VALID)) {
+            uint8_t rec[MROBS_RETAIN_BYTES];
+            const float b = g_app.out.x[MROBS_X_B];
+            mrobs_bias_store_encode(rec, e.gains_crc32, b);
+            if ((pwrite(e.store_fd, rec, sizeof(rec), 0) == (ssize_t)sizeof(rec)) &&
+                (fsync(e.store_fd) == 0)) {
+                e.store_written = 1;
+                e.store_b_written_mps2 = b;
+            } else {
+                fprintf(stderr, "mrobs-ecu: warning: --bias-store %s: write failed (%s), record unchanged\n",
+                        o.bias_store, strerror(errno));
+            }
+        } else if (!o.quiet) {
+            fprintf(stderr, "mrobs-ecu: --bias-store %s: last output not VALID, record unchanged\n",
+                    o.bias_store);
+        }
+        (void)close(e.store_fd);
+    }
     if (e.retain_fd >= 0) {
         /* a clean stop (the ignition is off): the next start is at rest, a cold start */
         static const uint8_t zero[MROBS_RETAIN_BYTES];

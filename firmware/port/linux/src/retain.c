@@ -1,4 +1,4 @@
-/* Retained bias record (retain.h): encoding only; the file I/O is in ecu_main.c. */
+/* Retained and stored bias records (retain.h): encoding only; the file I/O is in ecu_main.c. */
 #include "retain.h"
 
 #include <string.h>
@@ -18,20 +18,22 @@ static uint32_t get_u32(const uint8_t *p)
     return (uint32_t)p[0] | ((uint32_t)p[1] << 8) | ((uint32_t)p[2] << 16) | ((uint32_t)p[3] << 24);
 }
 
-void mrobs_retain_encode(uint8_t buf[MROBS_RETAIN_BYTES], uint32_t gains_crc32, float bias_mps2)
+static void record_encode(uint8_t buf[MROBS_RETAIN_BYTES], uint32_t magic, uint32_t gains_crc32,
+                          float bias_mps2)
 {
     uint32_t bits;
     memcpy(&bits, &bias_mps2, sizeof(bits));
-    put_u32(&buf[0], MROBS_RETAIN_MAGIC);
+    put_u32(&buf[0], magic);
     put_u32(&buf[4], gains_crc32);
     put_u32(&buf[8], bits);
     put_u32(&buf[12], mrobs_crc32(buf, 12u));
 }
 
-int mrobs_retain_decode(const uint8_t buf[MROBS_RETAIN_BYTES], uint32_t gains_crc32, float *bias_mps2)
+static int record_decode(const uint8_t buf[MROBS_RETAIN_BYTES], uint32_t magic, uint32_t gains_crc32,
+                         float *bias_mps2)
 {
     uint32_t bits;
-    if ((get_u32(&buf[0]) != MROBS_RETAIN_MAGIC) || (get_u32(&buf[12]) != mrobs_crc32(buf, 12u)) ||
+    if ((get_u32(&buf[0]) != magic) || (get_u32(&buf[12]) != mrobs_crc32(buf, 12u)) ||
         (get_u32(&buf[4]) != gains_crc32)) {
         return 0;
     }
@@ -41,4 +43,24 @@ int mrobs_retain_decode(const uint8_t buf[MROBS_RETAIN_BYTES], uint32_t gains_cr
     }
     memcpy(bias_mps2, &bits, sizeof(*bias_mps2));
     return 1;
+}
+
+void mrobs_retain_encode(uint8_t buf[MROBS_RETAIN_BYTES], uint32_t gains_crc32, float bias_mps2)
+{
+    record_encode(buf, MROBS_RETAIN_MAGIC, gains_crc32, bias_mps2);
+}
+
+int mrobs_retain_decode(const uint8_t buf[MROBS_RETAIN_BYTES], uint32_t gains_crc32, float *bias_mps2)
+{
+    return record_decode(buf, MROBS_RETAIN_MAGIC, gains_crc32, bias_mps2);
+}
+
+void mrobs_bias_store_encode(uint8_t buf[MROBS_RETAIN_BYTES], uint32_t gains_crc32, float bias_mps2)
+{
+    record_encode(buf, MROBS_BIAS_STORE_MAGIC, gains_crc32, bias_mps2);
+}
+
+int mrobs_bias_store_decode(const uint8_t buf[MROBS_RETAIN_BYTES], uint32_t gains_crc32, float *bias_mps2)
+{
+    return record_decode(buf, MROBS_BIAS_STORE_MAGIC, gains_crc32, bias_mps2);
 }
