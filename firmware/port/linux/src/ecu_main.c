@@ -560,6 +560,33 @@ static void report(const options_t *o, const ecu_t *e)
     }
 }
 
+/* Read a bias record (retain.h; store: the --bias-store kind, else --retain) and warm-start the
+ * core with it. Returns 1 when the core took it; *b_mps2 gets the record's bias whenever one
+ * decoded (also when the core refused it). A missing, short, torn or foreign record is a cold
+ * start, said on stderr unless quiet. */
+static int warm_start_from(int fd, int store, uint32_t gains_crc32, const char *opt, const char *path,
+                           int quiet, float *b_mps2)
+{
+    uint8_t rec[MROBS_RETAIN_BYTES];
+    float b = 0.0f;
+    int ok = 0;
+    if ((pread(fd, rec, sizeof(rec), 0) == (ssize_t)sizeof(rec)) &&
+        (((store != 0) ? mrobs_bias_store_decode(rec, gains_crc32, &b)
+                       : mrobs_retain_decode(rec, gains_crc32, &b)) != 0)) {
+        if (mrobs_observer_warm_start(&g_app.obs, b) == MROBS_OK) {
+            ok = 1;
+        }
+        *b_mps2 = b;
+        fprintf(stderr, "mrobs-ecu: %s %s: %s (b = %.6g m/s^2)\n", opt, path,
+                (ok != 0) ? ((store != 0) ? "warm start with the stored bias, held" : "warm start, bias held")
+                          : "record refused by the core, cold start",
+                (double)b);
+    } else if (quiet == 0) {
+        fprintf(stderr, "mrobs-ecu: %s %s: no valid record for this gain table, cold start\n", opt, path);
+    }
+    return ok;
+}
+
 int main(int argc, char **argv)
 {
     static ecu_t e;
@@ -643,39 +670,13 @@ int main(int argc, char **argv)
         e.gains_crc32 = gains->crc32;
     }
     if ((e.retain_fd >= 0) && (init == MROBS_OK)) {
-        uint8_t rec[MROBS_RETAIN_BYTES];
         float b = 0.0f;
-        if ((pread(e.retain_fd, rec, sizeof(rec), 0) == (ssize_t)sizeof(rec)) &&
-            (mrobs_retain_decode(rec, e.gains_crc32, &b) != 0)) {
-            const int32_t w = mrobs_observer_warm_start(&g_app.obs, b);
-            if (w == MROBS_OK) {
-                warm = 1;
-            }
-            fprintf(stderr, "mrobs-ecu: --retain %s: %s (b = %.6g m/s^2)\n", o.retain,
-                    warm ? "warm start, bias held" : "record refused by the core, cold start", (double)b);
-        } else if (!o.quiet) {
-            fprintf(stderr, "mrobs-ecu: --retain %s: no valid record, cold start\n", o.retain);
-        }
+        warm = warm_start_from(e.retain_fd, 0, e.gains_crc32, "--retain", o.retain, o.quiet, &b);
     }
     if ((e.store_fd >= 0) && (init == MROBS_OK) && !warm) {
         /* the previous drive's bias: a sensor property, so this drive need not learn it again */
-        uint8_t rec[MROBS_RETAIN_BYTES];
-        float b = 0.0f;
-        if ((pread(e.store_fd, rec, sizeof(rec), 0) == (ssize_t)sizeof(rec)) &&
-            (mrobs_bias_store_decode(rec, e.gains_crc32, &b) != 0)) {
-            const int32_t w = mrobs_observer_warm_start(&g_app.obs, b);
-            if (w == MROBS_OK) {
-                e.store_loaded = 1;
-            }
-            e.store_b_loaded_mps2 = b;
-            fprintf(stderr, "mrobs-ecu: --bias-store %s: %s (b = %.6g m/s^2)\n", o.bias_store,
-                    e.store_loaded ? "warm start with the stored bias, held"
-                                   : "record refused by the core, cold start",
-                    (double)b);
-        } else if (!o.quiet) {
-            fprintf(stderr, "mrobs-ecu: --bias-store %s: no valid record for this gain table, cold start\n",
-                    o.bias_store);
-        }
+        e.store_loaded = warm_start_from(e.store_fd, 1, e.gains_crc32, "--bias-store", o.bias_store, o.quiet,
+                                         &e.store_b_loaded_mps2);
     }
     rc = o.lockstep ? run_lockstep(&o, &e) : run_realtime(&o, &e);
     if (e.store_fd >= 0) {
