@@ -190,6 +190,10 @@ static void runner_init(runner_t *r)
         err = mrobs_observer_init(&r->obs, r->table);
         if (err == MROBS_OK && r->warm) {
             err = mrobs_observer_warm_start(&r->obs, r->warm_bias_mps2);
+            if (err != MROBS_OK) {
+                die("--warm-start-bias-mps2 %g: refused by the core's warm start (%s: outside the table's b bounds)",
+                    (double)r->warm_bias_mps2, mrobs_error_name(err));
+            }
         }
         break;
     case EST_EKF:

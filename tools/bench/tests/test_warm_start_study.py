@@ -39,12 +39,16 @@ def test_stored_bias_takes_out_the_power_up_bias_under_mismatch(tmp_path):
         assert x["b_end_warm_mps2"] == pytest.approx(x["b_end_cold_mps2"], rel=0.05), x
 
 
-def test_warm_start_option_is_ts_only(tmp_path):
+@pytest.mark.parametrize("args, want", [
+    (["--estimator", "ekf", "--warm-start-bias-mps2", "0.1"], "only for --estimator ts"),
+    (["--estimator", "ts", "--warm-start-bias-mps2", "nan"], "--warm-start-bias-mps2: 'nan' is not a finite number"),
+    (["--estimator", "ts", "--warm-start-bias-mps2", "1e9"], "--warm-start-bias-mps2 1e+09: refused by the core"),
+])
+def test_warm_start_option_bad_values_are_one_line(tmp_path, args, want):
     csv = tmp_path / "s.csv"
     csv.write_text("t_s,accel_sprung_mps2,accel_unsprung_mps2,current_cmd_A\n0,0,0,0\n")
-    r = subprocess.run([str(RUNNER), "--estimator", "ekf", "--in", str(csv), "--warm-start-bias-mps2", "0.1"],
-                       capture_output=True, text=True, timeout=30)
-    assert r.returncode == 2 and "only for --estimator ts" in r.stderr, r.stderr
+    r = subprocess.run([str(RUNNER), *args, "--in", str(csv)], capture_output=True, text=True, timeout=30)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and want in r.stderr, r.stderr
 
 
 @pytest.mark.parametrize("args, want", [
